@@ -150,7 +150,7 @@ def marionette_html_from_points(path, times, points, handles, reference_points=N
     allp = np.concatenate(everything)
     centre = 0.5 * (allp.min(axis=0) + allp.max(axis=0))
     extent = float(np.max(allp.max(axis=0) - allp.min(axis=0)))
-    distance = 1.6 * max(extent, 0.5)
+    distance = 1.25 * max(extent, 0.5)
     meshcat.SetCameraPose(centre + np.array([0.0, -distance, 0.0]), centre)
 
     text = meshcat.StaticHtml()
