@@ -206,3 +206,23 @@ def test_damping_enters_only_as_mu_nu(system):
     undamped = Marionette(parameters=system.parameters.replace(mu=0.0))
     difference = system.residual(x, None, 0.0, np.zeros(11))[0] - undamped.residual(x, None, 0.0, np.zeros(11))[0]
     np.testing.assert_allclose(difference, system.parameters.mu * x[11:22], atol=1e-14)
+
+
+def test_compiled_kernel_matches_numpy_reference(system):
+    from workbench import marionette_kernel
+
+    if not marionette_kernel.AVAILABLE:
+        pytest.skip("numba not installed: only the numpy reference runs")
+    assert system.compiled
+    reference = Marionette(parameters=system.parameters, compiled=False)
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        x = _hanging_state(system, rng)
+        a = rng.normal(size=11)
+        u = rng.normal(size=8)
+        # same formulas, different summation order: agreement to rounding, 1e-12 relative
+        for mine, ref in zip(system.residual(x, None, 0.0, a), reference.residual(x, None, 0.0, a)):
+            np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+        for mine, ref in zip(system.f_jacobians(x, u), reference.f_jacobians(x, u)):
+            np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+        np.testing.assert_allclose(system.f(x, u), reference.f(x, u), rtol=0, atol=1e-12 * max(1.0, np.abs(reference.f(x, u)).max()))

@@ -28,6 +28,7 @@ import numpy as np
 
 from workbench.body_plan import NUM_POINTS, RODS, ROOT, STRINGS
 from workbench.errors import DimensionError
+from workbench import marionette_kernel
 from workbench.marionette_model import DEFAULT_MARIONETTE_SDF, MarionetteParameters, load_marionette_parameters
 from workbench.systems import ControlSystem, ImplicitForm, check_finite
 
@@ -95,7 +96,10 @@ class Marionette(ControlSystem):
 
     ``Marionette()`` reads ``sdf/marionette.sdf``; ``Marionette(path)`` another SDF;
     ``Marionette(parameters=...)`` takes :class:`MarionetteParameters` directly (e.g. with
-    ``mu = 0``).  Shapes: x (30,), u (8,), y (20,).
+    ``mu = 0``).  ``compiled=True`` (default) evaluates ``R``, ``f`` and their Jacobians with
+    the numba kernels of :mod:`workbench.marionette_kernel` when numba is installed, else
+    with the numpy reference here (same formulas; ``compiled=False`` forces it).
+    Shapes: x (30,), u (8,), y (20,).
     """
 
     num_states = 2 * NUM_Q + NUM_P
@@ -104,7 +108,7 @@ class Marionette(ControlSystem):
     time_varying = False
     name = "marionette"
 
-    def __init__(self, path=DEFAULT_MARIONETTE_SDF, parameters: MarionetteParameters | None = None):
+    def __init__(self, path=DEFAULT_MARIONETTE_SDF, parameters: MarionetteParameters | None = None, compiled: bool = True):
         self.parameters = parameters if parameters is not None else load_marionette_parameters(path)
         par = self.parameters
         self.strings = StringForces(par.k1, par.k2, np.asarray(par.rest_lengths, float))
@@ -134,6 +138,12 @@ class Marionette(ControlSystem):
         self._zeros_u = np.zeros((NUM_Q, NUM_P))
         self._zeros_t = np.zeros(NUM_Q)
         self._form = None
+        self.compiled = bool(compiled and marionette_kernel.AVAILABLE)
+        self._kernel_constants = (
+            np.ascontiguousarray(A), np.ascontiguousarray(T), np.ascontiguousarray(self._W), m.copy(),
+            np.ascontiguousarray(self._d), self._g.copy(), self._mu, self._ks.astype(np.int64), self._js.astype(np.int64),
+            float(par.k1), float(par.k2), np.asarray(par.rest_lengths, float) ** 2,
+        )
         self.check_dimensions()
 
     # --- kinematics -------------------------------------------------------
@@ -284,12 +294,17 @@ class Marionette(ControlSystem):
         """``(R (11,), R_x (11, 30), R_u (11, 8) zeros, R_t (11,) zeros, R_F = M (11, 11))``."""
         x = self._check_state(x)
         F = self._check("F", F, NUM_Q)
-        R, R_x, M = self._residual_jacobians(x, F)
+        if self.compiled:
+            R, R_x, M = marionette_kernel.residual_kernel(x, F, *self._kernel_constants)
+        else:
+            R, R_x, M = self._residual_jacobians(x, F)
         return R, R_x, self._zeros_u, self._zeros_t, M
 
     def accelerations(self, x) -> np.ndarray:
         """``a = M^{-1} (tau_g - C nu - dU/dq - mu nu)`` (11,) (eq. 53)."""
         x = self._check_state(x)
+        if self.compiled:
+            return marionette_kernel.explicit_kernel(x, *self._kernel_constants, False)[0]
         R0, E, JE = self._inverse_dynamics(x[:NUM_Q], x[NUM_Q : 2 * NUM_Q], x[2 * NUM_Q :], self._zeros_t)
         return -np.linalg.solve(self._mass_matrix(E, JE), R0)
 
@@ -302,13 +317,16 @@ class Marionette(ControlSystem):
         """As :meth:`ControlSystem.f_jacobians` (implicit function theorem), with one Jacobian evaluation."""
         x = self._check_state(x)
         u = self._check("u", u, NUM_P)
-        a = self.accelerations(x)
-        _, R_x, M = self._residual_jacobians(x, a)
         n = self.num_states
-        f = np.concatenate([x[NUM_Q : 2 * NUM_Q], a, u])
         f_x = np.zeros((n, n))
         f_x[np.arange(NUM_Q), NUM_Q + np.arange(NUM_Q)] = 1.0
-        f_x[NUM_Q : 2 * NUM_Q] = -np.linalg.solve(M, R_x)
+        if self.compiled:
+            a, f_x[NUM_Q : 2 * NUM_Q] = marionette_kernel.explicit_kernel(x, *self._kernel_constants, True)
+        else:
+            a = self.accelerations(x)
+            _, R_x, M = self._residual_jacobians(x, a)
+            f_x[NUM_Q : 2 * NUM_Q] = -np.linalg.solve(M, R_x)
+        f = np.concatenate([x[NUM_Q : 2 * NUM_Q], a, u])
         f_u = self.implicit_form().A_u
         return f, f_x, f_u.copy(), np.zeros(n)
 
