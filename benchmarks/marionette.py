@@ -126,13 +126,14 @@ def run(count=20, repeats=20, seed=0):
 
     slow_repeats = max(2, repeats // 10)
     numpy_ref = Marionette(parameters=system.parameters, compiled=False)
+    drake_ad_us = _per_call_us(lambda x: drake_ad.f(x, u), states, slow_repeats)  # one measurement, used for both rows
     rows = [
         ("f alone", _per_call_us(lambda x: system.f(x, u), states, repeats),
          _per_call_us(lambda x: drake.f(x, u), states, repeats), "closed-form f vs MBP EvalTimeDerivatives (double)"),
         ("f + Jacobian (implicit R, R_x, M)", _per_call_us(lambda x: system.residual(x, None, 0.0, zero_a), states, repeats),
-         _per_call_us(lambda x: drake_ad.f(x, u), states, slow_repeats), "closed-form residual vs MBP AutoDiffXd f, f_x"),
+         drake_ad_us, "closed-form residual vs MBP AutoDiffXd f, f_x"),
         ("f + Jacobian (explicit f_jacobians)", _per_call_us(lambda x: system.f_jacobians(x, u), states, repeats),
-         _per_call_us(lambda x: drake_ad.f(x, u), states, slow_repeats), "closed-form f_x (IFT) vs MBP AutoDiffXd f, f_x"),
+         drake_ad_us, "closed-form f_x (IFT) vs MBP AutoDiffXd f, f_x"),
     ]
     if system.compiled:  # the same formulas in plain numpy (the fallback without numba)
         drake_f_x = rows[1][2]
