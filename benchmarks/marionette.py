@@ -159,6 +159,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--out", default=None, help="also write marionette_benchmark.json into this folder")
     args = parser.parse_args(argv)
     rows = run(args.states, args.repeats)
     print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, python {platform.python_version()}; "
@@ -166,6 +167,15 @@ def main(argv=None):
     print(f"{'evaluation per knot':38s} {'closed form us':>15s} {'Drake us':>10s} {'ratio':>8s}")
     for name, mine, theirs, _ in rows:
         print(f"{name:38s} {mine:15.1f} {theirs:10.1f} {theirs / mine:8.1f}x")
+    if args.out:
+        from pathlib import Path
+
+        from workbench.study_output import write_json
+
+        write_json(Path(args.out) / "marionette_benchmark.json", {
+            "machine": _cpu_name(), "cores": os.cpu_count(), "compiled": Marionette().compiled,
+            "rows": [{"evaluation": n, "closed_form_us": a, "drake_us": b, "ratio": b / a, "what": w} for n, a, b, w in rows],
+        })
     return rows
 
 
