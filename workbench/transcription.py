@@ -1,0 +1,595 @@
+"""Direct transcription of the warped tracking problem into one Drake ``MathematicalProgram``.
+
+Trapezoidal collocation in reference time on the knots ``tau_k`` (paper eq. 3)::
+
+    x_{k+1} - x_k = h_k/2 (v_k g_k + v_{k+1} g_{k+1}),   g_k = A_x x_k + A_u u_k + A_F F_k,
+    R(x_k, u_k, t_k, F_k) = 0,                            v_k = B_k theta,
+    t_{k+1} - t_k = D_k theta,   t_0 = 0,   x_0 = x0,      v_min <= v_k <= v_max,
+
+(``A``, ``R`` from :meth:`ControlSystem.transcription_form`, ``B``, ``D`` from the
+time warp) and the cost (5)/(34) by the trapezoid rule.
+
+Why this shape (DEVELOPERS.md measured the costs): every Python callback costs
+~70 us plus ~0.1-0.2 us per Jacobian entry, while Drake's own constraint and cost
+classes run in C++ inside the solver.  So:
+
+* the collocation defects are bilinear in ``(v, g)`` and are one small
+  ``QuadraticConstraint`` per row and interval (C++);
+* the only Python callback per knot is the residual ``R`` (for a mechanical system
+  the inverse dynamics, ``11 x 41`` for the marionette), returning value and
+  Jacobian by the chain rule;
+* the tracking cost is a small ``QuadraticCost`` per knot when ``h`` is linear
+  (output warps are linear in their parameters for fixed reference samples), else a
+  Python cost per knot over the states ``h`` needs;
+* the effort ``v ||u||_R^2`` is a symbolic cubic per knot (``ExpressionCost``, C++);
+* every binding is kept small: the solver wrapper differentiates each binding
+  with dense AutoDiff over that binding's own variables.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import (
+    CommonSolverOption,
+    IpoptSolver,
+    MathematicalProgram,
+    QuadraticConstraint,
+    SnoptSolver,
+    SolverOptions,
+)
+
+from workbench.errors import InputError, SolverError
+from workbench.problem import TrackingProblem
+from workbench.rollout import simulate_on_knots
+from workbench.solution import InitialGuess, TrackingSolution
+from workbench.time_warps import NonparametricWarp
+
+__all__ = ["Transcription", "solve", "SOLVERS"]
+
+SOLVERS = ("snopt", "ipopt")
+
+
+def _autodiff_block(function: Callable, dim_out: int):
+    """Wrap ``function(z) -> (value (dim_out,), jacobian (dim_out, len z))`` as a Drake callback.
+
+    Drake calls it with floats (value only) or AutoDiffXd (value and gradient by the chain rule).
+    """
+
+    def callback(z):
+        if z.dtype == float:
+            return function(z)[0]
+        values = ExtractValue(z).reshape(-1)
+        value, jacobian = function(values)
+        return InitializeAutoDiff(value.reshape(dim_out, 1), jacobian @ ExtractGradient(z)).reshape(dim_out)
+
+    return callback
+
+
+def _scalar_autodiff(function: Callable):
+    """Wrap ``function(z) -> (value, gradient (len z,))`` as a Drake cost callback."""
+
+    def callback(z):
+        if z.dtype == float:
+            return function(z)[0]
+        values = ExtractValue(z).reshape(-1)
+        value, gradient = function(values)
+        return InitializeAutoDiff(np.array([[value]]), gradient.reshape(1, -1) @ ExtractGradient(z))[0, 0]
+
+    return callback
+
+
+class _QuadraticRow:
+    """Accumulates ``sum c_ab z_a z_b + sum c_a z_a`` over unique Drake variables."""
+
+    __slots__ = ("index", "variables", "bilinear", "linear")
+
+    def __init__(self):
+        self.index = {}
+        self.variables = []
+        self.bilinear = []
+        self.linear = []
+
+    def _slot(self, var) -> int:
+        key = var.get_id()
+        slot = self.index.get(key)
+        if slot is None:
+            slot = len(self.variables)
+            self.index[key] = slot
+            self.variables.append(var)
+        return slot
+
+    def add_bilinear(self, coefficient: float, a, b):
+        self.bilinear.append((coefficient, self._slot(a), self._slot(b)))
+
+    def add_linear(self, coefficient: float, a):
+        self.linear.append((coefficient, self._slot(a)))
+
+    def matrices(self):
+        size = len(self.variables)
+        Q = np.zeros((size, size))
+        b = np.zeros(size)
+        for c, i, j in self.bilinear:
+            # 0.5 z'Qz convention: a term c z_i z_j puts c on both (i, j) and (j, i).
+            Q[i, j] += c
+            Q[j, i] += c
+        for c, i in self.linear:
+            b[i] += c
+        return Q, b, np.array(self.variables)
+
+
+@dataclass
+class _Layout:
+    """Indices of each block of variables in the program's decision vector."""
+
+    x: np.ndarray
+    u: np.ndarray
+    F: np.ndarray
+    t: np.ndarray
+    theta: np.ndarray
+    c: Optional[np.ndarray]
+
+
+class Transcription:
+    """The program for one :class:`~workbench.problem.TrackingProblem`; build once, solve from many guesses."""
+
+    def __init__(self, problem: TrackingProblem):
+        self.problem = problem
+        build_start = time.perf_counter()
+        self._build()
+        self.build_seconds = time.perf_counter() - build_start
+
+    # ------------------------------------------------------------------ build
+    def _build(self):
+        pb = self.problem
+        system = pb.system
+        form = system.transcription_form()
+        self.form = form
+        n, m, p = system.num_states, system.num_inputs, system.num_outputs
+        nF = form.num_auxiliary
+        N = pb.num_knots
+        tau = pb.tau
+        self.tau = tau
+        h = np.diff(tau)
+        weights = pb.quadrature_weights
+        self.weights = weights
+        B, D = pb.time_warp.matrices(tau)
+        self.B, self.D = B, D
+        ntheta = B.shape[1]
+        r_bar = pb.reference_on_knots()
+        self.r_bar = r_bar
+
+        prog = MathematicalProgram()
+        self.prog = prog
+        X = prog.NewContinuousVariables(N, n, "x")
+        U = prog.NewContinuousVariables(N, m, "u") if m else np.zeros((N, 0), dtype=object)
+        F = prog.NewContinuousVariables(N, nF, "F")
+        T = prog.NewContinuousVariables(N, "t")
+        theta = prog.NewContinuousVariables(ntheta, "theta")
+        self.X, self.U, self.F, self.T, self.theta = X, U, F, T, theta
+        warp = pb.output_warp
+        if warp is not None:
+            C_vars = prog.NewContinuousVariables(warp.num_parameters, "c")
+            A_out, b_out = warp.linear_map(r_bar)
+        else:
+            C_vars = None
+            A_out, b_out = np.zeros((N, p, 0)), r_bar
+        self.C_vars = C_vars
+        self.A_out, self.b_out = A_out, b_out
+
+        # Boundary conditions and the warp's own constraints.
+        prog.AddBoundingBoxConstraint(pb.x0, pb.x0, X[0])
+        prog.AddBoundingBoxConstraint(0.0, 0.0, T[0])
+        v_max = np.inf if pb.v_max is None else pb.v_max
+        nonparametric = isinstance(pb.time_warp, NonparametricWarp)
+        if nonparametric:
+            prog.AddBoundingBoxConstraint(pb.v_min, v_max, theta)
+        else:
+            for k in range(N):
+                support = np.flatnonzero(B[k])
+                prog.AddLinearConstraint(B[k, support].reshape(1, -1), [pb.v_min], [v_max], theta[support])
+        for k in range(N - 1):
+            support = np.flatnonzero(D[k])
+            coefficients = np.concatenate([[1.0, -1.0], -D[k, support]])
+            prog.AddLinearEqualityConstraint(
+                coefficients.reshape(1, -1), [0.0], np.concatenate([[T[k + 1], T[k]], theta[support]])
+            )
+        if m and (pb.u_min is not None or pb.u_max is not None):
+            lower = -np.inf * np.ones(m) if pb.u_min is None else pb.u_min
+            upper = np.inf * np.ones(m) if pb.u_max is None else pb.u_max
+            for k in range(N):
+                prog.AddBoundingBoxConstraint(lower, upper, U[k])
+
+        # Collocation defects: one bilinear row per state and interval.
+        A_x, A_u, A_F = form.A_x, form.A_u, form.A_F
+        rows = []
+        for i in range(n):
+            rows.append((
+                [(A_x[i, j], j) for j in np.flatnonzero(A_x[i])],
+                [(A_u[i, j], j) for j in np.flatnonzero(A_u[i])] if m else [],
+                [(A_F[i, j], j) for j in np.flatnonzero(A_F[i])],
+            ))
+        indefinite = QuadraticConstraint.HessianType.kIndefinite
+        for k in range(N - 1):
+            for i in range(n):
+                row = _QuadraticRow()
+                row.add_linear(1.0, X[k + 1, i])
+                row.add_linear(-1.0, X[k, i])
+                for knot in (k, k + 1):
+                    for s in np.flatnonzero(B[knot]):
+                        scale = -0.5 * h[k] * B[knot, s]
+                        for coefficient, j in rows[i][0]:
+                            row.add_bilinear(scale * coefficient, theta[s], X[knot, j])
+                        for coefficient, j in rows[i][1]:
+                            row.add_bilinear(scale * coefficient, theta[s], U[knot, j])
+                        for coefficient, j in rows[i][2]:
+                            row.add_bilinear(scale * coefficient, theta[s], F[knot, j])
+                Q, b, variables = row.matrices()
+                prog.AddQuadraticConstraint(Q, b, 0.0, 0.0, variables, indefinite)
+
+        # The residual R(x, u, t, F) = 0 at every knot: the one Python callback per knot.
+        idx = np.asarray(form.state_indices)
+        n_sub = idx.size
+        uses_u = bool(form.uses_input and m)
+        uses_t = bool(form.uses_time)
+
+        def residual_block(z):
+            x_sub = z[:n_sub]
+            offset = n_sub
+            u_k = z[offset:offset + m] if uses_u else np.zeros(m)
+            offset += m if uses_u else 0
+            t_k = z[offset] if uses_t else 0.0
+            offset += 1 if uses_t else 0
+            F_k = z[offset:offset + nF]
+            R, R_x, R_u, R_t, R_F = form.residual(x_sub, u_k, t_k, F_k)
+            blocks = [R_x]
+            if uses_u:
+                blocks.append(np.asarray(R_u).reshape(nF, m))
+            if uses_t:
+                blocks.append(np.asarray(R_t).reshape(nF, 1))
+            blocks.append(R_F)
+            return np.asarray(R, float), np.hstack(blocks)
+
+        residual_callback = _autodiff_block(residual_block, nF)
+        zeros = np.zeros(nF)
+        symbolic = None
+        if system.implicit_form() is None:
+            with np.errstate(all="ignore"):
+                symbolic = system.f_symbolic(X[0], U[0], T[0])
+        for k in range(N):
+            if symbolic is not None:
+                with np.errstate(all="ignore"):  # numpy flags object-array arithmetic spuriously
+                    expressions = F[k] - system.f_symbolic(X[k], U[k], T[k])
+                prog.AddConstraint(np.array([e == 0 for e in expressions]).reshape(-1, 1))
+                continue
+            parts = [X[k, idx]]
+            if uses_u:
+                parts.append(U[k])
+            if uses_t:
+                parts.append([T[k]])
+            parts.append(F[k])
+            prog.AddConstraint(residual_callback, zeros, zeros, np.concatenate(parts), description=f"residual[{k}]")
+
+        # Costs.
+        if pb.effort == "system_time_average":
+            tracking_scale = 1.0 / pb.duration
+        else:
+            tracking_scale = 1.0
+        self.tracking_scale = tracking_scale
+        Qw = pb.Q
+        nc = 0 if C_vars is None else C_vars.size
+        C_lin = system.output_matrix
+        if C_lin is not None:
+            cols = np.flatnonzero(np.any(C_lin != 0, axis=0))
+            for k in range(N):
+                G = np.hstack([C_lin[:, cols], -A_out[k]])
+                omega = tracking_scale * weights[k]
+                if omega == 0:
+                    continue
+                GQ = G.T @ Qw
+                variables = X[k, cols] if C_vars is None else np.concatenate([X[k, cols], C_vars])
+                prog.AddQuadraticCost(
+                    2 * omega * GQ @ G, -2 * omega * GQ @ b_out[k], omega * b_out[k] @ Qw @ b_out[k],
+                    variables, is_convex=True,
+                )
+        else:
+            out_idx = np.asarray(system.output_state_indices)
+
+            def make_tracking(k):
+                omega = tracking_scale * weights[k]
+                A_k, b_k = A_out[k], b_out[k]
+                n_out = out_idx.size
+
+                def tracking(z):
+                    x = np.zeros(n)
+                    x[out_idx] = z[:n_out]
+                    y, h_x = system.h_jacobian(x)
+                    e = y - A_k @ z[n_out:] - b_k
+                    Qe = Qw @ e
+                    gradient = np.concatenate([2 * omega * (h_x[:, out_idx].T @ Qe), -2 * omega * (A_k.T @ Qe)])
+                    return omega * float(e @ Qe), gradient
+
+                return tracking
+
+            for k in range(N):
+                if weights[k] == 0:
+                    continue
+                variables = X[k, out_idx] if C_vars is None else np.concatenate([X[k, out_idx], C_vars])
+                prog.AddCost(_scalar_autodiff(make_tracking(k)), variables, description=f"tracking[{k}]")
+
+        R_u = pb.R_u
+        if m and np.any(R_u != 0):
+            for k in range(N):
+                if pb.effort == "system_time_average":
+                    omega = weights[k] / pb.duration
+                    prog.AddQuadraticCost(2 * omega * R_u, np.zeros(m), U[k], is_convex=True)
+                else:
+                    support = np.flatnonzero(B[k])
+                    v_k = sum(B[k, s] * theta[s] for s in support)
+                    with np.errstate(all="ignore"):
+                        prog.AddCost(weights[k] * v_k * (U[k] @ R_u @ U[k]))
+
+        if pb.R_v > 0 and pb.effort != "system_time_average":
+            if nonparametric:
+                for k in range(N):
+                    omega = pb.R_v * weights[k]
+                    prog.AddQuadraticCost(np.array([[2 * omega]]), np.array([-2 * omega]), omega, theta[k:k + 1], is_convex=True)
+            else:
+                Wd = weights[:, None] * B
+                prog.AddQuadraticCost(2 * pb.R_v * B.T @ Wd, -2 * pb.R_v * Wd.sum(axis=0), pb.R_v * weights.sum(), theta, is_convex=True)
+
+        if C_vars is not None:
+            def regularizer(z):
+                value, gradient = warp.regularizer(z)
+                return float(value), np.asarray(gradient, float)
+
+            prog.AddCost(_scalar_autodiff(regularizer), C_vars, description="output_warp")
+
+        # One callback for the program's lifetime (Drake cannot remove one); each solve sets its recorder.
+        self._recorder = None
+        prog.AddVisualizationCallback(self._on_evaluation, prog.decision_variables())
+
+        find = prog.FindDecisionVariableIndices
+        self.layout = _Layout(
+            x=np.array(find(X.reshape(-1))).reshape(N, n),
+            u=np.array(find(U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
+            F=np.array(find(F.reshape(-1))).reshape(N, nF),
+            t=np.array(find(T)),
+            theta=np.array(find(theta)),
+            c=None if C_vars is None else np.array(find(C_vars)),
+        )
+
+    def _on_evaluation(self, z):
+        if self._recorder is not None:
+            self._recorder(np.asarray(z))
+
+    # ------------------------------------------------------------ evaluation
+    def unpack(self, z: np.ndarray) -> dict:
+        """Split a decision vector into named arrays."""
+        L = self.layout
+        out = {"x": z[L.x], "u": z[L.u], "F": z[L.F], "t": z[L.t], "theta": z[L.theta]}
+        out["c"] = None if L.c is None else z[L.c]
+        return out
+
+    def outputs(self, x: np.ndarray) -> np.ndarray:
+        """(N, p) ``h(x_k)``."""
+        system = self.problem.system
+        if system.output_matrix is not None:
+            return x @ system.output_matrix.T
+        return np.array([system.h(xk) for xk in x])
+
+    def target(self, c: Optional[np.ndarray]) -> np.ndarray:
+        """(N, p) the warped reference ``s_c(r_bar(tau_k))``."""
+        if c is None:
+            return self.b_out.copy()
+        return np.einsum("kpc,c->kp", self.A_out, c) + self.b_out
+
+    def cost_terms(self, x, u, theta, c) -> dict:
+        """The cost (5)/(34)/(7) split into its terms, by the same quadrature as the program."""
+        pb = self.problem
+        w = self.weights
+        e = self.outputs(x) - self.target(c)
+        tracking = self.tracking_scale * float(np.sum(w * np.einsum("kp,pq,kq->k", e, pb.Q, e)))
+        v = self.B @ theta
+        uRu = np.einsum("km,mn,kn->k", u, pb.R_u, u) if u.shape[1] else np.zeros(len(w))
+        if pb.effort == "system_time_average":
+            effort = float(np.sum(w * uRu)) / pb.duration
+            time_warp = 0.0
+        else:
+            effort = float(np.sum(w * v * uRu))
+            time_warp = pb.R_v * float(np.sum(w * (v - 1.0) ** 2))
+        output_warp = 0.0 if c is None else float(pb.output_warp.regularizer(c)[0])
+        return {"tracking": tracking, "effort": effort, "time_warp": time_warp, "output_warp": output_warp}
+
+    def cost(self, z: np.ndarray) -> float:
+        parts = self.unpack(z)
+        return float(sum(self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"]).values()))
+
+    # ----------------------------------------------------------- initial guess
+    def initial_vector(self, guess: Optional[InitialGuess] = None) -> np.ndarray:
+        """The decision vector of ``guess``; missing states come from simulating (3) under the guessed inputs."""
+        pb = self.problem
+        guess = guess or InitialGuess()
+        system = pb.system
+        N, m = pb.num_knots, system.num_inputs
+        tau = self.tau
+        if guess.theta is not None:
+            theta = np.asarray(guess.theta, float).reshape(self.B.shape[1])
+        elif guess.v is not None:
+            theta = pb.time_warp.fit(np.asarray(guess.v, float).reshape(N), tau)
+        else:
+            theta = pb.time_warp.identity(tau)
+        pb.check_time_warp_parameters(theta)
+        v = self.B @ theta
+        if np.any(v < pb.v_min - 1e-12):
+            raise InputError(f"initial guess: v = w' falls to {v.min():.4g} < v_min = {pb.v_min}")
+        u = np.zeros((N, m)) if guess.u is None else np.asarray(guess.u, float).reshape(N, m)
+        t = np.concatenate([[0.0], np.cumsum(self.D @ theta)])
+        if guess.x is not None:
+            x = np.asarray(guess.x, float).reshape(N, system.num_states)
+        else:
+            x, _ = simulate_on_knots(system, pb.x0, tau, u, v)
+        F = np.array([self._auxiliary(x[k], u[k], t[k]) for k in range(N)])
+        if pb.output_warp is not None:
+            c = pb.output_warp.initial_parameters() if guess.c is None else np.asarray(guess.c, float)
+        else:
+            c = None
+        z = np.zeros(self.prog.num_vars())
+        L = self.layout
+        z[L.x], z[L.u], z[L.F], z[L.t], z[L.theta] = x, u, F, t, theta
+        if c is not None:
+            z[L.c] = c
+        return z
+
+    def _auxiliary(self, x, u, t) -> np.ndarray:
+        form = self.form
+        idx = form.state_indices
+        zero = np.zeros(form.num_auxiliary)
+        R0, _, _, _, R_F = form.residual(x[idx], u, t, zero)
+        return -np.linalg.solve(R_F, R0)
+
+    # ------------------------------------------------------------------ solve
+    def constraint_violation(self, z: np.ndarray) -> float:
+        """The largest violation of any constraint at ``z``."""
+        worst = 0.0
+        prog = self.prog
+        for binding in prog.GetAllConstraints():
+            value = prog.EvalBinding(binding, z)
+            lower = binding.evaluator().lower_bound()
+            upper = binding.evaluator().upper_bound()
+            worst = max(worst, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
+        return worst
+
+    def solve(
+        self,
+        guess: Optional[InitialGuess] = None,
+        solver: str = "snopt",
+        max_iterations: int = 3000,
+        tolerance: float = 1e-6,
+        progress: Optional[Callable[[int, float, float], None]] = None,
+        progress_every: int = 25,
+        record_history: bool = True,
+    ) -> TrackingSolution:
+        """Solve from ``guess`` with ``solver`` (``"snopt"`` or ``"ipopt"``).
+
+        ``progress(evaluations, cost, elapsed_seconds)`` is called every
+        ``progress_every`` function evaluations.  A solver failure is reported in
+        the returned solution (``success=False``, status and message), not raised.
+        """
+        name = str(solver).lower()
+        if name not in SOLVERS:
+            raise SolverError(f"unknown solver {solver!r}; choose one of {list(SOLVERS)}")
+        engine = SnoptSolver() if name == "snopt" else IpoptSolver()
+        if not engine.available() or not engine.enabled():
+            raise SolverError(f"solver {name} is not available in this Drake build")
+        z0 = self.initial_vector(guess)
+        initial_cost = self.cost(z0)
+
+        records = []
+        start = time.perf_counter()
+        if record_history or progress is not None:
+            def recorder(z):
+                cost = self.cost(z)
+                records.append(cost)
+                if progress is not None and len(records) % progress_every == 0:
+                    progress(len(records), cost, time.perf_counter() - start)
+
+            self._recorder = recorder
+
+        options = SolverOptions()
+        fd, log_path = tempfile.mkstemp(prefix=f"workbench_{name}_", suffix=".log")
+        os.close(fd)
+        if name == "snopt":
+            sid = engine.solver_id()
+            options.SetOption(CommonSolverOption.kPrintFileName, log_path)
+            options.SetOption(sid, "Major iterations limit", int(max_iterations))
+            options.SetOption(sid, "Iterations limit", int(max(10000, 50 * max_iterations)))
+            options.SetOption(sid, "Major optimality tolerance", float(tolerance))
+            options.SetOption(sid, "Major feasibility tolerance", float(tolerance))
+            options.SetOption(sid, "Superbasics limit", int(max(500, self.prog.num_vars())))
+        else:
+            sid = engine.solver_id()
+            options.SetOption(sid, "print_level", 0)
+            options.SetOption(sid, "output_file", log_path)
+            options.SetOption(sid, "file_print_level", 5)
+            options.SetOption(sid, "max_iter", int(max_iterations))
+            options.SetOption(sid, "tol", float(tolerance))
+        start = time.perf_counter()
+        try:
+            result = engine.Solve(self.prog, z0, options)
+        finally:
+            self._recorder = None
+        seconds = time.perf_counter() - start
+        with open(log_path, errors="replace") as handle:
+            log = handle.read()
+        os.unlink(log_path)
+        z = np.asarray(result.GetSolution(self.prog.decision_variables()), float)
+        iterations, history = _parse_log(name, log, records, initial_cost)
+        parts = self.unpack(z)
+        terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
+        v, w = self.B @ parts["theta"], parts["t"]
+        success = bool(result.is_success())
+        status = result.get_solution_result().name
+        message = _message(name, result, log)
+        return TrackingSolution(
+            tau=self.tau.copy(), x=parts["x"], u=parts["u"], v=v, w=w, theta=parts["theta"], c=parts["c"],
+            y=self.outputs(parts["x"]), target=self.target(parts["c"]), cost=float(sum(terms.values())),
+            cost_terms=terms, initial_cost=initial_cost, solver=name, success=success, status=status,
+            message=message, iterations=iterations, solve_seconds=seconds, cost_history=history,
+            max_constraint_violation=self.constraint_violation(z), F=parts["F"],
+        )
+
+
+_SNOPT_ROW = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+(?:[0-9.E+-]+\s+)?(\d+)\s+[\(]?[0-9.E+-]+")
+
+
+def _parse_log(name: str, log: str, records: list, initial_cost: float):
+    """Iterations and the cost after each major iteration, from the solver's own log."""
+    if name == "snopt":
+        majors = []
+        in_table = False
+        for line in log.splitlines():
+            if "Itns Major Minors" in line:
+                in_table = True
+                continue
+            if in_table:
+                match = _SNOPT_ROW.match(line)
+                if match:
+                    majors.append((int(match.group(2)), int(match.group(4))))
+                elif line.strip() == "":
+                    in_table = False
+        iterations = majors[-1][0] if majors else None
+        history = [initial_cost]
+        if records:
+            for _, evaluations in majors[1:]:
+                # nCon counts function evaluations; the iterate of a major iteration is its last evaluation.
+                history.append(records[min(evaluations, len(records)) - 1])
+        return iterations, history
+    rows = re.findall(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s+[-+0-9.eE]+\s+[-+0-9.eE]+", log, flags=re.M)
+    iterations = int(rows[-1][0]) if rows else None
+    history = [float(value) for _, value in rows]
+    if history:
+        history[0] = initial_cost
+    return iterations, history
+
+
+def _message(name: str, result, log: str) -> str:
+    if name == "snopt":
+        lines = [line.strip() for line in log.splitlines() if "SNOPTA INFO" in line or "SNOPTA EXIT" in line]
+        info = result.get_solver_details().info
+        return "; ".join(lines[-2:]) if lines else f"SNOPT info {info}"
+    found = re.findall(r"^EXIT: (.*)$", log, flags=re.M)
+    return found[-1] if found else f"IPOPT status {result.get_solver_details().status}"
+
+
+def solve(problem: TrackingProblem, guess: Optional[InitialGuess] = None, **options) -> TrackingSolution:
+    """Build the transcription of ``problem`` and solve it once (see :meth:`Transcription.solve`)."""
+    return Transcription(problem).solve(guess, **options)
