@@ -44,7 +44,6 @@ class DrakeMarionette:
     """``f`` of the marionette through a ``MultibodyPlant`` (double or AutoDiffXd) with the strings as applied forces."""
 
     def __init__(self, system: Marionette, autodiff: bool):
-        from pydrake.autodiffutils import AutoDiffXd  # noqa: F401  (dtype of the AutoDiff arrays)
         from pydrake.multibody.tree import JacobianWrtVariable
 
         plant, _ = load_marionette_plant(system.parameters.source)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workbench.body_plan import NUM_POINTS, RODS, ROOT, STRINGS
+from workbench.body_plan import NUM_POINTS, RODS, STRINGS
 from workbench.errors import DimensionError
 from workbench import marionette_kernel
 from workbench.marionette_model import DEFAULT_MARIONETTE_SDF, MarionetteParameters, load_marionette_parameters

@@ -148,7 +148,6 @@ def load_marionette_parameters(path=DEFAULT_MARIONETTE_SDF, plant=None) -> Mario
     masses of :data:`STRINGS` with positive rest lengths and common positive ``k1``, ``k2``;
     equal damping on all joints; gravity along ``-z``.
     """
-    from pydrake.math import RigidTransform  # noqa: F401  (pydrake types of the poses below)
     from pydrake.multibody.tree import JointIndex
 
     path = Path(path)
