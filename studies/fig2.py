@@ -1,0 +1,229 @@
+"""Study: the paper's Fig. 2, a Van der Pol oscillator's output tracked by a driven pendulum (section 3.2).
+
+``python -m studies.fig2 --out results/fig2`` solves three warped tracking problems,
+each one Drake ``MathematicalProgram`` (:class:`~workbench.transcription.Transcription`):
+
+1. **no warp**: linear time warp pinned to the identity by the equality constraint
+   ``xi = 1`` added to the program, no output warp;
+2. **time warp**: linear time warp ``w(tau) = xi tau`` (9) free, with ``R_v (xi - 1)^2``;
+3. **time and output warp**: the same plus a piecewise-affine output warp (47) on the
+   2-D output plane (Kuhn triangulation of the reference's box), regularised by the
+   spring energy (48), all optimised jointly.
+
+Each program warm-starts from the previous solution, which is feasible for it at the
+same cost (``xi = 1`` is a time warp; the identity output warp has zero spring
+energy), so each kind of warping can only lower the cost.
+
+Writes ``summary.json`` (the costs ``cost_no_warp``, ``cost_time_warp``,
+``cost_time_and_output_warp``, ``bijective`` and the bijectivity report, ``xi``,
+solve seconds, the cost terms), ``fig2_signals.png`` (the signals before and after
+warping), ``fig2_plane.png`` (the warped grid over the reference plane, as in Fig. 2
+right) and ``solutions.npz``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from workbench.errors import SolverError, StudyError, WorkbenchError
+from workbench.example_systems import DrivenPendulum, VanDerPol
+from workbench.piecewise_affine_warp import PiecewiseAffineWarp
+from workbench.problem import TrackingProblem
+from workbench.reference import Reference
+from workbench.solution import InitialGuess, TrackingSolution
+from workbench.study_output import study_output_dir, write_json
+from workbench.time_warps import LinearWarp
+from workbench.transcription import Transcription
+
+__all__ = ["Fig2Config", "run", "main", "van_der_pol_reference", "COMMON_TERMS"]
+
+#: The cost terms every one of the three programs has (the output-warp regulariser is
+#: reported separately; it is 0 for the first two).
+COMMON_TERMS = ("tracking", "effort", "time_warp")
+
+
+@dataclass
+class Fig2Config:
+    """Settings of the study (SI units; the reference is dimensionless, read as rad and rad/s).
+
+    Reference: Van der Pol (``x1' = x2``, ``x2' = mu (1 - x1^2) x2 - x1``, ``u = 0``) from
+    ``vdp_x0`` for ``duration`` seconds, sampled at ``reference_samples`` points: the
+    transient spirals out from near the origin onto the limit cycle (period ~6.7 s at mu = 1).
+
+    System: the driven pendulum ``theta'' = -(g/l) sin theta - b theta' + u/(m l^2)``,
+    output ``(theta, theta')``, started at the reference's initial output.  ``length``
+    2.4525 m gives a small-angle natural frequency ``sqrt(g/l) = 2 rad/s``, twice the
+    Van der Pol's ``1 rad/s``, so time warping has something to do.
+
+    Cost (5)/(34): ``Q`` on the output error, ``R_u`` per (N m)^2 s, ``R_v`` per s;
+    ``xi`` bounded to ``[v_min, v_max]``.  Output warp: ``cells`` x ``cells`` Kuhn grid on
+    the reference box grown by ``margin``, spring weight ``spring_weight`` (48), no
+    per-simplex (37) term (that term is ``p^p = 4`` per simplex at the identity, which
+    would put a constant offset into the cost comparison).
+    """
+
+    mu: float = 1.0
+    vdp_x0: tuple = (0.5, 0.0)
+    duration: float = 12.0
+    reference_samples: int = 601
+    length: float = 2.4525
+    mass: float = 1.0
+    damping: float = 0.1
+    gravity: float = 9.81
+    Q: float = 1.0
+    R_u: float = 1e-2
+    R_v: float = 1.0
+    v_min: float = 0.2
+    v_max: float = 5.0
+    num_knots: int = 121
+    cells: int = 4
+    margin: float = 0.1
+    spring_weight: float = 5.0
+    solver: str = "snopt"
+    max_iterations: int = 3000
+    tolerance: float = 1e-6
+    #: a cost must drop by at least this (relative) to count as "lowered": well above the
+    #: solver's 1e-6 optimality tolerance, so a tie is never read as an improvement.
+    min_relative_decrease: float = 1e-3
+
+    @classmethod
+    def quick(cls) -> "Fig2Config":
+        """Fewer knots (a test-sized run, a few seconds)."""
+        return cls(num_knots=61)
+
+
+def van_der_pol_reference(config: Fig2Config) -> Reference:
+    """The unforced Van der Pol output ``(x1, x2)`` on ``reference_samples`` times of ``[0, duration]``."""
+    vdp = VanDerPol(mu=config.mu)
+    times = np.linspace(0.0, config.duration, config.reference_samples)
+    zero = np.zeros(1)
+    sol = solve_ivp(lambda t, x: vdp.f(x, zero, t), (0.0, config.duration), np.asarray(config.vdp_x0, float),
+                    t_eval=times, rtol=1e-10, atol=1e-12, method="DOP853")
+    if not sol.success:
+        raise SolverError(f"fig2: Van der Pol simulation failed: {sol.message}")
+    return Reference(times=times, values=sol.y.T, name=f"Van der Pol (mu = {config.mu})")
+
+
+def _check(name: str, solution: TrackingSolution) -> TrackingSolution:
+    if not solution.success:
+        raise SolverError(f"fig2: the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
+    return solution
+
+
+def _common_cost(solution: TrackingSolution) -> float:
+    return float(sum(solution.cost_terms[k] for k in COMMON_TERMS))
+
+
+def _record(solution: TrackingSolution) -> dict:
+    record = solution.summary()
+    record["xi"] = float(solution.theta[0])
+    record["cost_without_output_regulariser"] = _common_cost(solution)
+    return record
+
+
+def run(config: Fig2Config, out) -> dict:
+    reference = van_der_pol_reference(config)
+    pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping, gravity=config.gravity)
+    x0 = reference.values[0].copy()
+
+    def problem(output_warp=None) -> TrackingProblem:
+        return TrackingProblem(
+            system=pendulum, reference=reference, x0=x0, Q=config.Q, R_u=config.R_u, R_v=config.R_v,
+            time_warp=LinearWarp(), output_warp=output_warp, num_knots=config.num_knots,
+            v_min=config.v_min, v_max=config.v_max,
+        )
+
+    options = dict(solver=config.solver, max_iterations=config.max_iterations, tolerance=config.tolerance)
+
+    # 1. No warp: xi = 1 exactly, by an equality constraint on the program's only time-warp parameter.
+    fixed = Transcription(problem())
+    fixed.prog.AddBoundingBoxConstraint(1.0, 1.0, fixed.theta)
+    no_warp = _check("no-warp", fixed.solve(**options))
+
+    # 2. Time warp only, warm-started at the no-warp solution.
+    time_only = _check("time-warp", Transcription(problem()).solve(
+        InitialGuess(x=no_warp.x, u=no_warp.u, theta=no_warp.theta), **options))
+
+    # 3. Time and output warp, jointly, warm-started at the time-warp solution and the identity warp.
+    warp = PiecewiseAffineWarp.covering(reference.values, config.cells, config.margin,
+                                        spring_weight=config.spring_weight)
+    joint_transcription = Transcription(problem(warp))
+    joint = _check("time-and-output-warp", joint_transcription.solve(
+        InitialGuess(x=time_only.x, u=time_only.u, theta=time_only.theta, c=warp.initial_parameters()), **options))
+    report = warp.bijectivity(joint.c)
+
+    costs = {"no_warp": no_warp.cost, "time_warp": time_only.cost, "time_and_output_warp": joint.cost}
+    lowered = 1.0 - config.min_relative_decrease
+    checks = {
+        "time warp lowers the cost": costs["time_warp"] <= lowered * costs["no_warp"],
+        "output warp lowers the cost further (regulariser included)": costs["time_and_output_warp"]
+        <= lowered * costs["time_warp"],
+        "output warp stays bijective": bool(report.bijective),
+    }
+
+    from workbench.plot_warp_studies import plot_fig2_plane, plot_fig2_signals  # matplotlib only when writing
+
+    with study_output_dir(out) as tmp:
+        plot_fig2_signals(tmp / "fig2_signals.png", reference, no_warp, time_only, joint)
+        plot_fig2_plane(tmp / "fig2_plane.png", warp, joint, no_warp, joint_transcription.r_bar)
+        np.savez_compressed(
+            tmp / "solutions.npz", tau=joint.tau, r_bar=joint_transcription.r_bar,
+            y_no_warp=no_warp.y, y_time_warp=time_only.y, y_time_and_output_warp=joint.y,
+            target_time_and_output_warp=joint.target, w_time_warp=time_only.w, w_time_and_output_warp=joint.w,
+            u_no_warp=no_warp.u, u_time_warp=time_only.u, u_time_and_output_warp=joint.u, c=joint.c,
+        )
+        summary = {
+            "cost_no_warp": costs["no_warp"],
+            "cost_time_warp": costs["time_warp"],
+            "cost_time_and_output_warp": costs["time_and_output_warp"],
+            "cost_note": ("each cost is its program's objective, trapezoid quadrature of (34): tracking + effort "
+                          "+ R_v (xi - 1)^2 T + output-warp regulariser (spring energy (48), 0 for the first two "
+                          "programs and at the identity warp); 'cost_without_output_regulariser' drops the last"),
+            "bijective": bool(report.bijective),
+            "bijectivity": report.as_dict(),
+            "xi_no_warp": float(no_warp.theta[0]),
+            "xi_time_warp": float(time_only.theta[0]),
+            "xi_time_and_output_warp": float(joint.theta[0]),
+            "solve_seconds": {"no_warp": no_warp.solve_seconds, "time_warp": time_only.solve_seconds,
+                              "time_and_output_warp": joint.solve_seconds},
+            "solutions": {"no_warp": _record(no_warp), "time_warp": _record(time_only),
+                          "time_and_output_warp": _record(joint)},
+            "output_warp": {"cells_per_axis": config.cells, "num_parameters": warp.num_parameters,
+                            "box_lower": warp.triangulation.lower, "box_upper": warp.triangulation.upper,
+                            "max_vertex_displacement": float(np.abs(joint.c - warp.initial_parameters()).max())},
+            "checks": checks,
+            "config": asdict(config),
+        }
+        write_json(tmp / "summary.json", summary)
+    failed = [name for name, ok in checks.items() if not ok]
+    if failed:
+        raise StudyError(f"fig2: checks failed: {', '.join(failed)} (see {out}/summary.json)")
+    return summary
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results/fig2")
+    parser.add_argument("--quick", action="store_true", help="a test-sized run (fewer knots)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
+    args = parser.parse_args(argv)
+    config = Fig2Config.quick() if args.quick else Fig2Config()
+    if args.solver:
+        config.solver = args.solver
+    try:
+        summary = run(config, args.out)
+    except WorkbenchError as error:
+        print(f"fig2: {error}", file=sys.stderr)
+        raise SystemExit(1) from error
+    for key in ("cost_no_warp", "cost_time_warp", "cost_time_and_output_warp", "bijective"):
+        print(f"{key}: {summary[key]}")
+    return summary
+
+
+if __name__ == "__main__":
+    main()

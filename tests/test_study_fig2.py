@@ -1,0 +1,63 @@
+"""The fig2 study (--quick): writes its figures and summary; each kind of warping lowers the cost; the warp stays bijective."""
+
+import json
+
+import pytest
+
+from studies.fig2 import COMMON_TERMS, Fig2Config, main
+
+#: "Lowers" means by more than the study's own min_relative_decrease (0.1 %), far above
+#: the solvers' 1e-6 optimality tolerance, so a tie cannot pass as an improvement.
+MIN_DECREASE = Fig2Config.min_relative_decrease
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fig2") / "run"
+    main(["--out", str(out), "--quick"])
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def test_writes_figures_and_keys(quick_run):
+    out, summary = quick_run
+    assert {"summary.json", "fig2_signals.png", "fig2_plane.png", "solutions.npz"} <= {p.name for p in out.iterdir()}
+    for key in ("cost_no_warp", "cost_time_warp", "cost_time_and_output_warp", "bijective", "bijectivity",
+                "xi_time_warp", "solve_seconds"):
+        assert key in summary
+    assert all(summary["checks"].values())
+
+
+def test_each_warping_lowers_the_cost(quick_run):
+    _, s = quick_run
+    assert s["cost_time_warp"] < (1 - MIN_DECREASE) * s["cost_no_warp"]
+    assert s["cost_time_and_output_warp"] < (1 - MIN_DECREASE) * s["cost_time_warp"]
+    # also on the footing without the output-warp regulariser (which is >= 0)
+    common = {k: v["cost_without_output_regulariser"] for k, v in s["solutions"].items()}
+    assert common["time_and_output_warp"] <= s["cost_time_and_output_warp"]
+    assert s["solutions"]["no_warp"]["cost_terms"]["output_warp"] == 0.0
+    assert set(COMMON_TERMS) < set(s["solutions"]["no_warp"]["cost_terms"])
+
+
+def test_no_warp_is_the_identity_and_warp_is_bijective(quick_run):
+    _, s = quick_run
+    # xi pinned by an equality constraint; the solver's feasibility tolerance is 1e-6
+    assert s["xi_no_warp"] == pytest.approx(1.0, abs=1e-6)
+    assert s["xi_time_warp"] != pytest.approx(1.0, abs=0.05)
+    assert s["bijective"] is True
+    assert s["bijectivity"]["num_flipped"] == 0 and s["bijectivity"]["num_collapsed"] == 0
+    assert s["bijectivity"]["min_volume_ratio"] > 0
+    for record in s["solutions"].values():
+        assert record["success"] and record["max_constraint_violation"] < 1e-5
+
+
+def test_solver_failure_exits_non_zero_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """An iteration limit of 1 cannot solve the no-warp problem: exit 1 with the message, no folder."""
+    import studies.fig2 as fig2
+
+    monkeypatch.setattr(fig2.Fig2Config, "quick", classmethod(lambda cls: cls(num_knots=21, max_iterations=1)))
+    out = tmp_path / "failed"
+    with pytest.raises(SystemExit) as info:
+        main(["--out", str(out), "--quick"])
+    assert info.value.code == 1
+    assert "did not solve" in capsys.readouterr().err
+    assert not out.exists()
