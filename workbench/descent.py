@@ -233,7 +233,8 @@ def descend(
                 continue
             z_trial = packing.pack(trial_point)
             predicted = float(g @ (z_trial - z))
-            if np.isfinite(trajectory.cost) and trajectory.cost <= cost + armijo * predicted and predicted < 0:
+            # Strict decrease too: near the optimum sigma * predicted falls below the rounding of J.
+            if predicted < 0 and trajectory.cost <= cost + armijo * predicted and trajectory.cost < cost:
                 accepted = (trial_point, trajectory, z_trial)
                 break
             trial_alpha *= shrink

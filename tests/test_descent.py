@@ -1,0 +1,125 @@
+"""Steepest descent on the costate gradient (workbench/descent.py): monotone, and it finds the transcription's optimum."""
+
+import numpy as np
+import pytest
+
+from workbench.costate import fonc_residual
+from workbench.descent import STATUSES, descend
+from workbench.errors import InputError
+from workbench.example_systems import DampedOscillator, SignalGenerator, VanDerPol
+from workbench.piecewise_affine_warp import PiecewiseAffineWarp
+from workbench.problem import TrackingProblem
+from workbench.reference import Reference
+from workbench.solution import InitialGuess, TrackingSolution
+from workbench.time_warps import LinearWarp, NonparametricWarp, PolynomialWarp
+from workbench.transcription import Transcription
+
+
+def ex21_problem(num_knots=41, R_v=0.01):
+    """Example 2.1: y = sin(t), r = sin(tau^2 / 2 pi), T = 2 pi (signal generator, nonparametric warp)."""
+    system = SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t))
+    reference = Reference.from_function(lambda t: np.sin(t**2 / (2 * np.pi)), 2 * np.pi, 201)
+    return TrackingProblem(system, reference, system.initial_state, Q=1.0, R_v=R_v, num_knots=num_knots)
+
+
+def ex22_problem(num_knots=41):
+    """Example 2.2: damped oscillator (6), r = cos(2 tau), linear warp (9), the averaged cost (7)."""
+    reference = Reference.from_function(lambda t: np.cos(2.0 * t), 4 * np.pi, 201)
+    return TrackingProblem(DampedOscillator(omega0=1.0, zeta=0.1), reference, np.zeros(2), Q=1.0, R_u=0.1,
+                           time_warp=LinearWarp(), num_knots=num_knots, effort="system_time_average")
+
+
+def assert_monotone(result):
+    """Armijo accepts a step only if it lowers the cost: the history is strictly decreasing."""
+    history = np.asarray(result.cost_history)
+    assert history.size == result.iterations + 1
+    assert np.all(np.diff(history) < 0)
+    assert len(result.time_history) == history.size and np.all(np.diff(result.time_history) >= 0)
+
+
+def test_descent_reaches_transcription_optimum_ex21():
+    """Same discrete problem, same optimum: cost within 1e-5 relative, warp within 1e-3."""
+    problem = ex21_problem()
+    reference = Transcription(problem).solve()
+    result = descend(problem, max_iterations=1000, tolerance=1e-6)
+    assert result.status == "converged", result.message
+    assert_monotone(result)
+    # At a gradient norm 1e-6 x initial the cost is within ~||g||^2 / curvature of the optimum
+    # (observed 3e-8 relative); SNOPT's own tolerance is 1e-6.  1e-5 leaves margin for both.
+    assert result.cost == pytest.approx(reference.cost, rel=1e-5)
+    # v is determined less sharply than J (flat directions near tau = 0 where v sits on v_min): observed 3e-4.
+    assert np.max(np.abs(result.v - reference.v)) < 1e-3
+    assert result.residual <= 1e-6
+
+
+def test_descent_reaches_transcription_optimum_ex22():
+    """Example 2.2: the optimal xi (about 2.29 for these numbers) and cost agree with the transcription."""
+    problem = ex22_problem()
+    reference = Transcription(problem).solve()
+    result = descend(problem, max_iterations=2000, tolerance=1e-6)
+    assert result.status == "converged", result.message
+    assert_monotone(result)
+    assert result.cost == pytest.approx(reference.cost, rel=1e-5)  # observed 8e-9
+    assert result.theta[0] == pytest.approx(reference.theta[0], rel=1e-4)  # observed 2e-5
+    assert result.theta[0] > 1.5  # a real warp, far from the identity start (xi = 1)
+
+
+def test_descent_is_monotone_with_pwa_output_warp_and_input_bounds():
+    """Projected steps: every accepted step lowers the cost, u stays within its bounds, the warp parameters move."""
+    reference = Reference.from_function(lambda t: np.stack([0.8 * np.sin(t), 0.8 * np.cos(t)], 1), 4.0, 81)
+    warp = PiecewiseAffineWarp.covering(reference.values, 2)
+    problem = TrackingProblem(VanDerPol(), reference, np.array([0.0, 0.8]), Q=1.0, R_u=0.05, R_v=0.1,
+                              output_warp=warp, num_knots=21, u_min=-0.5, u_max=0.5)
+    result = descend(problem, max_iterations=40)
+    assert result.status in STATUSES
+    assert_monotone(result)
+    assert result.cost < 0.5 * result.initial_cost
+    assert np.all(result.u <= 0.5) and np.all(result.u >= -0.5)
+    assert np.any(np.abs(result.u) == 0.5)  # the bounds were reached, so the projection was exercised
+    assert np.max(np.abs(result.c - warp.initial_parameters())) > 1e-3
+    assert np.all(result.v >= problem.v_min)
+
+
+def test_result_as_tracking_solution_and_fonc_residual_agree():
+    """The descent's own residual is fonc_residual from the same (default) initial guess."""
+    problem = ex21_problem(num_knots=21)
+    result = descend(problem, max_iterations=30)
+    solution = result.as_tracking_solution(problem)
+    assert isinstance(solution, TrackingSolution) and solution.solver == "descent"
+    assert solution.fonc_residual == pytest.approx(fonc_residual(problem, result), rel=1e-10)
+    assert solution.max_constraint_violation == 0.0
+    assert solution.cost == pytest.approx(Transcription(problem).cost_terms(result.x, result.u, result.theta, None)["tracking"]
+                                          + result.cost_terms["time_warp"], rel=1e-12)
+    assert set(result.summary()) >= {"status", "iterations", "cost", "fonc_residual", "solve_seconds"}
+
+
+def test_polynomial_warp_steps_stay_feasible():
+    """B theta >= v_min is not a box for a polynomial warp: rejected trials keep every iterate feasible.
+
+    Example 2.1's optimum w = tau^2 / 2 pi is out of reach (v(0) = 0 < v_min); the constrained optimum
+    has v(0) = xi_1 = v_min, and descent, approaching it along the constraint, matches the transcription.
+    """
+    reference = Reference.from_function(lambda t: np.sin(t**2 / (2 * np.pi)), 2 * np.pi, 201)
+    system = SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t))
+    problem = TrackingProblem(system, reference, system.initial_state, Q=1.0, R_v=0.01, num_knots=31,
+                              time_warp=PolynomialWarp(2), v_min=0.05)
+    result = descend(problem, max_iterations=400)
+    assert_monotone(result)
+    assert np.all(result.v >= problem.v_min - 1e-12)
+    optimum = Transcription(problem).solve()
+    # Observed 1e-6 relative (descent stalls on the constraint, whose gradient is not projected out).
+    assert result.cost == pytest.approx(optimum.cost, rel=1e-4)
+    assert result.theta == pytest.approx(optimum.theta, abs=1e-3)
+
+
+def test_stopping_rules_and_bad_arguments():
+    problem = ex21_problem(num_knots=21)
+    assert descend(problem, max_iterations=3).status == "max_iterations"
+    assert descend(problem, max_iterations=0).iterations == 0
+    assert descend(problem, max_iterations=10_000, time_limit=0.0).status == "time_limit"
+    start = descend(problem, guess=InitialGuess(v=np.full(21, 2.0)), max_iterations=0)
+    assert start.initial_cost == pytest.approx(start.cost)
+    with pytest.raises(InputError, match="armijo"):
+        descend(problem, armijo=1.5)
+    with pytest.raises(InputError, match="step_rule"):
+        descend(problem, step_rule="newton")
