@@ -207,17 +207,17 @@ class CostateSolver:
             for _ in range(NEWTON_MAX_ITERATIONS):
                 fz, fxz, fuz, ftz = _jacobians(system, z, u[k + 1], t[k + 1], n, m)
                 residual = z - known - a * fz
-                if not np.all(np.isfinite(residual)):
-                    raise SolverError(f"forward pass of {system.name}: non-finite state at knot {k + 1}")
-                scale = 1.0 + np.max(np.abs(z))
-                if np.max(np.abs(residual)) <= NEWTON_RTOL * scale:
+                error = abs(residual).max()
+                if error <= NEWTON_RTOL * (1.0 + abs(z).max()):
                     break
+                if not error < np.inf:  # NaN or inf: a diverged trial step
+                    raise SolverError(f"forward pass of {system.name}: non-finite state at knot {k + 1}")
                 step = np.linalg.solve(eye - a * fxz, residual)
                 z = z - step
             else:
                 raise SolverError(
                     f"forward pass of {system.name}: Newton on the trapezoid stage did not converge at knot {k + 1} "
-                    f"(residual {np.max(np.abs(residual)):.3g}); the step h v f_x is too stiff"
+                    f"(residual {error:.3g}); the step h v f_x is too stiff"
                 )
             x[k + 1], f[k + 1], f_x[k + 1], f_u[k + 1], f_t[k + 1] = z, fz, fxz, fuz, ftz
         y, h_x = self._outputs(x)
