@@ -224,3 +224,12 @@ def test_bad_points_are_rejected_with_named_fields():
         solver.simulate(Point(np.zeros((11, 0)), np.ones(11), np.ones(6)))
     with pytest.raises(InputError, match="PolynomialWarp"):
         polynomial_gradient_via_nu(problem, solver.gradient(initial_point(problem)))
+
+
+def test_nonparametric_theta_gradient_is_w_times_dH_dv():
+    """For v free on the knots, dJ/dv_j = w_j dH/dv(tau_j) of (13), mu included (time-varying system)."""
+    reference = Reference.from_function(lambda t: 0.5 * np.sin(1.3 * t), 4.0, 101)
+    problem = TrackingProblem(forced_pendulum(), reference, np.array([0.2, 0.0]), Q=2.0, R_u=0.1, R_v=0.3, num_knots=25)
+    grad = CostateSolver(problem).gradient(perturbed_point(problem, np.random.default_rng(9)))
+    np.testing.assert_allclose(grad.grad_theta, problem.quadrature_weights * grad.H_v, rtol=1e-12, atol=1e-15)
+    assert np.max(np.abs(grad.mu)) > 1e-3
