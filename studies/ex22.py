@@ -1,0 +1,236 @@
+"""Example 2.2: the damped oscillator (6) with a linear time warp ``w = xi tau`` tracking ``cos(omega_r tau)``.
+
+The cost is the paper's (7) (``TrackingProblem(effort="system_time_average")``):
+tracking error averaged over reference time, effort averaged over system time.
+In steady state, with ``y o w = a cos(omega_r tau)``, it reduces to (11)::
+
+    C(a, xi) = Q/2 (a - 1)^2 + R_u/2 a^2 g(omega_r / xi),
+    g(w) = |h(i w)|^-2 = (omega0^2 - w^2)^2 + 4 zeta^2 omega0^2 w^2.
+
+Minimising over ``a`` first, ``a* = Q / (Q + R_u g)`` and ``C* = (Q R_u / 2) g / (Q + R_u g)``,
+which increases with ``g``; so the joint optimum over ``(a, xi)`` minimises ``g``, at
+``w^2 = omega0^2 (1 - 2 zeta^2)`` (``zeta < 1/sqrt 2``)::
+
+    xi* = omega_r / (omega0 sqrt(1 - 2 zeta^2))          (derived here)
+
+whereas the paper prints ``omega_r / (omega0 sqrt(1 - zeta^2))`` (the damped natural
+frequency, not the peak of ``|h|``).
+
+The transcription's trapezoidal collocation with knot spacing ``h`` is the bilinear
+(Tustin) transform: at reference frequency ``omega_r`` the discrete system responds as
+the continuous one at ``(2/h) tan(omega_r h / 2)``.  The trapezoid sums of the sampled
+squared sinusoids over whole periods are exact, so the transcription's own optimum is::
+
+    xi*_h = xi* tan(omega_r h / 2) / (omega_r h / 2)     (-> xi* as h -> 0)
+
+which is reported next to the continuous closed forms.  The horizon is a whole number
+of reference periods, so the steady state dominates; the free input removes the
+initial transient at a cost that vanishes like 1/T.
+
+Solver: SNOPT.  One parameter ``xi`` couples every collocation defect; on this
+problem SNOPT converges in ~25 major iterations (3 s at 401 knots) while IPOPT took
+913 iterations (69 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from workbench.errors import InputError, StudyError
+from workbench.example_systems import DampedOscillator
+from workbench.problem import TrackingProblem
+from workbench.reference import Reference
+from workbench.solution import InitialGuess
+from workbench.study_output import study_output_dir, write_json
+from workbench.time_warps import LinearWarp
+from workbench.transcription import Transcription
+
+__all__ = [
+    "Ex22Config",
+    "xi_closed_form_paper",
+    "xi_closed_form_derived",
+    "xi_closed_form_trapezoid",
+    "steady_state_cost",
+    "run",
+    "main",
+]
+
+
+def _check_underdamped(zeta: float) -> None:
+    if not 0.0 <= zeta < 1.0 / math.sqrt(2.0):
+        raise InputError(f"zeta = {zeta}: the closed form needs 0 <= zeta < 1/sqrt(2) (|h| has a peak)")
+
+
+def xi_closed_form_paper(zeta: float, omega0: float, omega_r: float) -> float:
+    """The paper's ``xi* = omega_r / (omega0 sqrt(1 - zeta^2))`` (text after eq. 11)."""
+    return omega_r / (omega0 * math.sqrt(1.0 - zeta**2))
+
+
+def xi_closed_form_derived(zeta: float, omega0: float, omega_r: float) -> float:
+    """The maximiser of ``|h(i omega_r / xi)|``: ``xi* = omega_r / (omega0 sqrt(1 - 2 zeta^2))``."""
+    _check_underdamped(zeta)
+    return omega_r / (omega0 * math.sqrt(1.0 - 2.0 * zeta**2))
+
+
+def xi_closed_form_trapezoid(zeta: float, omega0: float, omega_r: float, h: float) -> float:
+    """The optimum of the trapezoid-collocated problem with knot spacing ``h`` [s]: ``xi* tan(omega_r h/2)/(omega_r h/2)``."""
+    half = omega_r * h / 2.0
+    return xi_closed_form_derived(zeta, omega0, omega_r) * math.tan(half) / half
+
+
+def steady_state_cost(xi: float, zeta: float, omega0: float, omega_r: float, Q: float, R_u: float) -> float:
+    """``min_a C(a, xi)`` of (11) = ``(Q R_u / 2) g / (Q + R_u g)``, ``g = |h(i omega_r/xi)|^-2``."""
+    w = omega_r / xi
+    g = (omega0**2 - w**2) ** 2 + 4.0 * zeta**2 * omega0**2 * w**2
+    return 0.5 * Q * R_u * g / (Q + R_u * g)
+
+
+@dataclass
+class Ex22Config:
+    """Settings of the sweep.
+
+    Fields:
+        zetas: damping ratios (dimensionless), each < 1/sqrt 2.
+        omega_rs: reference frequencies [rad/s].
+        omega0: natural frequency [rad/s].
+        periods: horizon T in reference periods 2 pi / omega_r.
+        knots_per_period: knot intervals per reference period (sets h = 2 pi / (omega_r * this)).
+        Q, R_u: weights of (7).
+        x0: initial state (position [m], velocity [m/s]).
+        solver, tolerance, max_iterations: see ``Transcription.solve``.
+        horizon_periods: horizons (in periods) for the horizon-convergence check at the
+            largest zeta and the first omega_r (empty: skip).
+    """
+
+    zetas: Sequence[float] = (0.1, 0.3, 0.5)
+    omega_rs: Sequence[float] = (0.5, 1.0, 2.0)
+    omega0: float = 1.0
+    periods: int = 20
+    knots_per_period: int = 20
+    Q: float = 1.0
+    R_u: float = 1.0
+    x0: Sequence[float] = (1.0, 0.0)
+    solver: str = "snopt"
+    tolerance: float = 1e-8
+    max_iterations: int = 500
+    horizon_periods: Sequence[int] = (10, 20, 40)
+
+    @classmethod
+    def quick(cls) -> "Ex22Config":
+        """One zeta (0.3) and two frequencies, a short coarse horizon: a few seconds."""
+        return cls(zetas=(0.3,), omega_rs=(1.0, 2.0), periods=10, knots_per_period=20, horizon_periods=())
+
+
+def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional[int] = None) -> dict:
+    """Solve (7) for one ``(zeta, omega_r)``; raise :class:`StudyError` if the solver fails."""
+    periods = config.periods if periods is None else int(periods)
+    T = periods * 2.0 * math.pi / omega_r
+    N = periods * config.knots_per_period + 1
+    # The reference is sampled 8x finer than the knots so that its linear interpolation is exact to ~1e-4.
+    reference = Reference.from_function(lambda tau: np.cos(omega_r * tau), T, 8 * (N - 1) + 1, name="cos(omega_r tau)")
+    problem = TrackingProblem(
+        system=DampedOscillator(omega0=config.omega0, zeta=zeta), reference=reference, x0=np.asarray(config.x0, float),
+        Q=config.Q, R_u=config.R_u, time_warp=LinearWarp(), num_knots=N, effort="system_time_average",
+    )
+    transcription = Transcription(problem)
+    solution = transcription.solve(
+        InitialGuess(theta=np.array([omega_r / config.omega0])), solver=config.solver,
+        tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False,
+    )
+    if not solution.success:
+        raise StudyError(f"ex22: {config.solver} failed for zeta={zeta}, omega_r={omega_r}: "
+                         f"{solution.status}: {solution.message}")
+    xi = float(solution.theta[0])
+    h = T / (N - 1)
+    return {
+        "zeta": zeta,
+        "omega0": config.omega0,
+        "omega_r": omega_r,
+        "xi": xi,
+        "xi_closed_form_paper": xi_closed_form_paper(zeta, config.omega0, omega_r),
+        "xi_closed_form_derived": xi_closed_form_derived(zeta, config.omega0, omega_r),
+        "xi_closed_form_trapezoid": xi_closed_form_trapezoid(zeta, config.omega0, omega_r, h),
+        "cost": solution.cost,
+        "steady_state_cost_at_xi": steady_state_cost(xi, zeta, config.omega0, omega_r, config.Q, config.R_u),
+        "periods": periods,
+        "num_knots": N,
+        "horizon_seconds": T,
+        "iterations": solution.iterations,
+        "solve_seconds": solution.solve_seconds,
+        "build_seconds": transcription.build_seconds,
+        "max_constraint_violation": solution.max_constraint_violation,
+    }
+
+
+def run(config: Ex22Config, progress=print) -> dict:
+    """Every ``(zeta, omega_r)`` of the sweep, and the relative errors against each closed form."""
+    for zeta in config.zetas:
+        _check_underdamped(zeta)
+    rows = []
+    start = time.perf_counter()
+    for zeta in config.zetas:
+        for omega_r in config.omega_rs:
+            row = solve_one(config, float(zeta), float(omega_r))
+            for key in ("paper", "derived", "trapezoid"):
+                row[f"relative_error_{key}"] = row["xi"] / row[f"xi_closed_form_{key}"] - 1.0
+            rows.append(row)
+            if progress:
+                progress(f"zeta={zeta:.2f} omega_r={omega_r:.2f}: xi={row['xi']:.5f} derived={row['xi_closed_form_derived']:.5f} "
+                         f"(h-corrected {row['xi_closed_form_trapezoid']:.5f}) paper={row['xi_closed_form_paper']:.5f} "
+                         f"[{row['solve_seconds']:.1f} s, {row['iterations']} it]")
+    horizon_rows = []
+    for periods in config.horizon_periods:
+        row = solve_one(config, float(max(config.zetas)), float(config.omega_rs[0]), periods)
+        row["relative_error_trapezoid"] = row["xi"] / row["xi_closed_form_trapezoid"] - 1.0
+        horizon_rows.append(row)
+        if progress:
+            progress(f"horizon {periods} periods: xi={row['xi']:.5f}, relative error vs h-corrected "
+                     f"{row['relative_error_trapezoid']:.2e}")
+    worst = {key: max(abs(r[f"relative_error_{key}"]) for r in rows) for key in ("paper", "derived", "trapezoid")}
+    return {
+        "config": asdict(config),
+        "rows": rows,
+        "horizon_rows": horizon_rows,
+        "max_relative_error_paper": worst["paper"],
+        "max_relative_error_derived": worst["derived"],
+        "max_relative_error_trapezoid": worst["trapezoid"],
+        "matches": "derived" if worst["derived"] < worst["paper"] else "paper",
+        "solve_seconds": sum(r["solve_seconds"] for r in rows),
+        "wall_seconds": time.perf_counter() - start,
+    }
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="output folder (summary.json, ex22_xi.png)")
+    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
+    args = parser.parse_args(argv)
+    config = Ex22Config.quick() if args.quick else Ex22Config()
+    if args.solver:
+        config.solver = args.solver
+    try:
+        summary = run(config)
+    except (StudyError, InputError) as error:
+        print(f"ex22 failed: {error}", file=sys.stderr)
+        return 1
+    from workbench.plot_core import plot_ex22
+
+    with study_output_dir(args.out) as folder:
+        plot_ex22(summary["rows"], folder / "ex22_xi.png")
+        write_json(folder / "summary.json", summary)
+    print(f"ex22: numbers match the {summary['matches']} closed form; max relative error derived "
+          f"{summary['max_relative_error_derived']:.2e} (h-corrected {summary['max_relative_error_trapezoid']:.2e}), "
+          f"paper {summary['max_relative_error_paper']:.2e}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,148 @@
+"""Example 2.4: the nonparametric time warp against uniform linear b-spline warps of K samples.
+
+The problem (shared with ``benchmarks/core.py`` through :func:`make_problem`): the
+damped oscillator (6) (``omega0 = 1 rad/s``, ``zeta = 0.3``) from rest, with a weak
+actuator ``|u| <= 1``, tracks a chirp ``r(tau) = sin(omega_a tau + (omega_b - omega_a) tau^2 / (2 T))``
+whose frequency rises from 0.6 to 2 rad/s over ``T = 20 s``, under the cost (5) with
+``Q = 1``, ``R_u = 0.1``, ``R_v = 0.5``.  Above resonance the oscillator cannot follow at
+full amplitude, so re-timing the reference (``v = w' > 1``: the system runs faster
+through reference time, seeing lower frequencies) pays.
+
+The b-spline warp (33) with K samples restricts ``v`` to a K-dimensional subspace, so
+its optimum cannot beat the nonparametric one (up to quadrature: with breakpoints off
+the knots the b-spline's ``w`` is integrated exactly, the nonparametric one by the
+trapezoid rule).  The spaces for K = 4, 8, 16, 32 are not nested (their breakpoints
+``T i/(K-1)`` do not refine each other), so monotonicity in K is expected, not implied.
+
+Solver: IPOPT (the nonparametric problem has one ``v`` per knot; IPOPT's cost per
+iteration grows more slowly with N than SNOPT's, see ``benchmarks/core.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import asdict, dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from workbench.errors import InputError, StudyError
+from workbench.example_systems import DampedOscillator
+from workbench.problem import TrackingProblem
+from workbench.reference import Reference
+from workbench.study_output import study_output_dir, write_json
+from workbench.time_warps import BSplineWarp, NonparametricWarp, TimeWarp
+from workbench.transcription import Transcription
+
+__all__ = ["Ex24Config", "make_problem", "run", "main"]
+
+
+@dataclass
+class Ex24Config:
+    """Settings.
+
+    Fields:
+        Ks: b-spline sample counts.
+        num_knots: N collocation knots on [0, T].
+        duration: T [s]; omega_a, omega_b: chirp start/end frequency [rad/s].
+        omega0 [rad/s], zeta: the oscillator (6).
+        Q, R_u, R_v: weights of (5); u_bound: |u| <= u_bound [N]; v_max: upper bound on v.
+        solver, tolerance, max_iterations: see ``Transcription.solve``.
+    """
+
+    Ks: Sequence[int] = (4, 8, 16, 32)
+    num_knots: int = 201
+    duration: float = 20.0
+    omega_a: float = 0.6
+    omega_b: float = 2.0
+    omega0: float = 1.0
+    zeta: float = 0.3
+    Q: float = 1.0
+    R_u: float = 0.1
+    R_v: float = 0.5
+    u_bound: float = 1.0
+    v_max: float = 3.0
+    solver: str = "ipopt"
+    tolerance: float = 1e-7
+    max_iterations: int = 1000
+
+    @classmethod
+    def quick(cls) -> "Ex24Config":
+        return cls(num_knots=101)
+
+
+def make_problem(config: Ex24Config, time_warp: TimeWarp, num_knots: Optional[int] = None) -> TrackingProblem:
+    """Example 2.4's tracking problem with ``time_warp`` on ``num_knots`` knots (default ``config.num_knots``)."""
+    if not (config.duration > 0 and config.omega_a > 0 and config.omega_b > 0):
+        raise InputError("ex24: duration, omega_a and omega_b must be > 0")
+    T, a, b = config.duration, config.omega_a, config.omega_b
+    # The reference is sampled at 10 points per chirp period at its highest frequency, or finer.
+    samples = max(2001, int(10 * b * T))
+    reference = Reference.from_function(lambda tau: np.sin(a * tau + (b - a) * tau**2 / (2 * T)), T, samples, name="chirp")
+    return TrackingProblem(
+        system=DampedOscillator(omega0=config.omega0, zeta=config.zeta), reference=reference, x0=np.zeros(2),
+        Q=config.Q, R_u=config.R_u, R_v=config.R_v, time_warp=time_warp,
+        num_knots=config.num_knots if num_knots is None else num_knots,
+        u_min=-config.u_bound, u_max=config.u_bound, v_max=config.v_max,
+    )
+
+
+def _solve(config: Ex24Config, warp: TimeWarp, label: str):
+    solution = Transcription(make_problem(config, warp)).solve(
+        solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False)
+    if not solution.success:
+        raise StudyError(f"ex24: {config.solver} failed for the {label} warp: {solution.status}: {solution.message}")
+    return solution
+
+
+def run(config: Ex24Config, progress=print) -> dict:
+    nonparametric = _solve(config, NonparametricWarp(), "nonparametric")
+    if progress:
+        progress(f"nonparametric: cost {nonparametric.cost:.6f} [{nonparametric.solve_seconds:.1f} s]")
+    rows = []
+    for K in config.Ks:
+        solution = _solve(config, BSplineWarp(int(K)), f"b-spline K={K}")
+        rows.append({
+            "K": int(K), "cost": solution.cost, "solve_seconds": solution.solve_seconds,
+            "iterations": solution.iterations, "cost_terms": solution.cost_terms,
+            "v_min": float(solution.v.min()), "v_max": float(solution.v.max()),
+        })
+        if progress:
+            progress(f"K={K}: cost {solution.cost:.6f} [{solution.solve_seconds:.1f} s]")
+    return {
+        "config": asdict(config),
+        "rows": rows,
+        "nonparametric_cost": nonparametric.cost,
+        "nonparametric": nonparametric.summary(),
+        "nonparametric_v": nonparametric.v.tolist(),
+        "tau": nonparametric.tau.tolist(),
+        "identity_warp_cost": nonparametric.initial_cost,
+        "solve_seconds": nonparametric.solve_seconds + sum(r["solve_seconds"] for r in rows),
+    }
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="output folder (summary.json, ex24_cost.png)")
+    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
+    args = parser.parse_args(argv)
+    config = Ex24Config.quick() if args.quick else Ex24Config()
+    if args.solver:
+        config.solver = args.solver
+    try:
+        summary = run(config)
+    except (StudyError, InputError) as error:
+        print(f"ex24 failed: {error}", file=sys.stderr)
+        return 1
+    from workbench.plot_core import plot_ex24
+
+    with study_output_dir(args.out) as folder:
+        plot_ex24(summary["rows"], summary["nonparametric_cost"], folder / "ex24_cost.png")
+        write_json(folder / "summary.json", summary)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

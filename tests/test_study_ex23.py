@@ -1,0 +1,52 @@
+"""Example 2.3 study: the warped signal generator and discrete DTW align two signals alike."""
+
+import json
+
+import numpy as np
+import pytest
+
+from studies import ex23
+
+# DTW's staircase path departs from the true distortion by ~2 samples (measured 2.0 at 100 samples),
+# so the two alignments can disagree by about that much; 3 samples leaves room for the noise.
+DISAGREEMENT_TOLERANCE_SAMPLES = 3.0
+# The continuous warp recovers the true distortion phi to within a sample (measured 0.66).
+TRUTH_TOLERANCE_SAMPLES = 1.0
+
+
+def test_dtw_integral_cost_by_hand():
+    y = np.array([0.0, 1.0, 2.0])
+    r = np.array([0.0, 2.0, 2.0])
+    path = np.array([[0, 0], [1, 1], [2, 1], [2, 2]])
+    weights = np.array([0.5, 1.0, 0.5])
+    # j=1 holds two pairs, (1-2)^2 and (2-2)^2, sharing weight 1: 0.5*1 + 0.5*0.
+    assert ex23.dtw_integral_cost(y, r, path, weights) == pytest.approx(0.5)
+
+
+def test_alignment_disagreement_is_distance_to_matched_interval():
+    path = np.array([[0, 0], [1, 1], [2, 1], [3, 2]])
+    indices = np.array([0.0, 2.5, 1.0])
+    assert ex23.alignment_disagreement(path, indices).tolist() == [0.0, 0.5, 2.0]
+
+
+def test_bad_distortion_is_rejected():
+    with pytest.raises(ex23.InputError, match="beta"):
+        ex23.make_signals(ex23.Ex23Config(beta=1.2))
+
+
+def test_quick_study_alignments_agree(tmp_path):
+    out = tmp_path / "run"
+    assert ex23.main(["--quick", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert (out / "ex23_alignment.png").stat().st_size > 0
+    N = summary["config"]["samples"]
+    assert len(summary["warp_alignment_indices"]) == N
+    path = np.array(summary["dtw_alignment"])
+    assert path[0].tolist() == [0, 0] and path[-1].tolist() == [N - 1, N - 1]
+    assert summary["max_alignment_disagreement_samples"] <= DISAGREEMENT_TOLERANCE_SAMPLES
+    assert summary["max_warp_error_vs_truth_samples"] <= TRUTH_TOLERANCE_SAMPLES
+    # Both distances are integrals of squared error over reference time; a good alignment leaves
+    # no more than the noise (the warp may absorb some of it, hence below, not equal).
+    assert 0 < summary["warp_tracking_cost"] <= summary["noise_energy"]
+    assert summary["dtw_cost_integral"] > 0
+    assert summary["dtw_cost_path_sum"] == pytest.approx(summary["dtw_distance"] ** 2 * summary["dt_seconds"])
