@@ -25,7 +25,9 @@ squared sinusoids over whole periods are exact, so the transcription's own optim
 
 which is reported next to the continuous closed forms.  The horizon is a whole number
 of reference periods, so the steady state dominates; the free input removes the
-initial transient at a cost that vanishes like 1/T.
+initial transient (and relaxes at the free end) at a cost bounded in T, which shifts the
+optimal xi by O(1/T): measured -5.8e-3 relative at zeta = 0.5 over 20 periods, halving
+with each doubling of T (``horizon_rows``); 1e-4 at zeta = 0.3.
 
 Solver: SNOPT.  One parameter ``xi`` couples every collocation defect; on this
 problem SNOPT converges in ~25 major iterations (3 s at 401 knots) while IPOPT took

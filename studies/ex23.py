@@ -49,9 +49,8 @@ from workbench.errors import InputError, StudyError
 from workbench.example_systems import SignalGenerator
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
-from workbench.transcription import Transcription
-
 from workbench.study_output import study_output_dir, write_json
+from workbench.transcription import Transcription
 
 __all__ = ["Ex23Config", "make_signals", "dtw_alignment", "dtw_integral_cost", "alignment_disagreement", "run", "main"]
 
@@ -180,7 +179,8 @@ def run(config: Ex23Config) -> tuple[dict, dict]:
         "solve_seconds": solution.solve_seconds,
         "dtw_seconds": dtw_seconds,
     }
-    arrays = {"cost_matrix": (y[:, None] - r[None, :]) ** 2, "path": path, "warp_indices": warp_indices}
+    arrays = {"cost_matrix": (y[:, None] - r[None, :]) ** 2, "path": path, "warp_indices": warp_indices,
+              "truth_indices": truth_indices}
     return summary, arrays
 
 
@@ -201,7 +201,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from workbench.plot_core import plot_ex23
 
     with study_output_dir(args.out) as folder:
-        plot_ex23(arrays["cost_matrix"], arrays["path"], arrays["warp_indices"], folder / "ex23_alignment.png")
+        plot_ex23(arrays["cost_matrix"], arrays["path"], arrays["warp_indices"], folder / "ex23_alignment.png",
+                  truth_indices=arrays["truth_indices"])
         write_json(folder / "summary.json", summary)
     print(f"ex23: warped tracking cost {summary['warp_tracking_cost']:.4g}, DTW (same scale) "
           f"{summary['dtw_cost_integral']:.4g}; max alignment disagreement "

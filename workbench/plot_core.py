@@ -46,7 +46,7 @@ def plot_ex22(rows: Sequence[dict], path) -> Path:
     left.set_xlabel(r"$\omega_r$ [rad/s]")
     left.set_ylabel(r"optimal $\xi$")
     left.set_title(r"Example 2.2: optimal linear warp $w = \xi\tau$")
-    left.legend(fontsize=7, ncol=len(zetas))
+    left.legend(fontsize=7, ncol=len(zetas), loc="upper center", bbox_to_anchor=(0.5, -0.15))
     left.grid(alpha=0.3)
 
     z = np.linspace(0.0, 0.6, 200)
@@ -63,23 +63,36 @@ def plot_ex22(rows: Sequence[dict], path) -> Path:
 
 
 def plot_ex23(cost_matrix: np.ndarray, dtw_path: Sequence[Sequence[int]], warp_indices: np.ndarray, path,
-              extent: Optional[Sequence[float]] = None) -> Path:
-    """Both alignments over the pairwise squared-difference matrix ``C[i, j] = (y_i - r_j)^2``.
+              truth_indices: Optional[np.ndarray] = None) -> Path:
+    """Left: both alignments over the pairwise squared-difference matrix ``C[i, j] = (y_i - r_j)^2``.
+    Right: the same alignments minus the identity (``i - j``), where their disagreement is visible.
 
     ``dtw_path``: (L, 2) index pairs (i into y, j into r); ``warp_indices``: (N_r,) ``w(tau_j)/dt``,
-    the continuous warp as a fractional index into y at each reference sample j.
+    the continuous warp as a fractional index into y at each reference sample j; ``truth_indices``:
+    optional (N_r,) true distortion ``phi(tau_j)/dt``.
     """
     dtw_path = np.asarray(dtw_path)
-    fig, ax = plt.subplots(figsize=(6.2, 5.6))
+    j = np.arange(len(warp_indices))
+    fig, (ax, right) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1.15, 1]})
     image = ax.imshow(cost_matrix, origin="lower", aspect="auto", cmap="viridis",
                       norm=matplotlib.colors.PowerNorm(0.4))
     fig.colorbar(image, ax=ax, label=r"$(y_i - r_j)^2$")
     ax.plot(dtw_path[:, 1], dtw_path[:, 0], "-", color="w", lw=2.5, label="DTW path (dtaidistance)")
-    ax.plot(np.arange(len(warp_indices)), warp_indices, "--", color="C3", lw=1.8, label=r"signal generator $w(\tau)/\Delta t$")
+    ax.plot(j, warp_indices, "--", color="C3", lw=1.8, label=r"signal generator $w(\tau)/\Delta t$")
     ax.set_xlabel("reference sample j")
     ax.set_ylabel("signal sample i")
     ax.set_title("Example 2.3: DTW vs the warped signal generator")
     ax.legend(loc="upper left", fontsize=8)
+
+    right.plot(dtw_path[:, 1], dtw_path[:, 0] - dtw_path[:, 1], "-", color="k", lw=1.5, label="DTW path")
+    right.plot(j, warp_indices - j, "--", color="C3", lw=1.8, label=r"signal generator $w(\tau)/\Delta t$")
+    if truth_indices is not None:
+        right.plot(j, np.asarray(truth_indices) - j, ":", color="C0", lw=1.5, label=r"true distortion $\varphi(\tau)/\Delta t$")
+    right.set_xlabel("reference sample j")
+    right.set_ylabel("i - j [samples]")
+    right.set_title("alignment minus identity")
+    right.grid(alpha=0.3)
+    right.legend(fontsize=8)
     return _save(fig, path)
 
 
