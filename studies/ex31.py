@@ -1,0 +1,220 @@
+"""Study: affine output-warp recovery (paper section 3.1): find a known map ``s_true(r) = M_true r + z_true``.
+
+The system is the driven pendulum under a *known* constant torque ``u0`` (``u_min =
+u_max = u0``) with the time warp pinned to the identity (``xi = 1``, an equality
+constraint on the linear warp), so its output ``y`` is fixed by ``x0`` and the
+dynamics: the only freedom left is the affine warp ``c = (M, z)`` (36).  The
+reference is the pendulum's own output mapped by ``s_true^-1``::
+
+    r_bar(tau) = M_true^-1 (y_ode(tau) - z_true),
+
+with ``y_ode`` from an accurate ODE solve (DOP853, rtol 1e-11), so the warp that
+makes the reference match the output is exactly ``s_true``.  With tiny ``alpha``,
+``beta``, ``gamma`` (37) the program recovers ``(M_true, z_true)``; what is left is
+the transcription's trapezoid error in ``y`` (O(h^2)), which ``num_knots`` controls.
+
+A contrast run frees the input (``R_u`` small): then the pendulum can bend its output
+towards a different, cheaper-to-regularise warp and the map is no longer identified
+(reported as ``free_input_max_abs_M_error``, not checked).
+
+``python -m studies.ex31 --out results/ex31`` writes ``summary.json``
+(``max_abs_M_error``, ``max_abs_z_error``, the recovered and true ``M``, ``z``, the
+discretisation error of ``y``), ``ex31_recovery.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from workbench.affine_warp import AffineWarp
+from workbench.errors import SolverError, StudyError, WorkbenchError
+from workbench.example_systems import DrivenPendulum
+from workbench.problem import TrackingProblem
+from workbench.reference import Reference
+from workbench.solution import InitialGuess, TrackingSolution
+from workbench.study_output import study_output_dir, write_json
+from workbench.time_warps import LinearWarp
+from workbench.transcription import Transcription
+
+__all__ = ["Ex31Config", "run", "main", "true_map", "pendulum_output"]
+
+
+@dataclass
+class Ex31Config:
+    """Settings (SI units).
+
+    System: ``DrivenPendulum(length, mass, damping)`` from ``x0`` (rad, rad/s) under the
+    constant torque ``u0`` [N m] for ``duration`` s; ``length`` 4 m (natural frequency
+    ~1.57 rad/s) keeps the trapezoid error of ``num_knots`` knots small.
+    True map: rotation by ``angle`` rad, then axis scales ``scale`` (``M_true = R(angle)
+    diag(scale)``), shift ``shift``.  Regulariser (37): ``alpha``, ``beta``, ``gamma``.
+    """
+
+    length: float = 4.0
+    mass: float = 1.0
+    damping: float = 0.2
+    u0: float = 0.5
+    x0: tuple = (1.0, 0.0)
+    duration: float = 6.0
+    angle: float = 0.4
+    scale: tuple = (1.3, 0.8)
+    shift: tuple = (0.3, -0.5)
+    alpha: float = 1e-8
+    beta: float = 1e-8
+    gamma: float = 1e-8
+    num_knots: int = 801
+    solver: str = "snopt"
+    tolerance: float = 1e-10
+    max_iterations: int = 3000
+    #: the issue's bar for both errors
+    target_error: float = 1e-3
+    contrast_R_u: float = 1e-4
+    contrast: bool = True
+    #: the free-input problem is nearly degenerate (that is the point), so it gets a
+    #: coarser grid and SNOPT's default-sized tolerance; ~15 s
+    contrast_num_knots: int = 201
+    contrast_tolerance: float = 1e-6
+
+    @classmethod
+    def quick(cls) -> "Ex31Config":
+        """401 knots (trapezoid error ~3e-4, still under the bar), no contrast run."""
+        return cls(num_knots=401, contrast=False)
+
+
+def true_map(config: Ex31Config):
+    """``(M_true (2, 2), z_true (2,))``."""
+    a = config.angle
+    rotation = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    return rotation @ np.diag(np.asarray(config.scale, float)), np.asarray(config.shift, float)
+
+
+def pendulum_output(config: Ex31Config, times: np.ndarray) -> np.ndarray:
+    """(N, 2) ``y = (theta, theta')`` of the pendulum under ``u0``, accurate to ~1e-10."""
+    pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping)
+    u = np.array([config.u0])
+    sol = solve_ivp(lambda t, x: pendulum.f(x, u, t), (0.0, times[-1]), np.asarray(config.x0, float),
+                    t_eval=times, rtol=1e-11, atol=1e-12, method="DOP853")
+    if not sol.success:
+        raise SolverError(f"ex31: pendulum simulation failed: {sol.message}")
+    return sol.y.T
+
+
+def _reference(config: Ex31Config, num_knots: int) -> Reference:
+    """``r_bar = M_true^-1 (y_ode - z_true)`` sampled on ``num_knots`` uniform times."""
+    M_true, z_true = true_map(config)
+    tau = np.linspace(0.0, config.duration, num_knots)
+    r_bar = np.linalg.solve(M_true, (pendulum_output(config, tau) - z_true).T).T
+    return Reference(times=tau, values=r_bar, name="M_true^-1 (pendulum output - z_true)")
+
+
+def _solve(config: Ex31Config, reference: Reference, warp: AffineWarp, fixed_input: bool) -> TrackingSolution:
+    pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping)
+    u0 = np.array([config.u0])
+    problem = TrackingProblem(
+        system=pendulum, reference=reference, x0=np.asarray(config.x0, float), Q=1.0,
+        R_u=0.0 if fixed_input else config.contrast_R_u, R_v=0.0, time_warp=LinearWarp(), output_warp=warp,
+        num_knots=reference.times.size, v_min=0.5, v_max=2.0,
+        u_min=u0 if fixed_input else None, u_max=u0 if fixed_input else None,
+    )
+    transcription = Transcription(problem)
+    transcription.prog.AddBoundingBoxConstraint(1.0, 1.0, transcription.theta)  # w(tau) = tau
+    guess = InitialGuess(u=np.full((reference.times.size, 1), config.u0))
+    tolerance = config.tolerance if fixed_input else config.contrast_tolerance
+    solution = transcription.solve(guess, solver=config.solver, tolerance=tolerance,
+                                   max_iterations=config.max_iterations)
+    # SNOPT may stop at "requested accuracy could not be achieved" (info 3) at a 1e-10
+    # tolerance; Drake counts that a success, and the errors below are the real test.
+    if not solution.success:
+        name = "fixed-input" if fixed_input else "free-input"
+        raise SolverError(f"ex31: the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
+    return solution
+
+
+def run(config: Ex31Config, out) -> dict:
+    M_true, z_true = true_map(config)
+    reference = _reference(config, config.num_knots)
+    r_bar = reference.values
+    y_ode = pendulum_output(config, reference.times)
+    warp = AffineWarp(2, alpha=config.alpha, beta=config.beta, gamma=config.gamma)
+
+    solution = _solve(config, reference, warp, fixed_input=True)
+    M, z = warp.split(solution.c)
+    errors = {
+        "max_abs_M_error": float(np.abs(M - M_true).max()),
+        "max_abs_z_error": float(np.abs(z - z_true).max()),
+        # the part the warp cannot remove: the transcription's y against the ODE's
+        "max_abs_y_discretisation_error": float(np.abs(solution.y - y_ode).max()),
+    }
+    contrast = None
+    if config.contrast:
+        free = _solve(config, _reference(config, config.contrast_num_knots), warp, fixed_input=False)
+        M_free, z_free = warp.split(free.c)
+        contrast = {
+            "free_input_max_abs_M_error": float(np.abs(M_free - M_true).max()),
+            "free_input_max_abs_z_error": float(np.abs(z_free - z_true).max()),
+            "free_input_M": M_free, "free_input_z": z_free,
+            "free_input_cost_terms": free.cost_terms, "R_u": config.contrast_R_u,
+            "free_input_max_abs_u_minus_u0": float(np.abs(free.u - config.u0).max()),
+            "num_knots": config.contrast_num_knots,
+        }
+    checks = {
+        f"max_abs_M_error <= {config.target_error}": errors["max_abs_M_error"] <= config.target_error,
+        f"max_abs_z_error <= {config.target_error}": errors["max_abs_z_error"] <= config.target_error,
+        "recovered warp is bijective": warp.is_bijective(solution.c),
+    }
+
+    from workbench.plot_warp_studies import plot_recovered_affine  # matplotlib only when writing
+
+    with study_output_dir(out) as tmp:
+        plot_recovered_affine(
+            tmp / "ex31_recovery.png", r_bar, solution.y, M, z, M_true, z_true,
+            title=(f"ex31: affine recovery, max |M - M_true| = {errors['max_abs_M_error']:.1e}, "
+                   f"max |z - z_true| = {errors['max_abs_z_error']:.1e} ({config.num_knots} knots)"),
+        )
+        summary = {
+            **errors,
+            "M": M, "z": z, "M_true": M_true, "z_true": z_true,
+            "bijectivity": warp.bijectivity(solution.c).as_dict(),
+            "solution": solution.summary(),
+            "contrast_free_input": contrast,
+            "checks": checks,
+            "config": asdict(config),
+        }
+        write_json(tmp / "summary.json", summary)
+    failed = [name for name, ok in checks.items() if not ok]
+    if failed:
+        raise StudyError(f"ex31: checks failed: {', '.join(failed)} (see {out}/summary.json)")
+    return summary
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results/ex31")
+    parser.add_argument("--quick", action="store_true", help="a test-sized run (401 knots, no contrast run)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
+    parser.add_argument("--num-knots", type=int, default=None)
+    args = parser.parse_args(argv)
+    config = Ex31Config.quick() if args.quick else Ex31Config()
+    if args.solver:
+        config.solver = args.solver
+    if args.num_knots:
+        config.num_knots = args.num_knots
+    try:
+        summary = run(config, args.out)
+    except WorkbenchError as error:
+        print(f"ex31: {error}", file=sys.stderr)
+        raise SystemExit(1) from error
+    for key in ("max_abs_M_error", "max_abs_z_error", "max_abs_y_discretisation_error"):
+        print(f"{key}: {summary[key]:.3g}")
+    if summary["contrast_free_input"]:
+        print(f"free_input_max_abs_M_error: {summary['contrast_free_input']['free_input_max_abs_M_error']:.3g}")
+    return summary
+
+
+if __name__ == "__main__":
+    main()
