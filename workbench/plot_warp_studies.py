@@ -93,7 +93,7 @@ def plot_recovered_affine(path, r_bar, y, M, z, M_true, z_true, title: str) -> P
     ax = axes[1]
     # plot_affine_frames draws the lowest "cost" bold: the true frame, underneath the recovered one
     plot_affine_frames(ax, [M_true, M], [z_true, z], costs=[0.0, 1.0])
-    ax.set_title("frames: dotted identity; bold true, thin recovered (drawn on top)")
+    ax.set_title("frames: dotted identity; bold true, thin recovered on top (they coincide)")
     for ax in axes:
         ax.set_xlabel(r"$y_1$: $\theta$ [rad]")
         ax.set_ylabel(r"$y_2$: $\dot\theta$ [rad/s]")
