@@ -207,7 +207,7 @@ def main(argv=None):
     try:
         summary = run(config, args.out)
     except WorkbenchError as error:
-        print(f"ex31: {error}", file=sys.stderr)
+        print(error if str(error).startswith("ex31:") else f"ex31: {error}", file=sys.stderr)
         raise SystemExit(1) from error
     for key in ("max_abs_M_error", "max_abs_z_error", "max_abs_y_discretisation_error"):
         print(f"{key}: {summary[key]:.3g}")

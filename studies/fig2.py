@@ -218,7 +218,7 @@ def main(argv=None):
     try:
         summary = run(config, args.out)
     except WorkbenchError as error:
-        print(f"fig2: {error}", file=sys.stderr)
+        print(error if str(error).startswith("fig2:") else f"fig2: {error}", file=sys.stderr)
         raise SystemExit(1) from error
     for key in ("cost_no_warp", "cost_time_warp", "cost_time_and_output_warp", "bijective"):
         print(f"{key}: {summary[key]}")
