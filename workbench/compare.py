@@ -183,9 +183,10 @@ def dtw_path(a: Motion, b: Motion) -> np.ndarray:
     from dtaidistance import dtw, dtw_ndim
 
     if a.dimension == 1:
-        path = dtw.warping_path(np.ascontiguousarray(b.values[:, 0]), np.ascontiguousarray(a.values[:, 0]))
+        # use_c: the C library is ~150x faster than dtaidistance's default pure-Python path here.
+        path = dtw.warping_path(np.ascontiguousarray(b.values[:, 0]), np.ascontiguousarray(a.values[:, 0]), use_c=True)
     else:
-        path = dtw_ndim.warping_path(np.ascontiguousarray(b.values), np.ascontiguousarray(a.values))
+        path = dtw_ndim.warping_path(np.ascontiguousarray(b.values), np.ascontiguousarray(a.values), use_c=True)
     return np.asarray(path, dtype=int)
 
 

@@ -1,0 +1,273 @@
+"""Sweep a study over every combination of parameters, each combination one Dask task.
+
+``python -m studies.sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N]``
+
+A spec (YAML)::
+
+    study: compare            # a name in studies.registry (compare, ex24, puppet, probe)
+    fixed: {num_knots: 30}    # parameters every task gets (optional)
+    vary:                     # every combination of these lists is one task
+      stretch: [1.2, 1.6]
+      seed: [0, 1]
+      reference+asf:          # names joined by '+' vary together: each value is a list of one per name
+        - [clip.bvh, null]
+        - [clip.amc, clip.asf]
+
+Everything is checked (study name, every parameter name, lists non-empty) before any
+task runs.  ``DIR/tasks/<id>.json`` holds one finished task (its parameters, status
+``ok``/``failed``, result or error, seconds), written atomically (temporary file,
+then ``os.replace``) by this process as the task's result arrives; ``<id>`` is a hash of
+the task's parameters.  Re-running the same command skips every task whose file says
+``ok`` (so an interrupted sweep resumes) and runs the failed and missing ones again.
+At the end ``DIR/results.csv`` (one row per task, spec order) and ``DIR/results.png``
+are written atomically too.  A task that raises is recorded failed with its error; a
+worker that dies mid-task is retried by the scheduler, then recorded failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import io
+import itertools
+import json
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Sequence
+
+from studies.registry import get_study
+from workbench.cluster import connect, run_tasks
+from workbench.errors import InputError, WorkbenchError
+
+__all__ = ["SweepSpec", "load_spec", "expand", "varied_names", "task_id", "run_sweep", "main"]
+
+
+@dataclass
+class SweepSpec:
+    """Fields: ``study`` name; ``fixed`` {name: value}; ``vary`` {name: [values]} (insertion order kept)."""
+
+    study: str
+    fixed: dict
+    vary: dict
+    source: str = "spec"
+
+
+def load_spec(path) -> SweepSpec:
+    """Read and check a YAML spec (study exists, parameters known, every ``vary`` entry a non-empty list)."""
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"sweep spec {path} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise InputError(f"sweep spec {path}: not valid YAML: {error}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"sweep spec {path}: expected a mapping with 'study', 'fixed', 'vary'")
+    unknown = sorted(set(data) - {"study", "fixed", "vary"})
+    if unknown:
+        raise InputError(f"sweep spec {path}: unknown key(s) {unknown}; expected 'study', 'fixed', 'vary'")
+    if "study" not in data:
+        raise InputError(f"sweep spec {path}: missing 'study'")
+    fixed, vary = data.get("fixed") or {}, data.get("vary") or {}
+    for name, value in (("fixed", fixed), ("vary", vary)):
+        if not isinstance(value, dict):
+            raise InputError(f"sweep spec {path}: '{name}' must be a mapping")
+    for name, values in vary.items():
+        if not isinstance(values, list) or not values:
+            raise InputError(f"sweep spec {path}: vary.{name} must be a non-empty list, got {values!r}")
+        names = _names(name)
+        if len(names) > 1 and any(not isinstance(v, list) or len(v) != len(names) for v in values):
+            raise InputError(f"sweep spec {path}: every value of vary.{name} must be a list of {len(names)} "
+                             f"(one per name), got {values!r}")
+    both = sorted(set(fixed) & {n for key in vary for n in _names(key)})
+    if both:
+        raise InputError(f"sweep spec {path}: {both} both fixed and varied")
+    spec = SweepSpec(study=str(data["study"]), fixed=dict(fixed), vary=dict(vary), source=str(path))
+    study = get_study(spec.study)
+    try:
+        study.check(expand(spec)[0])
+    except InputError as error:
+        raise InputError(f"sweep spec {path}: {error}") from None
+    return spec
+
+
+def _names(key: str) -> list:
+    return [part.strip() for part in str(key).split("+")]
+
+
+def varied_names(spec: SweepSpec) -> list:
+    """The varied parameter names, a ``a+b`` group split into its names."""
+    return [n for key in spec.vary for n in _names(key)]
+
+
+def expand(spec: SweepSpec) -> list:
+    """Every combination of ``vary`` (first key slowest), merged over ``fixed``: a list of dicts."""
+    keys = list(spec.vary)
+    tasks = []
+    for combo in itertools.product(*(spec.vary[k] for k in keys)):
+        params = dict(spec.fixed)
+        for key, value in zip(keys, combo):
+            names = _names(key)
+            params.update(zip(names, value) if len(names) > 1 else {names[0]: value})
+        tasks.append(params)
+    return tasks
+
+
+def task_id(study: str, params: dict) -> str:
+    """A stable id of one task: the study and its parameters, canonical JSON, hashed."""
+    text = json.dumps({"study": study, "params": params}, sort_keys=True, default=str)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+
+
+def _read_task(path: Path) -> Optional[dict]:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+class _Progress:
+    """tqdm if installed, else one plain ``done/total`` line per task."""
+
+    def __init__(self, total: int, initial: int):
+        self.total, self.done = total, initial
+        try:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=initial, unit="task", file=sys.stderr, dynamic_ncols=True)
+        except ImportError:
+            self.bar = None
+            print(f"sweep: {initial}/{total} tasks done", file=sys.stderr, flush=True)
+
+    def step(self, failed: bool):
+        self.done += 1
+        if self.bar is not None:
+            self.bar.update(1)
+            if failed:
+                self.bar.set_postfix_str("last task failed")
+        else:
+            print(f"sweep: {self.done}/{self.total} tasks done{' (last failed)' if failed else ''}",
+                  file=sys.stderr, flush=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _sweep_task(argument):
+    """Runs on a worker: ``(study name, params) -> result dict``."""
+    name, params = argument
+    study = get_study(name)
+    return study.run(study.check(params))
+
+
+def run_sweep(spec: SweepSpec, out, scheduler: Optional[str] = None, workers: int = 2, client=None) -> dict:
+    """Run the missing/failed tasks of ``spec`` into ``out``; returns counts and the rows."""
+    out = Path(out)
+    tasks_dir = out / "tasks"
+    tasks_dir.mkdir(parents=True, exist_ok=True)
+    combos = expand(spec)
+    ids = [task_id(spec.study, params) for params in combos]
+    if len(set(ids)) != len(ids):
+        raise InputError(f"sweep spec {spec.source}: some combinations repeat (a 'vary' list has duplicates)")
+    done = {i for i, tid in enumerate(ids) if (_read_task(tasks_dir / f"{tid}.json") or {}).get("status") == "ok"}
+    todo = [i for i in range(len(combos)) if i not in done]
+    print(f"sweep {spec.study}: {len(combos)} tasks, {len(done)} already done, {len(todo)} to run", file=sys.stderr)
+    counts = {"total": len(combos), "skipped": len(done), "ran": 0, "failed": 0}
+    start = time.perf_counter()
+    if todo:
+        progress = _Progress(len(combos), len(done))
+
+        def store(k, record):
+            index = todo[k]
+            row = {"id": ids[index], "study": spec.study, "params": combos[index], **record,
+                   "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+            _write_atomic(tasks_dir / f"{ids[index]}.json", json.dumps(row, indent=1, default=str))
+            counts["ran"] += 1
+            counts["failed"] += record["status"] != "ok"
+            progress.step(record["status"] != "ok")
+
+        arguments = [(spec.study, combos[i]) for i in todo]
+        keys = [f"sweep-{ids[i]}-{time.time_ns()}" for i in todo]
+        try:
+            if client is not None:
+                run_tasks(client, _sweep_task, arguments, store, keys=keys)
+            else:
+                with connect(scheduler, workers=workers) as own:
+                    run_tasks(own, _sweep_task, arguments, store, keys=keys)
+        finally:
+            progress.close()
+    counts["seconds"] = time.perf_counter() - start
+    rows = [_read_task(tasks_dir / f"{tid}.json") or {"id": tid, "params": params, "status": "missing"}
+            for tid, params in zip(ids, combos)]
+    write_results(out, spec, rows)
+    counts["rows"] = rows
+    return counts
+
+
+def write_results(out: Path, spec: SweepSpec, rows: list) -> None:
+    """``results.csv``: id, status, the varied and fixed parameters, every result key, seconds, error; and the figure."""
+    params = varied_names(spec) + [k for k in spec.fixed if k not in varied_names(spec)]
+    result_keys = []
+    for row in rows:
+        for key in (row.get("result") or {}):
+            if key not in result_keys:
+                result_keys.append(key)
+    header = ["id", "status"] + params + result_keys + ["seconds", "error"]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(header)
+    for row in rows:
+        result = row.get("result") or {}
+        writer.writerow([row.get("id"), row.get("status")] + [row["params"].get(k) for k in params]
+                        + [result.get(k) for k in result_keys] + [row.get("seconds"), row.get("error", "")])
+    _write_atomic(out / "results.csv", buffer.getvalue())
+    try:
+        from workbench.sweep_plot import plot_sweep
+
+        plot_sweep(out / "results.png", varied_names(spec), rows, result_keys)
+    except Exception as error:  # noqa: BLE001 - the table is the result; a figure problem must not lose it
+        print(f"sweep: figure not written: {error}", file=sys.stderr)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("spec", help="the sweep spec (YAML)")
+    parser.add_argument("--out", required=True, help="output folder (tasks/, results.csv, results.png)")
+    parser.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: a LocalCluster)")
+    parser.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    args = parser.parse_args(argv)
+    try:
+        spec = load_spec(args.spec)
+        counts = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers)
+    except WorkbenchError as error:
+        print(f"sweep failed: {error}", file=sys.stderr)
+        return 1
+    print(f"sweep {spec.study}: {counts['total']} tasks, {counts['skipped']} skipped (done before), "
+          f"{counts['ran']} ran ({counts['failed']} failed) in {counts['seconds']:.1f} s -> {args.out}/results.csv")
+    return 0 if counts["failed"] == 0 else 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
