@@ -60,7 +60,7 @@ def connect(scheduler: Optional[str] = None, workers: int = 2, timeout: float = 
                           "distributed.worker.daemon": False}):
         try:
             cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=40)
+                                   dashboard_address=":0", silence_logs=40)
         except Exception as error:  # noqa: BLE001 - any start-up failure is reported the same way
             raise ClusterError(f"cannot start a LocalCluster of {workers} workers: {error}") from error
         client = Client(cluster)

@@ -1,0 +1,65 @@
+"""Properties of workbench.compare: self-distance ~0, symmetry where the formulation is symmetric, warping helps."""
+
+import numpy as np
+import pytest
+
+from workbench.compare import distance, dtw_distance, euclidean_distance, warped_distance
+from workbench.errors import DimensionError, InputError
+
+T = np.linspace(0.0, 1.0, 50)
+A = np.sin(2 * np.pi * T) + 0.5 * np.sin(6 * np.pi * T)
+#: b(t) = a(t^1.4): the same motion, re-timed (slow start, fast end).
+B = np.interp(T**1.4, T, A)
+FAST = {"num_knots": 25, "max_iterations": 100}
+
+
+def test_euclidean_closed_form():
+    # int_0^1 (c)^2 dt = c^2 for a constant difference c; trapezoid is exact for constants.
+    assert euclidean_distance(A, A + 0.3).value == pytest.approx(0.09, rel=1e-12)
+    assert euclidean_distance(A, B).value == pytest.approx(euclidean_distance(B, A).value, rel=1e-12)
+
+
+def test_self_distances_are_zero():
+    assert euclidean_distance(A, A).value == 0.0
+    assert dtw_distance(A, A).value == 0.0
+    # The identity warp is feasible with cost = collocation error only (trapezoid on 25 knots
+    # vs the cubic spline): below 1e-4 of the signal's own energy int a^2 = 0.625.
+    assert warped_distance(A, A, **FAST).value < 1e-4 * 0.625
+
+
+def test_stretched_copy_warped_far_below_euclidean():
+    euclid = euclidean_distance(A, B).value
+    warped = warped_distance(A, B, **FAST)
+    assert warped.value < 0.05 * euclid, (warped.value, euclid)
+    # The exact re-evaluation of b(w) agrees with the collocated cost to within the same margin.
+    assert warped.exact < 0.05 * euclid
+
+
+def test_symmetric_variant_averages_both_directions():
+    result = warped_distance(A, B, symmetric=True, **FAST)
+    assert result.symmetric
+    assert result.value == pytest.approx(0.5 * (result.extra["a_to_b"] + result.extra["b_to_a"]), rel=1e-12)
+    swapped = dtw_distance(B, A, symmetric=True).value
+    assert dtw_distance(A, B, symmetric=True).value == pytest.approx(swapped, rel=1e-12)
+
+
+def test_multidimensional_and_affine():
+    two = np.c_[A, np.cos(2 * np.pi * T)]
+    assert warped_distance(two, two, **FAST).value < 1e-4
+    # An offset copy: the affine output warp (36) absorbs z = 0.5 at cost gamma z^2 = 0.025 at most,
+    # below the plain warped distance, which must pay the offset, ~0.25.
+    shifted = A + 0.5
+    plain = warped_distance(shifted, A, **FAST).value
+    affine = warped_distance(shifted, A, affine=True, beta=0.1, gamma=0.1, **FAST).value
+    assert affine < 0.5 * plain, (affine, plain)
+
+
+def test_bad_input_messages():
+    with pytest.raises(DimensionError, match="dimension"):
+        warped_distance(A, np.c_[A, A])
+    with pytest.raises(InputError, match="unknown option"):
+        warped_distance(A, B, knots=3)
+    with pytest.raises(InputError, match="unknown distance method"):
+        distance(A, B, method="cosine")
+    with pytest.raises(InputError, match="not finite"):
+        euclidean_distance(A, np.where(T > 0.5, np.nan, A))
