@@ -6,7 +6,8 @@ import pytest
 from workbench.compare import distance, dtw_distance, euclidean_distance, warped_distance
 from workbench.errors import DimensionError, InputError
 
-T = np.linspace(0.0, 1.0, 50)
+#: 49 samples and 25 knots: every knot is a sample, so the reference is exact on the knots.
+T = np.linspace(0.0, 1.0, 49)
 A = np.sin(2 * np.pi * T) + 0.5 * np.sin(6 * np.pi * T)
 #: b(t) = a(t^1.4): the same motion, re-timed (slow start, fast end).
 B = np.interp(T**1.4, T, A)
@@ -22,9 +23,14 @@ def test_euclidean_closed_form():
 def test_self_distances_are_zero():
     assert euclidean_distance(A, A).value == 0.0
     assert dtw_distance(A, A).value == 0.0
-    # The identity warp is feasible with cost = collocation error only (trapezoid on 25 knots
-    # vs the cubic spline): below 1e-4 of the signal's own energy int a^2 = 0.625.
-    assert warped_distance(A, A, **FAST).value < 1e-4 * 0.625
+    result = warped_distance(A, A, **FAST)
+    # The optimum is w = id with b(w) = a exactly: the exact re-evaluation is ~0 (1e-6 leaves room
+    # for SNOPT's 1e-3 optimality tolerance on a cost that starts at 3.5e-4).
+    assert result.exact < 1e-6
+    # The transcription's own value is the trapezoid collocation error of x' = v b'(w), O(h^4):
+    # 3.5e-4 on 25 knots (2.2e-5 on 49), well under 1e-3 of the signal's energy int a^2 = 0.625.
+    assert result.value < 1e-3 * 0.625
+    assert abs(result.extra["v_range"][0] - 1) < 1e-2 and abs(result.extra["v_range"][1] - 1) < 1e-2
 
 
 def test_stretched_copy_warped_far_below_euclidean():
@@ -45,12 +51,14 @@ def test_symmetric_variant_averages_both_directions():
 
 def test_multidimensional_and_affine():
     two = np.c_[A, np.cos(2 * np.pi * T)]
-    assert warped_distance(two, two, **FAST).value < 1e-4
-    # An offset copy: the affine output warp (36) absorbs z = 0.5 at cost gamma z^2 = 0.025 at most,
-    # below the plain warped distance, which must pay the offset, ~0.25.
+    assert warped_distance(two, two, **FAST).exact < 1e-6  # as in the 1-D self-comparison
+    # An offset copy: M = I, z = -0.5 and w = id is feasible for the affine warp (36) at cost
+    # gamma z^2 = 0.025 plus the collocation error (3.5e-4 on these knots), so the optimum is below
+    # that; the plain warped distance can only re-time (it dwells near the peaks: 0.074 measured).
     shifted = A + 0.5
     plain = warped_distance(shifted, A, **FAST).value
     affine = warped_distance(shifted, A, affine=True, beta=0.1, gamma=0.1, **FAST).value
+    assert affine < 0.025 + 1e-3, affine
     assert affine < 0.5 * plain, (affine, plain)
 
 

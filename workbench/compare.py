@@ -203,6 +203,10 @@ def dtw_warp_rate(a: Motion, b: Motion, tau: np.ndarray, v_min: float, v_max: Op
     return np.clip(v, v_min * (1 + 1e-6) + 1e-9, upper)
 
 
+#: Solver results whose point is a usable (feasible) warp: optimal, or stopped by the iteration/time limit.
+_USABLE_STATUS = ("kSolutionFound", "kIterationLimit")
+
+
 def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> DistanceResult:
     from workbench.affine_warp import AffineWarp
     from workbench.example_systems import SignalGenerator
@@ -227,9 +231,20 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
         guess = None
     else:
         raise InputError(f"warm_start must be 'dtw' or 'identity', got {settings.warm_start!r}")
-    solution = transcription.solve(guess, solver=settings.solver, tolerance=settings.tolerance,
+    def solve(start):
+        return transcription.solve(start, solver=settings.solver, tolerance=settings.tolerance,
                                    max_iterations=settings.max_iterations, time_limit=settings.time_limit,
                                    record_history=False)
+
+    solution = solve(guess)
+    restarted = False
+    if guess is not None and solution.status not in _USABLE_STATUS:
+        # SNOPT can stop on numerical trouble from the DTW start (seen with the affine warp, where the
+        # identity start converges): try the identity too and keep the better feasible answer.
+        restarted = True
+        second = solve(None)
+        if second.status in _USABLE_STATUS or second.cost < solution.cost:
+            solution = second
     terms = solution.cost_terms
     y_exact = np.atleast_2d(generator.value(solution.w)).reshape(problem.num_knots, a.dimension)
     error = y_exact - solution.target
@@ -241,7 +256,7 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
         value=float(solution.cost), method="warped", tracking=terms["tracking"], time_warp=terms["time_warp"],
         output_warp=terms["output_warp"], exact=exact, success=bool(solution.success), status=solution.status,
         iterations=solution.iterations, seconds=time.perf_counter() - start,
-        extra={"max_constraint_violation": float(solution.max_constraint_violation),
+        extra={"max_constraint_violation": float(solution.max_constraint_violation), "restarted": restarted,
                "v_range": [float(solution.v.min()), float(solution.v.max())], "w_T": float(solution.w[-1])},
     )
 
