@@ -90,3 +90,28 @@ def test_killed_sweep_resumes_without_redoing_finished_tasks(tmp_path):
     rows = (out / "results.csv").read_text().strip().splitlines()
     assert len(rows) == 9 and all(",ok," in row for row in rows[1:])
     assert len({json.loads(p.read_text())["result"]["square"] for p in (out / "tasks").glob("*.json")}) == 8
+
+
+def test_shipped_specs_pass_the_checks():
+    from studies.sweep import expand
+
+    assert len(expand(load_spec(ROOT / "sweeps" / "compare_small.yaml"))) == 8
+    tasks = expand(load_spec(ROOT / "sweeps" / "shared_clips.yaml"))
+    # 'reference+asf' varies the two together: 2 clips x 2 seeds, the AMC with its ASF, the BVH without.
+    assert len(tasks) == 4
+    assert {(t["reference"].rsplit(".", 1)[1], t["asf"] is None) for t in tasks} == {("bvh", True), ("amc", False)}
+
+
+def test_broken_puppet_import_errors_only_when_asked(monkeypatch, tmp_path):
+    from studies.registry import get_study
+    from workbench.errors import StudyError
+
+    monkeypatch.setitem(sys.modules, "studies.puppet", None)  # makes `import studies.puppet` raise ImportError
+    assert get_study("compare").name == "compare"
+    with pytest.raises(StudyError, match="puppet study cannot be imported"):
+        load_spec(write(tmp_path, "study: puppet\nvary: {seed: [0, 1]}\n"))
+
+
+def test_grouped_parameters_must_match_their_names(tmp_path):
+    with pytest.raises(InputError, match="list of 2"):
+        load_spec(write(tmp_path, "study: probe\nvary:\n  value+seconds: [[1, 0.0], [2]]\n"))
