@@ -159,7 +159,8 @@ class WarpedDistanceSettings:
         num_knots: N uniform knots of the transcription on the reference's ``[0, T]``.
         v_min, v_max: bounds on ``v = w'`` (v_max None: unbounded).
         affine: add the affine output warp (36) with regulariser (37), weights alpha, beta, gamma.
-        warm_start: ``"dtw"`` (``v`` from the DTW path, see :func:`dtw_warp_rate`) or ``"identity"``.
+        warm_start: ``"dtw"`` (``v`` from the DTW path, see :func:`dtw_warp_rate`, or the identity if
+            that costs less) or ``"identity"``.
         solver, tolerance, max_iterations, time_limit [s]: see ``Transcription.solve``.
     """
 
@@ -227,6 +228,10 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
     transcription = Transcription(problem)
     if settings.warm_start == "dtw":
         guess = InitialGuess(v=dtw_warp_rate(a, b, problem.tau, settings.v_min, settings.v_max))
+        # DTW's staircase can be a worse start than no warp at all (a nearly aligned pair, noise):
+        # start from whichever of the two has the lower cost.
+        if transcription.cost(transcription.initial_vector(None)) <= transcription.cost(transcription.initial_vector(guess)):
+            guess = None
     elif settings.warm_start == "identity":
         guess = None
     else:
