@@ -115,3 +115,9 @@ def test_broken_puppet_import_errors_only_when_asked(monkeypatch, tmp_path):
 def test_grouped_parameters_must_match_their_names(tmp_path):
     with pytest.raises(InputError, match="list of 2"):
         load_spec(write(tmp_path, "study: probe\nvary:\n  value+seconds: [[1, 0.0], [2]]\n"))
+
+
+def test_malformed_scheduler_address_is_a_cluster_error():
+    with pytest.raises(ClusterError, match="bad Dask scheduler address 'garbage://x'"):
+        with connect("garbage://x", timeout=2):
+            pass

@@ -44,6 +44,8 @@ def connect(scheduler: Optional[str] = None, workers: int = 2, timeout: float = 
     if scheduler:
         try:
             client = Client(scheduler, timeout=f"{float(timeout)}s")
+        except ValueError as error:  # a malformed address: no time-out needed to know
+            raise ClusterError(f"bad Dask scheduler address {scheduler!r}: {error}") from None
         except (OSError, TimeoutError) as error:
             raise ClusterError(
                 f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s: {error}"
