@@ -49,6 +49,7 @@ from workbench.errors import InputError, StudyError
 from workbench.example_systems import DampedOscillator
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
+from workbench.costate import fonc_residual
 from workbench.solution import InitialGuess
 from workbench.study_output import study_output_dir, write_json
 from workbench.time_warps import LinearWarp
@@ -151,6 +152,7 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional
                          f"{solution.status}: {solution.message}")
     xi = float(solution.theta[0])
     h = T / (N - 1)
+    solution.fonc_residual = float(fonc_residual(problem, solution))
     return {
         "zeta": zeta,
         "omega0": config.omega0,
@@ -168,6 +170,7 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional
         "solve_seconds": solution.solve_seconds,
         "build_seconds": transcription.build_seconds,
         "max_constraint_violation": solution.max_constraint_violation,
+        "fonc_residual": solution.fonc_residual,
     }
 
 
@@ -204,6 +207,8 @@ def run(config: Ex22Config, progress=print) -> dict:
         "max_relative_error_derived": worst["derived"],
         "max_relative_error_trapezoid": worst["trapezoid"],
         "matches": "derived" if worst["derived"] < worst["paper"] else "paper",
+        # the paper's first-order conditions at the transcription's answers (the worst of the sweep)
+        "fonc_residual": max(r["fonc_residual"] for r in rows),
         "solve_seconds": sum(r["solve_seconds"] for r in rows),
         "wall_seconds": time.perf_counter() - start,
     }

@@ -30,6 +30,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from workbench.costate import fonc_residual
 from workbench.errors import SolverError, StudyError, WorkbenchError
 from workbench.example_systems import DrivenPendulum, VanDerPol
 from workbench.piecewise_affine_warp import PiecewiseAffineWarp
@@ -156,6 +157,7 @@ def run(config: Fig2Config, out) -> dict:
     joint = _check("time-and-output-warp", joint_transcription.solve(
         InitialGuess(x=time_only.x, u=time_only.u, theta=time_only.theta, c=warp.initial_parameters()), **options))
     report = warp.bijectivity(joint.c)
+    joint.fonc_residual = float(fonc_residual(joint_transcription.problem, joint))
 
     costs = {"no_warp": no_warp.cost, "time_warp": time_only.cost, "time_and_output_warp": joint.cost}
     lowered = 1.0 - config.min_relative_decrease
@@ -186,6 +188,7 @@ def run(config: Fig2Config, out) -> dict:
                           "programs and at the identity warp); 'cost_without_output_regulariser' drops the last"),
             "bijective": bool(report.bijective),
             "bijectivity": report.as_dict(),
+            "fonc_residual": joint.fonc_residual,
             "xi_no_warp": float(no_warp.theta[0]),
             "xi_time_warp": float(time_only.theta[0]),
             "xi_time_and_output_warp": float(joint.theta[0]),

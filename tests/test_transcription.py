@@ -121,3 +121,16 @@ def test_a_failed_solve_is_reported_not_raised():
     solution = Transcription(oscillator_problem(R_v=1.0)).solve(max_iterations=1)
     assert not solution.success
     assert solution.status != "kSolutionFound" and solution.message
+
+
+def test_discrete_rollout_starts_exactly_feasible():
+    # The discrete rollout integrates the trapezoid defects themselves, so the guess violates nothing
+    # beyond the Newton tolerance (1e-13 relative); the continuous one misses them by the collocation error.
+    problem = oscillator_problem(R_v=1.0)
+    guess = InitialGuess(u=np.sin(problem.tau)[:, None])
+    discrete = Transcription(problem, rollout="discrete")
+    continuous = Transcription(problem, rollout="continuous")
+    assert discrete.constraint_violation(discrete.initial_vector(guess)) < 1e-10
+    assert continuous.constraint_violation(continuous.initial_vector(guess)) > 1e-6
+    with pytest.raises(InputError, match="rollout"):
+        Transcription(problem, rollout="euler")

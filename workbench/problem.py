@@ -66,6 +66,11 @@ class TrackingProblem:
         v_min, v_max: bounds on ``v = w'`` at every knot (``v_min > 0``).
         u_min, u_max: optional (m,) input bounds.
         effort: ``"paper5"`` (eq. 5) or ``"system_time_average"`` (eq. 7, linear warps only).
+        x_min, x_max: optional (n,) state bounds at every knot (``-inf``/``inf`` entries allowed).
+        F_max: optional bound ``|F| <= F_max`` on the auxiliary values of the implicit form
+            (for a mechanical system the accelerations): it keeps the solver's trial points out of
+            regions where stiff forces overflow, without changing any physical solution inside it.
+        c_min, c_max: optional (nc,) bounds on the output-warp parameters.
     """
 
     system: ControlSystem
@@ -82,6 +87,11 @@ class TrackingProblem:
     u_min: Optional[np.ndarray] = None
     u_max: Optional[np.ndarray] = None
     effort: str = "paper5"
+    x_min: Optional[np.ndarray] = None
+    x_max: Optional[np.ndarray] = None
+    F_max: Optional[float] = None
+    c_min: Optional[np.ndarray] = None
+    c_max: Optional[np.ndarray] = None
 
     def __post_init__(self):
         system = self.system
@@ -113,6 +123,19 @@ class TrackingProblem:
                 if np.any(np.isnan(bound)):
                     raise InputError(f"{bound_name} has NaN entries")
                 setattr(self, bound_name, bound)
+        for bound_name in ("x_min", "x_max"):
+            bound = getattr(self, bound_name)
+            if bound is not None:
+                bound = np.broadcast_to(np.asarray(bound, dtype=float), (n,)).copy()
+                if np.any(np.isnan(bound)):
+                    raise InputError(f"{bound_name} has NaN entries")
+                setattr(self, bound_name, bound)
+        if self.x_min is not None and np.any(self.x0 < self.x_min):
+            raise InputError(f"x0 lies below x_min at index {int(np.argmax(self.x0 < self.x_min))}")
+        if self.x_max is not None and np.any(self.x0 > self.x_max):
+            raise InputError(f"x0 lies above x_max at index {int(np.argmax(self.x0 > self.x_max))}")
+        if self.F_max is not None and not (self.F_max > 0):
+            raise InputError(f"F_max must be > 0, got {self.F_max}")
         if self.effort not in ("paper5", "system_time_average"):
             raise InputError(f"effort must be 'paper5' or 'system_time_average', got {self.effort!r}")
         if self.effort == "system_time_average" and not isinstance(self.time_warp, LinearWarp):
@@ -122,7 +145,12 @@ class TrackingProblem:
             A, _ = self.output_warp.linear_map(self.reference.values[:2])
             if A.shape[1] != p:
                 raise DimensionError(f"output warp maps {A.shape[1]} outputs, but {system.name} has {p}")
-            del nc
+            if A.shape[2] != nc:
+                raise DimensionError(f"output warp has {nc} parameters but its linear map uses {A.shape[2]}")
+            for bound_name in ("c_min", "c_max"):
+                bound = getattr(self, bound_name)
+                if bound is not None:
+                    setattr(self, bound_name, np.broadcast_to(np.asarray(bound, dtype=float), (nc,)).copy())
 
     @property
     def duration(self) -> float:

@@ -44,6 +44,8 @@ class TrackingSolution:
         solve_seconds: wall time of the solver call.
         cost_history: the cost after each major iteration where the solver reports
             iterations (SNOPT, IPOPT); the first entry is the initial guess.
+        cost_history_seconds: wall seconds since the solve started at each entry (SNOPT: measured;
+            IPOPT: the iterations spread evenly over the solve, which it does not time one by one).
         max_constraint_violation: the largest violation of any constraint at the solution.
         fonc_residual: the costate-gradient norm at the solution over that at the
             initial guess (the paper's optimality conditions), if computed.
@@ -68,6 +70,7 @@ class TrackingSolution:
     iterations: Optional[int]
     solve_seconds: float
     cost_history: list = field(default_factory=list)
+    cost_history_seconds: list = field(default_factory=list)
     max_constraint_violation: float = float("nan")
     fonc_residual: Optional[float] = None
     F: Optional[np.ndarray] = None

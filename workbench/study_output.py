@@ -55,6 +55,7 @@ def write_json(path: str | os.PathLike, data: Any) -> Path:
         with os.fdopen(fd, "w") as handle:
             json.dump(to_jsonable(data), handle, indent=2, sort_keys=False)
             handle.write("\n")
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600; a summary is for everyone to read
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -77,6 +78,7 @@ def study_output_dir(out: str | os.PathLike) -> Iterator[Path]:
     out = Path(out).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial.", dir=out.parent))
+    os.chmod(tmp, 0o755)  # mkdtemp creates 0700; the renamed results folder is for everyone to read
     try:
         yield tmp
     except BaseException:

@@ -57,6 +57,10 @@ __all__ = ["Transcription", "solve", "SOLVERS"]
 
 SOLVERS = ("snopt", "ipopt")
 
+#: the cost reported where a term is undefined (a singular output warp): large but finite, so that the
+#: solvers' line searches treat it as a very bad trial point.
+_UNDEFINED_COST = 1e20
+
 
 def _autodiff_block(function: Callable, dim_out: int):
     """Wrap ``function(z) -> (value (dim_out,), jacobian (dim_out, len z))`` as a Drake callback.
@@ -141,7 +145,13 @@ class _Layout:
 class Transcription:
     """The program for one :class:`~workbench.problem.TrackingProblem`; build once, solve from many guesses."""
 
-    def __init__(self, problem: TrackingProblem):
+    def __init__(self, problem: TrackingProblem, rollout: str = "continuous"):
+        """``rollout``: how missing initial states are filled: ``"continuous"`` (an accurate ODE
+        solution of (3)) or ``"discrete"`` (this transcription's own trapezoid steps, so the
+        guess satisfies every defect exactly: the better start for stiff, lightly damped systems)."""
+        if rollout not in ("continuous", "discrete"):
+            raise InputError(f"rollout must be 'continuous' or 'discrete', got {rollout!r}")
+        self.rollout = rollout
         self.problem = problem
         build_start = time.perf_counter()
         self._build()
@@ -207,6 +217,19 @@ class Transcription:
             upper = np.inf * np.ones(m) if pb.u_max is None else pb.u_max
             for k in range(N):
                 prog.AddBoundingBoxConstraint(lower, upper, U[k])
+
+        if pb.x_min is not None or pb.x_max is not None:
+            lower = -np.inf * np.ones(n) if pb.x_min is None else pb.x_min
+            upper = np.inf * np.ones(n) if pb.x_max is None else pb.x_max
+            for k in range(1, N):
+                prog.AddBoundingBoxConstraint(lower, upper, X[k])
+        if C_vars is not None and (pb.c_min is not None or pb.c_max is not None):
+            lower = -np.inf * np.ones(C_vars.size) if pb.c_min is None else pb.c_min
+            upper = np.inf * np.ones(C_vars.size) if pb.c_max is None else pb.c_max
+            prog.AddBoundingBoxConstraint(lower, upper, C_vars)
+        if pb.F_max is not None:
+            for k in range(N):
+                prog.AddBoundingBoxConstraint(-pb.F_max, pb.F_max, F[k])
 
         # Collocation defects: one bilinear row per state and interval.
         A_x, A_u, A_F = form.A_x, form.A_u, form.A_F
@@ -348,7 +371,12 @@ class Transcription:
 
         if C_vars is not None:
             def regularizer(z):
-                value, gradient = warp.regularizer(z)
+                try:
+                    value, gradient = warp.regularizer(z)
+                except InputError:
+                    # A trial step reached a singular warp, where (37) is infinite: report a huge cost
+                    # so that the solver's line search backs off, instead of aborting the solve.
+                    return _UNDEFINED_COST, np.zeros(z.size)
                 return float(value), np.asarray(gradient, float)
 
             prog.AddCost(_scalar_autodiff(regularizer), C_vars, description="output_warp")
@@ -406,7 +434,13 @@ class Transcription:
         else:
             effort = float(np.sum(w * v * uRu))
             time_warp = pb.R_v * float(np.sum(w * (v - 1.0) ** 2))
-        output_warp = 0.0 if c is None else float(pb.output_warp.regularizer(c)[0])
+        if c is None:
+            output_warp = 0.0
+        else:
+            try:
+                output_warp = float(pb.output_warp.regularizer(c)[0])
+            except InputError:
+                output_warp = _UNDEFINED_COST
         return {"tracking": tracking, "effort": effort, "time_warp": time_warp, "output_warp": output_warp}
 
     def cost(self, z: np.ndarray) -> float:
@@ -436,7 +470,8 @@ class Transcription:
         if guess.x is not None:
             x = np.asarray(guess.x, float).reshape(N, system.num_states)
         else:
-            x, _ = simulate_on_knots(system, pb.x0, tau, u, v)
+            x = (self._discrete_rollout(u, theta) if self.rollout == "discrete"
+                 else simulate_on_knots(system, pb.x0, tau, u, v)[0])
         F = np.array([self._auxiliary(x[k], u[k], t[k]) for k in range(N)])
         if pb.output_warp is not None:
             c = pb.output_warp.initial_parameters() if guess.c is None else np.asarray(guess.c, float)
@@ -448,6 +483,23 @@ class Transcription:
         if c is not None:
             z[L.c] = c
         return z
+
+    def _discrete_rollout(self, u: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """States that satisfy this transcription's own trapezoid defects under ``(u, theta)``.
+
+        A continuous-time rollout misses the discrete dynamics by the collocation error, which for a
+        stiff, lightly damped system is large; starting exactly feasible lets the solver spend its
+        first iterations on the cost rather than on restoring feasibility.  Falls back to an
+        accurate ODE solution if the implicit trapezoid step fails to converge.
+        """
+        from workbench.costate import CostateSolver, Point
+
+        pb = self.problem
+        try:
+            return CostateSolver(pb).simulate(Point(u, theta, None if pb.output_warp is None
+                                                    else pb.output_warp.initial_parameters())).x
+        except (SolverError, InputError):
+            return simulate_on_knots(pb.system, pb.x0, self.tau, u, self.B @ theta)[0]
 
     def _auxiliary(self, x, u, t) -> np.ndarray:
         form = self.form
@@ -477,9 +529,13 @@ class Transcription:
         progress: Optional[Callable[[int, float, float], None]] = None,
         progress_every: int = 25,
         record_history: bool = True,
+        time_limit: Optional[float] = None,
+        solver_options: Optional[dict] = None,
     ) -> TrackingSolution:
         """Solve from ``guess`` with ``solver`` (``"snopt"`` or ``"ipopt"``).
 
+        ``time_limit`` [s] stops the solver (status then says so); ``solver_options``
+        are passed to the solver by name, after (and over) the defaults here.
         ``progress(evaluations, cost, elapsed_seconds)`` is called every
         ``progress_every`` function evaluations.  A solver failure is reported in
         the returned solution (``success=False``, status and message), not raised.
@@ -498,9 +554,9 @@ class Transcription:
         if record_history or progress is not None:
             def recorder(z):
                 cost = self.cost(z)
-                records.append(cost)
+                records.append((cost, time.perf_counter() - start))
                 if progress is not None and len(records) % progress_every == 0:
-                    progress(len(records), cost, time.perf_counter() - start)
+                    progress(len(records), cost, records[-1][1])
 
             self._recorder = recorder
 
@@ -514,7 +570,14 @@ class Transcription:
             options.SetOption(sid, "Iterations limit", int(max(10000, 50 * max_iterations)))
             options.SetOption(sid, "Major optimality tolerance", float(tolerance))
             options.SetOption(sid, "Major feasibility tolerance", float(tolerance))
-            options.SetOption(sid, "Superbasics limit", int(max(500, self.prog.num_vars())))
+            # Free degrees of freedom (inputs and warp on every knot) all become superbasic; SNOPT's
+            # default limit (500) is too small for long horizons, and so is its default workspace.
+            free = self.problem.num_knots * (self.problem.system.num_inputs + 1) + (0 if self.C_vars is None else self.C_vars.size)
+            options.SetOption(sid, "Superbasics limit", int(max(500, free + 100)))
+            options.SetOption(sid, "Total integer workspace", int(max(5_000_000, 200 * self.prog.num_vars())))
+            options.SetOption(sid, "Total real workspace", int(max(5_000_000, 200 * self.prog.num_vars())))
+            if time_limit is not None:
+                options.SetOption(sid, "Time limit", float(time_limit))
         else:
             sid = engine.solver_id()
             options.SetOption(sid, "print_level", 0)
@@ -522,6 +585,10 @@ class Transcription:
             options.SetOption(sid, "file_print_level", 5)
             options.SetOption(sid, "max_iter", int(max_iterations))
             options.SetOption(sid, "tol", float(tolerance))
+            if time_limit is not None:
+                options.SetOption(sid, "max_wall_time", float(time_limit))
+        for key, value in (solver_options or {}).items():
+            options.SetOption(sid, key, value)
         start = time.perf_counter()
         try:
             result = engine.Solve(self.prog, z0, options)
@@ -532,7 +599,7 @@ class Transcription:
             log = handle.read()
         os.unlink(log_path)
         z = np.asarray(result.GetSolution(self.prog.decision_variables()), float)
-        iterations, history = _parse_log(name, log, records, initial_cost)
+        iterations, history, history_seconds = _parse_log(name, log, records, initial_cost)
         parts = self.unpack(z)
         terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
         v, w = self.B @ parts["theta"], parts["t"]
@@ -544,6 +611,7 @@ class Transcription:
             y=self.outputs(parts["x"]), target=self.target(parts["c"]), cost=float(sum(terms.values())),
             cost_terms=terms, initial_cost=initial_cost, solver=name, success=success, status=status,
             message=message, iterations=iterations, solve_seconds=seconds, cost_history=history,
+            cost_history_seconds=history_seconds,
             max_constraint_violation=self.constraint_violation(z), F=parts["F"],
         )
 
@@ -552,7 +620,13 @@ _SNOPT_ROW = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+(?:[0-9.E+-]+\s+)?(\d+)\s+
 
 
 def _parse_log(name: str, log: str, records: list, initial_cost: float):
-    """Iterations and the cost after each major iteration, from the solver's own log."""
+    """Iterations, and the cost after each major iteration with its time, from the solver's own log.
+
+    ``records`` holds ``(cost, seconds)`` of every function evaluation, in order.  SNOPT's log gives
+    each major iteration's evaluation count (``nCon``): its iterate is that evaluation.  IPOPT's log
+    gives the objective per iteration directly; its times come from the evaluation records, which
+    IPOPT makes about once per iteration plus line-search trials.
+    """
     if name == "snopt":
         majors = []
         in_table = False
@@ -567,18 +641,24 @@ def _parse_log(name: str, log: str, records: list, initial_cost: float):
                 elif line.strip() == "":
                     in_table = False
         iterations = majors[-1][0] if majors else None
-        history = [initial_cost]
+        history, seconds = [initial_cost], [0.0]
         if records:
             for _, evaluations in majors[1:]:
-                # nCon counts function evaluations; the iterate of a major iteration is its last evaluation.
-                history.append(records[min(evaluations, len(records)) - 1])
-        return iterations, history
+                cost, elapsed = records[min(evaluations, len(records)) - 1]
+                history.append(cost)
+                seconds.append(elapsed)
+        return iterations, history, seconds
     rows = re.findall(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s+[-+0-9.eE]+\s+[-+0-9.eE]+", log, flags=re.M)
     iterations = int(rows[-1][0]) if rows else None
     history = [float(value) for _, value in rows]
     if history:
         history[0] = initial_cost
-    return iterations, history
+    if records:
+        total = records[-1][1]
+        seconds = [total * i / max(1, len(history) - 1) for i in range(len(history))]
+    else:
+        seconds = []
+    return iterations, history, seconds
 
 
 def _message(name: str, result, log: str) -> str:

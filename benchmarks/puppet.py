@@ -1,0 +1,95 @@
+"""Benchmark of the main study: the default puppet run, and the paper's descent on the same problem.
+
+``make bench-puppet OUT=DIR`` (``python -m benchmarks.puppet --out DIR``):
+
+1. runs the default puppet study (built-in dancer, 6 s, 201 knots, 4 + 1 starts) into
+   ``DIR/study`` and times it: ``total_seconds``, ``max_start_seconds``;
+2. from start 0's initial guess, in the same run, solves the same problem once more with the
+   transcription (alone on the machine) and with the paper's steepest descent
+   (:func:`workbench.descent.descend`, the same wall-time budget), and reports how much sooner
+   the transcription reaches the descent's final cost:
+   ``speedup_vs_gradient_descent = t_descent(final) / t_transcription(<= descent's final cost)``
+   (``None`` if the transcription never gets there within its budget).
+
+Everything goes to ``DIR/summary.json`` and is printed side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+from benchmarks.core import _machine
+from studies import puppet as study
+from workbench.study_output import write_json
+
+
+def first_time_at_or_below(costs, seconds, level):
+    for cost, elapsed in zip(costs, seconds):
+        if cost <= level:
+            return float(elapsed)
+    return None
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="results/bench_puppet")
+    parser.add_argument("--budget", type=float, default=55.0, help="seconds for each of the two head-to-head solves")
+    parser.add_argument("--quick", action="store_true", help="the study's quick settings (for a smoke test)")
+    args = parser.parse_args(argv)
+
+    config = study.PuppetConfig.quick() if args.quick else study.PuppetConfig()
+    started = time.perf_counter()
+    summary = study.run(config, f"{args.out}/study")
+    study_seconds = time.perf_counter() - started
+
+    from workbench.descent import descend
+    from workbench.puppet import random_start
+    from workbench.transcription import Transcription
+
+    setup = study._setup(config)
+    guess = random_start(setup, config.seed * 1000 + 0)
+    transcription = Transcription(setup.problem, rollout="discrete")
+    solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
+                                   max_iterations=config.max_iterations, time_limit=args.budget)
+    descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=args.budget)
+    descent_final = float(descent.cost_history[-1])
+    descent_seconds = float(descent.time_history[-1])
+    reach = first_time_at_or_below(solution.cost_history, solution.cost_history_seconds, descent_final)
+    speedup = None if reach is None or reach <= 0 else descent_seconds / reach
+    rows = {
+        "machine": _machine(),
+        "total_seconds": summary["total_seconds"],
+        "study_wall_seconds": study_seconds,
+        "max_start_seconds": summary["max_start_seconds"],
+        "starts": [{k: s.get(k) for k in ("index", "kind", "initial_cost", "final_cost", "seconds", "status")}
+                   for s in summary["starts"]],
+        "head_to_head": {
+            "budget_seconds": args.budget,
+            "initial_cost": solution.initial_cost,
+            "transcription": {"final_cost": solution.cost, "seconds": solution.solve_seconds,
+                              "iterations": solution.iterations, "status": solution.status,
+                              "seconds_to_descent_final_cost": reach},
+            "descent": {"final_cost": descent_final, "seconds": descent_seconds,
+                        "iterations": descent.iterations, "status": descent.status},
+        },
+        "speedup_vs_gradient_descent": speedup,
+    }
+    write_json(f"{args.out}/summary.json", rows)
+    print(f"machine: {rows['machine']}")
+    print(f"default study: total {rows['total_seconds']:.1f} s, slowest start {rows['max_start_seconds']:.1f} s")
+    print(f"{'':24s}{'transcription':>16s}{'descent':>16s}")
+    print(f"{'final cost':24s}{solution.cost:16.4f}{descent_final:16.4f}")
+    print(f"{'seconds':24s}{solution.solve_seconds:16.1f}{descent_seconds:16.1f}")
+    print(f"{'iterations':24s}{str(solution.iterations):>16s}{descent.iterations:16d}")
+    print(f"time for the transcription to reach the descent's final cost: "
+          f"{'not reached' if reach is None else f'{reach:.1f} s'}; speedup "
+          f"{'n/a' if speedup is None else f'{speedup:.1f}x'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

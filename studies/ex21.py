@@ -1,0 +1,153 @@
+"""Example 2.1: recover ``w*(tau) = tau^2 / 2 pi`` by comparing ``r(tau) = sin(tau^2 / 2 pi)`` with ``y(t) = sin t``.
+
+The comparison goes through the signal generator (19)-(20): its output under a
+time warp is ``y o w``, so the warped tracking problem (5) is the time-warping
+problem (1) regularised by ``R_v``.  Solved twice: with the nonparametric warp (the
+general method; ``max_abs_warp_error``) and with the quadratic polynomial warp (26),
+whose family contains ``w*``.
+
+    python -m studies.ex21 --out results/ex21 [--knots N] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from workbench.costate import fonc_residual
+from workbench.errors import WorkbenchError
+from workbench.example_systems import SignalGenerator
+from workbench.problem import TrackingProblem
+from workbench.reference import Reference
+from workbench.solution import InitialGuess
+from workbench.study_output import study_output_dir, write_json
+from workbench.time_warps import NonparametricWarp, PolynomialWarp
+from workbench.transcription import Transcription
+
+
+@dataclass
+class Ex21Config:
+    """Settings of the study (defaults: the README's numbers)."""
+
+    knots: int = 401
+    R_v: float = 1e-6  # small: the warp is set by the tracking term, R_v only regularises
+    v_min: float = 1e-4  # w*'(0) = 0, so the bound must sit close to 0
+    tolerance: float = 1e-10
+    reference_samples: int = 2001
+
+    @classmethod
+    def quick(cls) -> "Ex21Config":
+        return cls(knots=121, tolerance=1e-9)
+
+
+def w_star(tau: np.ndarray) -> np.ndarray:
+    return tau**2 / (2 * np.pi)
+
+
+def build_problem(config: Ex21Config, warp) -> TrackingProblem:
+    generator = SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t), name="y(t) = sin t")
+    reference = Reference.from_function(lambda tau: np.sin(w_star(tau)), 2 * np.pi, config.reference_samples,
+                                        name="r(tau) = sin(tau^2/2pi)")
+    return TrackingProblem(generator, reference, x0=generator.initial_state, Q=1.0, R_v=config.R_v,
+                           time_warp=warp, num_knots=config.knots, v_min=config.v_min)
+
+
+def solve_nonparametric(config: Ex21Config):
+    """IPOPT finds the optimum's neighbourhood fast on this sparse problem; SNOPT then polishes it.
+
+    The warp is weakly determined where ``y' = 0`` (the tracking error is quartic in the warp error
+    at the peaks of ``sin``), so a tight final tolerance is what brings the error below 1e-3.
+    """
+    transcription = Transcription(build_problem(config, NonparametricWarp()))
+    first = transcription.solve(solver="ipopt", tolerance=config.tolerance)
+    polished = transcription.solve(InitialGuess(x=first.x, v=first.v), solver="snopt", tolerance=config.tolerance)
+    if not polished.success and first.success:
+        return transcription.problem, first, first.solve_seconds
+    return transcription.problem, polished, first.solve_seconds + polished.solve_seconds
+
+
+def plot(path, problem, solution, polynomial_solution):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tau = solution.tau
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    axes[0].plot(tau, problem.reference_on_knots()[:, 0], "k", lw=2, label="r(τ) = sin(τ²/2π)")
+    axes[0].plot(tau, np.sin(solution.w), "C1--", lw=1.5, label="y∘w (nonparametric)")
+    axes[0].plot(tau, np.sin(tau), "C7:", label="y(τ) unwarped")
+    axes[0].set_xlabel("reference time τ [s]")
+    axes[0].legend(loc="lower left")
+    axes[0].set_title("Example 2.1: signals")
+    axes[1].plot(tau, w_star(tau), "k", lw=2, label="w*(τ) = τ²/2π")
+    axes[1].plot(tau, solution.w, "C1--", lw=1.5, label="w, nonparametric")
+    axes[1].plot(polynomial_solution.tau, polynomial_solution.w, "C2:", lw=1.5, label="w, polynomial (26), N_v = 2")
+    axes[1].set_xlabel("reference time τ [s]")
+    axes[1].set_ylabel("system time t = w(τ) [s]")
+    axes[1].set_title(f"warp: max |w − w*| = {np.abs(solution.w - w_star(tau)).max():.1e}")
+    axes[1].legend(loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run(config: Ex21Config, out) -> dict:
+    started = time.perf_counter()
+    problem, solution, solve_seconds = solve_nonparametric(config)
+    if not solution.success:
+        raise WorkbenchError(f"ex21: the nonparametric solve failed: {solution.status}: {solution.message}")
+    polynomial = Transcription(build_problem(config, PolynomialWarp(2))).solve(solver="snopt", tolerance=config.tolerance)
+    if not polynomial.success:
+        raise WorkbenchError(f"ex21: the polynomial solve failed: {polynomial.status}: {polynomial.message}")
+    tau = solution.tau
+    summary = {
+        "max_abs_warp_error": float(np.abs(solution.w - w_star(tau)).max()),
+        "cost": solution.cost,
+        "solve_seconds": solve_seconds,
+        "tau_of_max_warp_error": float(tau[np.argmax(np.abs(solution.w - w_star(tau)))]),
+        "nonparametric": solution.summary(),
+        "polynomial": {
+            "max_abs_warp_error": float(np.abs(polynomial.w - w_star(polynomial.tau)).max()),
+            "xi": polynomial.theta.tolist(),
+            "xi_exact": [0.0, 1.0 / (2 * np.pi)],
+            **polynomial.summary(),
+        },
+        "settings": asdict(config),
+    }
+    # The paper's first-order conditions (12)-(13) at the transcription's answer.
+    solution.fonc_residual = float(fonc_residual(problem, solution))
+    summary["fonc_residual"] = solution.fonc_residual
+    summary["nonparametric"]["fonc_residual"] = solution.fonc_residual
+    with study_output_dir(out) as folder:
+        plot(folder / "ex21.png", problem, solution, polynomial)
+        write_json(folder / "summary.json", summary)
+    summary["total_seconds"] = time.perf_counter() - started
+    return summary
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True, help="output folder (replaced only when complete)")
+    parser.add_argument("--knots", type=int, help="number of knots (default 401)")
+    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
+    args = parser.parse_args(argv)
+    config = Ex21Config.quick() if args.quick else Ex21Config()
+    if args.knots:
+        config.knots = args.knots
+    try:
+        summary = run(config, args.out)
+    except WorkbenchError as error:
+        print(f"ex21: {error}", file=sys.stderr)
+        return 1
+    print(f"ex21: max |w - w*| = {summary['max_abs_warp_error']:.2e}, cost {summary['cost']:.3e}, "
+          f"solve {summary['solve_seconds']:.1f} s -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

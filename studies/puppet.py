@@ -1,0 +1,210 @@
+"""The puppet imitates a dancer (paper section 3.3, Figs. 6, 7, 8): the project's main study.
+
+    python -m studies.puppet [--reference PATH] [--asf PATH] [--fps F] [--seconds S] [--knots N]
+                             [--starts K] [--seed S] [--solver snopt|ipopt] [--quick] --out DIR
+
+No reference: the built-in dancer.  ``K`` random sinusoid starts plus one start warmed
+by DTW, solved independently in parallel over the machine's cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from typing import Optional
+
+import numpy as np
+
+from workbench.errors import InputError, WorkbenchError
+from workbench.puppet import PuppetWeights
+
+
+@dataclass
+class PuppetConfig:
+    """Settings of the study; the defaults are the README's run."""
+
+    reference: Optional[str] = None
+    asf: Optional[str] = None
+    fps: Optional[float] = None
+    seconds: float = 6.0
+    knots: int = 201
+    starts: int = 4
+    seed: int = 0
+    solver: str = "snopt"
+    tolerance: float = 1e-4
+    time_limit: float = 55.0  # s per start: the issue asks that no start take over 60 s
+    max_iterations: int = 3000
+    start_offset: float = 0.0
+    workers: int = 0  # 0: one per core
+    weights: PuppetWeights = field(default_factory=PuppetWeights)
+
+    @classmethod
+    def quick(cls) -> "PuppetConfig":
+        return cls(seconds=1.5, knots=31, starts=2, time_limit=20.0, max_iterations=60)
+
+
+def load_dancer(config: PuppetConfig):
+    if config.reference is None:
+        from workbench.builtin_dancer import builtin_dancer
+
+        return builtin_dancer()
+    from workbench.dancer_reference import load_clip
+
+    return load_clip(config.reference, asf=config.asf, fps=config.fps)
+
+
+def _setup(config: PuppetConfig):
+    from workbench.puppet import build_puppet_problem
+
+    return build_puppet_problem(load_dancer(config), config.seconds, config.knots, config.weights,
+                                start_offset=config.start_offset)
+
+
+def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
+    """One start, in a worker process: build, guess, solve; returns plain data."""
+    from workbench.puppet import dtw_start, random_start
+    from workbench.transcription import Transcription
+
+    setup = _setup(config)
+    transcription = Transcription(setup.problem, rollout="discrete")
+    guess = dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
+    label = f"start {index} ({kind})"
+
+    def progress(evaluations, cost, elapsed):
+        print(f"  {label}: {evaluations} evaluations, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
+
+    started = time.perf_counter()
+    solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
+                                   max_iterations=config.max_iterations, time_limit=config.time_limit,
+                                   progress=progress, progress_every=100)
+    seconds = time.perf_counter() - started
+    M, z = setup.problem.output_warp.split(solution.c)
+    print(f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
+          f"in {seconds:.1f} s", flush=True)
+    return {
+        "index": index, "kind": kind, "initial_cost": solution.initial_cost, "final_cost": solution.cost,
+        "cost_terms": solution.cost_terms, "iterations": solution.iterations, "seconds": seconds,
+        "solve_seconds": solution.solve_seconds, "status": solution.status, "success": solution.success,
+        "message": solution.message, "M": M, "z": z, "max_constraint_violation": solution.max_constraint_violation,
+        "cost_history": solution.cost_history, "x": solution.x, "u": solution.u, "v": solution.v, "w": solution.w,
+        "theta": solution.theta, "c": solution.c, "target": solution.target, "tau": solution.tau,
+    }
+
+
+def run(config: PuppetConfig, out) -> dict:
+    from workbench.study_output import study_output_dir, write_json
+
+    started = time.perf_counter()
+    setup = _setup(config)  # validates the clip, span and weights before any work
+    jobs = [(i, "random") for i in range(config.starts)] + [(config.starts, "dtw")]
+    workers = config.workers or min(len(jobs), os.cpu_count() or 1)
+    print(f"puppet: {len(jobs)} starts ({config.starts} random + 1 DTW) on {workers} processes, "
+          f"{config.knots} knots over {config.seconds} s of {setup.source}", flush=True)
+    results = []
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(solve_start, config, i, kind) for i, kind in jobs]
+        for future in futures:
+            try:
+                results.append(future.result())
+            except Exception as error:  # a failed start is reported; the others go on
+                results.append({"index": len(results), "status": f"failed: {type(error).__name__}",
+                                "message": str(error), "final_cost": float("inf"), "success": False})
+    usable = [r for r in results if np.isfinite(r.get("final_cost", np.inf)) and "x" in r]
+    if not usable:
+        raise WorkbenchError("every start failed: " + "; ".join(r["message"] for r in results))
+    best = min(usable, key=lambda r: r["final_cost"])
+    bijective = bool(abs(np.linalg.det(best["M"])) > 1e-9)
+
+    from types import SimpleNamespace
+
+    from workbench.costate import fonc_residual
+
+    # The paper's first-order conditions at the best answer, relative to the identity guess.
+    fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"])))
+
+    keys = ("index", "kind", "initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status",
+            "success", "message", "M", "z", "max_constraint_violation")
+    summary = {
+        "starts": [{k: r.get(k) for k in keys} for r in results],
+        "best_start": best["index"],
+        "best_final_cost": best["final_cost"],
+        "max_start_seconds": max(r.get("seconds", 0.0) for r in results),
+        "time_warp_strictly_increasing": bool(np.all(np.diff(best["w"]) > 0)),
+        "affine_map_nonsingular": bijective,
+        "fonc_residual": fonc,
+        "reference": setup.source,
+        "acknowledgement": setup.acknowledgement,
+        "settings": {**{k: v for k, v in asdict(config).items() if k != "weights"}, "weights": asdict(config.weights),
+                     "dancer_scale": setup.scale, "dancer_shift": setup.shift},
+    }
+    with study_output_dir(out) as folder:
+        from workbench import puppet_plot
+
+        puppet_plot.plot_cost_histories(folder / "fig6.png", results)
+        puppet_plot.plot_best_frames(folder / "fig7.png", setup, best)
+        puppet_plot.plot_affine_frames_figure(folder / "fig8.png", usable, best)
+        from workbench.meshcat_render import record_marionette_html
+
+        target_points = best["target"].reshape(-1, 10, 2)
+        caption = "Puppet (solid) imitating the output-warped dancer (translucent), in reference time."
+        if setup.acknowledgement:
+            caption += " " + setup.acknowledgement
+        record_marionette_html(folder / "puppet.html", best["tau"], best["x"][:, :11], best["x"][:, 22:30],
+                               reference_points=target_points, caption=caption, system=setup.system,
+                               reference_offset=(0.6, 0.0))
+        summary["total_seconds"] = time.perf_counter() - started
+        write_json(folder / "summary.json", summary)
+    return summary
+
+
+def parse_args(argv=None) -> PuppetConfig:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--reference", help="a BVH file, or an AMC file with --asf (default: the built-in dancer)")
+    parser.add_argument("--asf")
+    parser.add_argument("--fps", type=float)
+    parser.add_argument("--seconds", type=float)
+    parser.add_argument("--knots", type=int)
+    parser.add_argument("--starts", type=int)
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--solver", choices=["snopt", "ipopt"])
+    parser.add_argument("--offset", type=float, dest="start_offset", help="start of the span in the clip [s]")
+    parser.add_argument("--time-limit", type=float, dest="time_limit", help="per start [s]")
+    parser.add_argument("--quick", action="store_true")
+    for name in ("Q", "R_u", "R_v", "alpha", "beta", "gamma"):
+        parser.add_argument(f"--{name}", type=float)
+    args = parser.parse_args(argv)
+    config = PuppetConfig.quick() if args.quick else PuppetConfig()
+    for name in ("reference", "asf", "fps", "seconds", "knots", "starts", "seed", "solver", "start_offset", "time_limit"):
+        value = getattr(args, name)
+        if value is not None:
+            setattr(config, name, value)
+    for name in ("Q", "R_u", "R_v", "alpha", "beta", "gamma"):
+        value = getattr(args, name)
+        if value is not None:
+            setattr(config.weights, name, value)
+    if config.starts < 1:
+        raise InputError("--starts must be at least 1")
+    return config, args.out
+
+
+def main(argv=None) -> int:
+    try:
+        config, out = parse_args(argv)
+        summary = run(config, out)
+    except WorkbenchError as error:
+        print(f"puppet: {error}", file=sys.stderr)
+        return 1
+    best = summary["starts"][summary["best_start"]]
+    print(f"puppet: best start {summary['best_start']}: cost {best['initial_cost']:.3f} -> {best['final_cost']:.4f}; "
+          f"total {summary['total_seconds']:.0f} s -> {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,64 @@
+"""The main study, `--quick`: it must lower the cost, keep the warps valid and write every output."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from studies import puppet
+
+# The quick run's starts stop at 60 major iterations; the best must have lowered the cost by this factor at least
+# (measured: 5.8 -> 2.4 on the built-in dancer), so that a regression that stops descending is caught.
+COST_REDUCTION = 0.8
+
+
+def run_quick(tmp_path, *extra):
+    out = tmp_path / "puppet"
+    assert puppet.main(["--quick", "--out", str(out), *extra]) == 0
+    return out, json.loads((out / "summary.json").read_text())
+
+
+def check_outputs(out, summary):
+    for name in ("fig6.png", "fig7.png", "fig8.png", "puppet.html", "summary.json"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 1000, name
+    html = (out / "puppet.html").read_text()
+    assert "<script src=\"http" not in html  # self-contained: plays offline
+    starts = summary["starts"]
+    assert len(starts) == 3  # two random sinusoid starts and the DTW warm start
+    best = starts[summary["best_start"]]
+    assert best["final_cost"] < COST_REDUCTION * min(s["initial_cost"] for s in starts)
+    assert summary["time_warp_strictly_increasing"]
+    assert summary["affine_map_nonsingular"]
+    assert abs(np.linalg.det(np.array(best["M"]))) > 0.1
+    for key in ("initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status", "M", "z"):
+        assert key in best
+    return html
+
+
+def test_quick_run_on_the_builtin_dancer_is_reproducible(tmp_path):
+    out, summary = run_quick(tmp_path)
+    check_outputs(out, summary)
+    again_out, again = run_quick(tmp_path / "again")
+    # Same seed, same machine: the solver is deterministic, so the numbers agree exactly.
+    assert [s["final_cost"] for s in again["starts"]] == [s["final_cost"] for s in summary["starts"]]
+
+
+def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, shared_mocap_dir):
+    clip = shared_mocap_dir / "cmu_94_05_indian_dance_30fps.bvh"
+    out, summary = run_quick(tmp_path, "--reference", str(clip), "--offset", "5")
+    html = check_outputs(out, summary)
+    assert "mocap.cs.cmu.edu" in html and "mocap.cs.cmu.edu" in summary["acknowledgement"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--seconds", "20"], "shorter than"),
+    (["--knots", "5"], "at least 10"),
+    (["--Q", "-1"], "weight Q"),
+    (["--R_v", "nan"], "weight R_v"),
+])
+def test_bad_settings_fail_with_a_message_and_write_nothing(tmp_path, capsys, argv, message):
+    out = tmp_path / "never"
+    assert puppet.main(["--quick", "--out", str(out), *argv]) == 1
+    assert message in capsys.readouterr().err
+    assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())
