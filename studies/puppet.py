@@ -81,7 +81,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     started = time.perf_counter()
     solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
                                    max_iterations=config.max_iterations, time_limit=config.time_limit,
-                                   progress=progress, progress_every=100)
+                                   progress=progress, progress_seconds=10.0)
     seconds = time.perf_counter() - started
     M, z = setup.problem.output_warp.split(solution.c)
     print(f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "

@@ -134,3 +134,12 @@ def test_discrete_rollout_starts_exactly_feasible():
     assert continuous.constraint_violation(continuous.initial_vector(guess)) > 1e-6
     with pytest.raises(InputError, match="rollout"):
         Transcription(problem, rollout="euler")
+
+
+def test_time_limit_stops_the_solve_and_returns_the_last_iterate():
+    problem = oscillator_problem(R_v=1.0, num_knots=201)
+    solution = Transcription(problem).solve(time_limit=0.3, tolerance=1e-12)
+    assert solution.status == "kTimeLimit" and not solution.success
+    assert "time limit" in solution.message
+    # The returned point is a real iterate of the solve: finite, with its own cost no worse than a blow-up.
+    assert np.isfinite(solution.cost) and solution.cost <= 10 * solution.initial_cost

@@ -28,6 +28,7 @@ classes run in C++ inside the solver.  So:
 
 from __future__ import annotations
 
+import collections
 import math
 import os
 import re
@@ -56,6 +57,14 @@ from workbench.time_warps import NonparametricWarp
 __all__ = ["Transcription", "solve", "SOLVERS"]
 
 SOLVERS = ("snopt", "ipopt")
+
+#: how many recent evaluation points a time-limited SNOPT solve keeps, to return the last major iterate.
+_RECENT_POINTS = 64
+
+
+class _TimeLimitReached(Exception):
+    """Raised inside a solver callback to stop a solve at the workbench's time limit."""
+
 
 #: the cost reported where a term is undefined (a singular output warp): large but finite, so that the
 #: solvers' line searches treat it as a very bad trial point.
@@ -527,7 +536,7 @@ class Transcription:
         max_iterations: int = 3000,
         tolerance: float = 1e-6,
         progress: Optional[Callable[[int, float, float], None]] = None,
-        progress_every: int = 25,
+        progress_seconds: float = 10.0,
         record_history: bool = True,
         time_limit: Optional[float] = None,
         solver_options: Optional[dict] = None,
@@ -537,7 +546,7 @@ class Transcription:
         ``time_limit`` [s] stops the solver (status then says so); ``solver_options``
         are passed to the solver by name, after (and over) the defaults here.
         ``progress(evaluations, cost, elapsed_seconds)`` is called every
-        ``progress_every`` function evaluations.  A solver failure is reported in
+        ``progress_seconds`` of wall time at most (at the next function evaluation).  A solver failure is reported in
         the returned solution (``success=False``, status and message), not raised.
         """
         name = str(solver).lower()
@@ -550,13 +559,28 @@ class Transcription:
         initial_cost = self.cost(z0)
 
         records = []
+        # SNOPT checks its own "Time limit" only between major iterations, and its first, cold-start
+        # QP can take minutes on a large problem: the workbench enforces the limit at every function
+        # evaluation instead, keeping the recent evaluation points to return the last iterate.
+        recent = collections.OrderedDict()
         start = time.perf_counter()
-        if record_history or progress is not None:
+        enforce_limit = name == "snopt" and time_limit is not None
+        if record_history or progress is not None or enforce_limit:
+            last_report = [0.0]
+
             def recorder(z):
                 cost = self.cost(z)
-                records.append((cost, time.perf_counter() - start))
-                if progress is not None and len(records) % progress_every == 0:
-                    progress(len(records), cost, records[-1][1])
+                elapsed = time.perf_counter() - start
+                records.append((cost, elapsed))
+                if enforce_limit:
+                    recent[len(records)] = z.copy()
+                    while len(recent) > _RECENT_POINTS:
+                        recent.popitem(last=False)
+                    if elapsed > time_limit:
+                        raise _TimeLimitReached(f"{elapsed:.1f} s")
+                if progress is not None and elapsed - last_report[0] >= progress_seconds:
+                    last_report[0] = elapsed
+                    progress(len(records), cost, elapsed)
 
             self._recorder = recorder
 
@@ -576,8 +600,6 @@ class Transcription:
             options.SetOption(sid, "Superbasics limit", int(max(500, free + 100)))
             options.SetOption(sid, "Total integer workspace", int(max(5_000_000, 200 * self.prog.num_vars())))
             options.SetOption(sid, "Total real workspace", int(max(5_000_000, 200 * self.prog.num_vars())))
-            if time_limit is not None:
-                options.SetOption(sid, "Time limit", float(time_limit))
         else:
             sid = engine.solver_id()
             options.SetOption(sid, "print_level", 0)
@@ -590,22 +612,34 @@ class Transcription:
         for key, value in (solver_options or {}).items():
             options.SetOption(sid, key, value)
         start = time.perf_counter()
+        result = None
         try:
             result = engine.Solve(self.prog, z0, options)
+        except RuntimeError as error:
+            if _TimeLimitReached.__name__ not in str(error):
+                raise
         finally:
             self._recorder = None
         seconds = time.perf_counter() - start
         with open(log_path, errors="replace") as handle:
             log = handle.read()
         os.unlink(log_path)
-        z = np.asarray(result.GetSolution(self.prog.decision_variables()), float)
         iterations, history, history_seconds = _parse_log(name, log, records, initial_cost)
+        if result is not None:
+            z = np.asarray(result.GetSolution(self.prog.decision_variables()), float)
+            success = bool(result.is_success())
+            status = result.get_solution_result().name
+            message = _message(name, result, log)
+        else:
+            # Stopped by the time limit: return the iterate of the last completed major iteration.
+            last_major = _snopt_majors(log)[-1][1] if _snopt_majors(log) else 0
+            z = recent.get(last_major, next(reversed(recent.values())) if recent else z0)
+            success, status = False, "kTimeLimit"
+            message = (f"stopped by the {time_limit:g} s time limit after {iterations or 0} major iterations; "
+                       "the last major iterate is returned")
         parts = self.unpack(z)
         terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
         v, w = self.B @ parts["theta"], parts["t"]
-        success = bool(result.is_success())
-        status = result.get_solution_result().name
-        message = _message(name, result, log)
         return TrackingSolution(
             tau=self.tau.copy(), x=parts["x"], u=parts["u"], v=v, w=w, theta=parts["theta"], c=parts["c"],
             y=self.outputs(parts["x"]), target=self.target(parts["c"]), cost=float(sum(terms.values())),
@@ -619,6 +653,23 @@ class Transcription:
 _SNOPT_ROW = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+(?:[0-9.E+-]+\s+)?(\d+)\s+[\(]?[0-9.E+-]+")
 
 
+def _snopt_majors(log: str) -> list:
+    """``(major iteration, function evaluations so far)`` for each row of SNOPT's major-iteration table."""
+    majors = []
+    in_table = False
+    for line in log.splitlines():
+        if "Itns Major Minors" in line:
+            in_table = True
+            continue
+        if in_table:
+            match = _SNOPT_ROW.match(line)
+            if match:
+                majors.append((int(match.group(2)), int(match.group(4))))
+            elif line.strip() == "":
+                in_table = False
+    return majors
+
+
 def _parse_log(name: str, log: str, records: list, initial_cost: float):
     """Iterations, and the cost after each major iteration with its time, from the solver's own log.
 
@@ -628,18 +679,7 @@ def _parse_log(name: str, log: str, records: list, initial_cost: float):
     IPOPT makes about once per iteration plus line-search trials.
     """
     if name == "snopt":
-        majors = []
-        in_table = False
-        for line in log.splitlines():
-            if "Itns Major Minors" in line:
-                in_table = True
-                continue
-            if in_table:
-                match = _SNOPT_ROW.match(line)
-                if match:
-                    majors.append((int(match.group(2)), int(match.group(4))))
-                elif line.strip() == "":
-                    in_table = False
+        majors = _snopt_majors(log)
         iterations = majors[-1][0] if majors else None
         history, seconds = [initial_cost], [0.0]
         if records:
