@@ -10,7 +10,10 @@ For every test series the label of the training series at the smallest distance 
 predicted; the distance is ``D(reference = test series, signal = training series)``.
 The warped distance costs ~1 s per pair (SNOPT, see docs/compare.md), so the default
 runs the first ``test_subset`` test series against all 50 training series on Dask;
-DTW and Euclidean are also run on the whole test set (``*_full_test`` keys).  Every
+DTW and Euclidean are also run on the whole test set (``*_full_test`` keys).
+``accuracy_dtw`` uses :func:`workbench.compare.dtw_distance` (the common scale, ex23's
+weighting); ``accuracy_dtw_path_sum`` uses dtaidistance's own distance (the sum of squared
+differences along the path, the UCR archive's DTW), which reproduces the archive's 0.907.  Every
 accuracy key says on which test series it was measured (``test_indices``).
 """
 
@@ -76,6 +79,13 @@ def nearest_neighbour_accuracy(D: np.ndarray, y_train: np.ndarray, y_test: np.nd
     return float(np.mean((predicted == y_test) & rows))
 
 
+def _dtw_path_sum(a, b) -> float:
+    """dtaidistance's own DTW, ``sqrt(sum over the path of squared differences)``: the archive's 1-NN DTW."""
+    from dtaidistance import dtw
+
+    return float(dtw.distance_fast(np.ascontiguousarray(a, float), np.ascontiguousarray(b, float)))
+
+
 def _subset(n, total, name):
     if n is None:
         return total
@@ -91,9 +101,11 @@ def run(config: GunPointConfig) -> dict:
     X_tr, y_tr = X_train[:n_train], y_train[:n_train]
     start = time.perf_counter()
     results = {}
-    for name, function in (("dtw", dtw_distance), ("euclidean", euclidean_distance)):
+    for name, function in (("dtw", lambda a, b: dtw_distance(a, b).value),
+                           ("dtw_path_sum", _dtw_path_sum),
+                           ("euclidean", lambda a, b: euclidean_distance(a, b).value)):
         t0 = time.perf_counter()
-        full = np.array([[function(a, b).value for b in X_tr] for a in X_test])
+        full = np.array([[function(a, b) for b in X_tr] for a in X_test])
         results[name] = (full, time.perf_counter() - t0)
     print(f"compare_gunpoint: warped distance on {n_test} test x {n_train} train = {n_test * n_train} pairs "
           f"on {config.scheduler or f'{config.workers} local workers'}", flush=True)
@@ -119,6 +131,8 @@ def run(config: GunPointConfig) -> dict:
         "accuracy_warped_exact": nearest_neighbour_accuracy(warped.exact, y_tr, y_test[sub]),
         "accuracy_dtw": nearest_neighbour_accuracy(results["dtw"][0][sub], y_tr, y_test[sub]),
         "accuracy_euclidean": nearest_neighbour_accuracy(results["euclidean"][0][sub], y_tr, y_test[sub]),
+        "accuracy_dtw_path_sum": nearest_neighbour_accuracy(results["dtw_path_sum"][0][sub], y_tr, y_test[sub]),
+        "accuracy_dtw_path_sum_full_test": nearest_neighbour_accuracy(results["dtw_path_sum"][0], y_tr, y_test),
         "accuracy_dtw_full_test": nearest_neighbour_accuracy(results["dtw"][0], y_tr, y_test),
         "accuracy_euclidean_full_test": nearest_neighbour_accuracy(results["euclidean"][0], y_tr, y_test),
         "published_ucr_2018": PUBLISHED,
@@ -160,7 +174,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         write_json(folder / "summary.json", summary)
     print(f"compare_gunpoint ({summary['test_indices']}): 1-NN accuracy warped {summary['accuracy_warped']:.3f} "
           f"(exact re-evaluation {summary['accuracy_warped_exact']:.3f}), DTW {summary['accuracy_dtw']:.3f}, "
-          f"Euclidean {summary['accuracy_euclidean']:.3f}; full test set DTW {summary['accuracy_dtw_full_test']:.3f}, "
+          f"Euclidean {summary['accuracy_euclidean']:.3f}; full test set DTW {summary['accuracy_dtw_full_test']:.3f} "
+          f"(path sum {summary['accuracy_dtw_path_sum_full_test']:.3f}), "
           f"Euclidean {summary['accuracy_euclidean_full_test']:.3f}; {summary['pairs']} warped pairs, "
           f"{summary['seconds']:.0f} s")
     return 0
