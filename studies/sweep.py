@@ -227,14 +227,18 @@ def run_sweep(spec: SweepSpec, out, scheduler: Optional[str] = None, workers: in
 
 
 def write_results(out: Path, spec: SweepSpec, rows: list) -> None:
-    """``results.csv``: id, status, the varied and fixed parameters, every result key, seconds, error; and the figure."""
+    """``results.csv``: id, status, the varied and fixed parameters, every result key (``result_`` prefixed
+    where it repeats a parameter's or a column's name), seconds, error; and the figure."""
     params = varied_names(spec) + [k for k in spec.fixed if k not in varied_names(spec)]
     result_keys = []
     for row in rows:
         for key in (row.get("result") or {}):
             if key not in result_keys:
                 result_keys.append(key)
-    header = ["id", "status"] + params + result_keys + ["seconds", "error"]
+    reserved = set(params) | {"id", "status", "seconds", "error"}
+    # A result named like a parameter (the puppet reports its 'reference') keeps both columns apart.
+    result_columns = [f"result_{k}" if k in reserved else k for k in result_keys]
+    header = ["id", "status"] + params + result_columns + ["seconds", "error"]
     buffer = io.StringIO()
     writer = csv.writer(buffer)
     writer.writerow(header)
