@@ -32,13 +32,23 @@ def plot_sweep(path, varied: list, rows: list, result_keys: list, max_panels: in
     numeric = [k for k in result_keys if any(_number((r.get("result") or {}).get(k)) is not None for r in ok)]
     numeric = numeric[:max_panels] or ["(no numeric result)"]
     x_name = varied[0] if varied else None
+    # A non-numeric first parameter (a clip path) is categorical: one tick per value, its last path part.
+    categories = []
+    if x_name and any(_number(r["params"].get(x_name)) is None for r in ok):
+        for r in ok:
+            value = str(r["params"].get(x_name))
+            if value not in categories:
+                categories.append(value)
     fig, axes = plt.subplots(1, len(numeric), figsize=(4.2 * len(numeric), 3.4), squeeze=False)
     for ax, key in zip(axes[0], numeric):
         groups = {}
         for index, row in enumerate(ok):
             label = ", ".join(f"{k}={row['params'].get(k)}" for k in varied[1:]) or "all"
-            x = _number(row["params"].get(x_name)) if x_name else None
-            x = float(index) if x is None else x
+            if categories:
+                x = float(categories.index(str(row["params"].get(x_name))))
+            else:
+                x = _number(row["params"].get(x_name)) if x_name else None
+                x = float(index) if x is None else x
             y = _number((row.get("result") or {}).get(key))
             if y is not None:
                 groups.setdefault(label, []).append((x, y))
@@ -46,6 +56,9 @@ def plot_sweep(path, varied: list, rows: list, result_keys: list, max_panels: in
             points.sort()
             ax.plot(*zip(*points), "o-", label=label, ms=4)
         ax.set_xlabel(x_name or "task")
+        if categories:
+            ax.set_xticks(range(len(categories)), [c.replace("\\", "/").rsplit("/", 1)[-1] for c in categories],
+                          fontsize=7)
         ax.set_ylabel(key)
         if 0 < len(groups) <= 8:
             ax.legend(fontsize=7)
