@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     guess = random_start(setup, config.seed * 1000 + 0)
     transcription = Transcription(setup.problem, rollout="discrete")
     solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
-                                   max_iterations=config.max_iterations, time_limit=args.budget)
+                                   max_iterations=config.max_iterations, time_limit=args.budget,
+                                   solver_options=study.solver_options(config.solver))
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=args.budget)
     descent_final = float(descent.cost_history[-1])
     descent_seconds = float(descent.time_history[-1])

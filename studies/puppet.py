@@ -35,9 +35,16 @@ class PuppetConfig:
     knots: int = 201
     starts: int = 4
     seed: int = 0
-    solver: str = "snopt"
+    # IPOPT, not SNOPT: on this problem (10k variables, 8.6k nonlinear constraints at 201 knots) SNOPT's
+    # cold-start QP alone takes minutes; IPOPT's iterations cost ~1.5 s each (README, issue notes).
+    solver: str = "ipopt"
     tolerance: float = 1e-4
-    time_limit: float = 55.0  # s per start: the issue asks that no start take over 60 s
+    time_limit: float = 55.0  # s per start, warm-up included: the issue asks that no start take over 60 s
+    # Steps of the paper's steepest descent (workbench.descent) before the transcription, 0 to skip
+    # (a step count, not a time, so that a seed gives the same numbers on every run).  Measured at 201
+    # knots: descent takes the cost 12.6 -> 4.1 in 3 s, where the transcription alone needs minutes for
+    # the same (README); the transcription then solves the joint problem from there.
+    descent_steps: int = 150
     max_iterations: int = 3000
     start_offset: float = 0.0
     workers: int = 0  # 0: one per core
@@ -45,7 +52,11 @@ class PuppetConfig:
 
     @classmethod
     def quick(cls) -> "PuppetConfig":
-        return cls(seconds=1.5, knots=31, starts=2, time_limit=20.0, max_iterations=60)
+        # The iteration counts, not the time limit, end the quick solves, and SNOPT (fast at 31 knots) is
+        # deterministic where IPOPT's linear solver is not (two identical IPOPT solves differed in the 2nd
+        # digit), so a seed gives the same numbers.
+        return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60, descent_steps=60,
+                   solver="snopt")
 
 
 def load_dancer(config: PuppetConfig):
@@ -65,9 +76,23 @@ def _setup(config: PuppetConfig):
                                 start_offset=config.start_offset)
 
 
+def solver_options(solver: str) -> dict:
+    """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
+    least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
+    infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
+    measured, a monotone descent 12.6 -> 6.3 in 55 s at 201 knots, where the default had not come back."""
+    if solver != "ipopt":
+        return {}
+    # From a warm (descent) start, a small initial barrier parameter and bound push keep IPOPT where it
+    # starts instead of re-centring the iterate first.
+    return {"theta_max_fact": 0.01, "mu_init": 1e-6, "warm_start_init_point": "yes",
+            "bound_push": 1e-9, "bound_frac": 1e-9, "mu_strategy": "monotone"}
+
+
 def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     """One start, in a worker process: build, guess, solve; returns plain data."""
     from workbench.puppet import dtw_start, random_start
+    from workbench.solution import InitialGuess
     from workbench.transcription import Transcription
 
     setup = _setup(config)
@@ -79,21 +104,52 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         print(f"  {label}: {evaluations} evaluations, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
 
     started = time.perf_counter()
+    initial_cost = transcription.cost(transcription.initial_vector(guess))
+    descent_history, descent_times = [], []
+    warm = None
+    if config.descent_steps > 0:
+        from workbench.descent import descend
+        from workbench.errors import SolverError
+
+        try:
+            warm = descend(setup.problem, guess, max_iterations=config.descent_steps, tolerance=1e-8)
+        except SolverError as error:  # the forward pass of a stiff start can fail: go on without warm-up
+            print(f"  {label}: descent warm-up skipped: {error}", flush=True)
+        if warm is not None:
+            descent_history, descent_times = list(warm.cost_history), list(warm.time_history)
+            print(f"  {label}: descent warm-up {warm.initial_cost:.3f} -> {warm.cost:.4f} in "
+                  f"{descent_times[-1]:.1f} s ({warm.iterations} steps)", flush=True)
+            guess = InitialGuess(x=warm.x, u=warm.u, theta=warm.theta, c=warm.c)
+    remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
     solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
-                                   max_iterations=config.max_iterations, time_limit=config.time_limit,
-                                   progress=progress, progress_seconds=10.0)
+                                   max_iterations=config.max_iterations, time_limit=remaining,
+                                   progress=progress, progress_seconds=10.0,
+                                   solver_options=solver_options(config.solver))
     seconds = time.perf_counter() - started
-    M, z = setup.problem.output_warp.split(solution.c)
     print(f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
           f"in {seconds:.1f} s", flush=True)
-    return {
-        "index": index, "kind": kind, "initial_cost": solution.initial_cost, "final_cost": solution.cost,
-        "cost_terms": solution.cost_terms, "iterations": solution.iterations, "seconds": seconds,
+    record = {
+        "index": index, "kind": kind, "initial_cost": initial_cost,
+        "descent_cost_history": descent_history, "descent_seconds": descent_times[-1] if descent_times else 0.0,
+        "transcription_initial_cost": solution.initial_cost, "transcription_final_cost": solution.cost,
+        "iterations": solution.iterations, "seconds": seconds,
         "solve_seconds": solution.solve_seconds, "status": solution.status, "success": solution.success,
-        "message": solution.message, "M": M, "z": z, "max_constraint_violation": solution.max_constraint_violation,
-        "cost_history": solution.cost_history, "x": solution.x, "u": solution.u, "v": solution.v, "w": solution.w,
-        "theta": solution.theta, "c": solution.c, "target": solution.target, "tau": solution.tau,
+        "message": solution.message, "max_constraint_violation": solution.max_constraint_violation,
+        "cost_history": solution.cost_history,
     }
+    # The start's answer is the better of the two stages, and the summary says which: a time-limited
+    # interior-point solve can end above the feasible point it started from.
+    if warm is not None and warm.cost < solution.cost:
+        target = setup.problem.output_warp.apply(warm.c, transcription.r_bar)
+        record.update(final_source="descent warm-up", final_cost=warm.cost, cost_terms=warm.cost_terms,
+                      x=warm.x, u=warm.u, v=warm.v, w=warm.t, theta=warm.theta, c=warm.c, target=target)
+    else:
+        record.update(final_source="transcription", final_cost=solution.cost, cost_terms=solution.cost_terms,
+                      x=solution.x, u=solution.u, v=solution.v, w=solution.w, theta=solution.theta,
+                      c=solution.c, target=solution.target)
+    record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
+    record["tau"] = setup.problem.tau
+    return record
 
 
 def run(config: PuppetConfig, out) -> dict:
@@ -106,6 +162,9 @@ def run(config: PuppetConfig, out) -> dict:
     print(f"puppet: {len(jobs)} starts ({config.starts} random + 1 DTW) on {workers} processes, "
           f"{config.knots} knots over {config.seconds} s of {setup.source}", flush=True)
     results = []
+    # One thread per worker process: the starts already fill the cores, and IPOPT's linear solver (SPRAL)
+    # sums in a thread-dependent order, so a seed gives the same numbers only single-threaded.
+    os.environ["OMP_NUM_THREADS"] = "1"
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
         futures = [pool.submit(solve_start, config, i, kind) for i, kind in jobs]
         for future in futures:
@@ -125,10 +184,17 @@ def run(config: PuppetConfig, out) -> dict:
     from workbench.costate import fonc_residual
 
     # The paper's first-order conditions at the best answer, relative to the identity guess.
-    fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"])))
+    from workbench.errors import SolverError
+
+    try:
+        fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"])))
+    except SolverError as error:  # its forward pass re-simulates the answer's inputs, which can be too stiff
+        print(f"puppet: fonc_residual not computed: {error}", flush=True)
+        fonc = None
 
     keys = ("index", "kind", "initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status",
-            "success", "message", "M", "z", "max_constraint_violation")
+            "success", "message", "M", "z", "max_constraint_violation", "descent_seconds",
+            "transcription_initial_cost", "transcription_final_cost", "final_source")
     summary = {
         "starts": [{k: r.get(k) for k in keys} for r in results],
         "best_start": best["index"],

@@ -33,15 +33,25 @@ def _chromium():
 
 
 def _screenshot(html_path, png_path):
-    with tempfile.TemporaryDirectory() as profile:
-        subprocess.run(
-            [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={profile}", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-             "--window-size=800,600", "--virtual-time-budget=5000", f"--screenshot={png_path}",
-             f"file://{html_path}"],
-            check=True, capture_output=True, timeout=120,
-        )
+    # Headless chromium now and then writes its screenshot and then fails to exit (seen once under load,
+    # 120 s): a written screenshot counts, and a hung run is retried once.
+    for attempt in range(2):
+        with tempfile.TemporaryDirectory() as profile:
+            try:
+                subprocess.run(
+                    [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
+                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                     f"--user-data-dir={profile}", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+                     "--window-size=800,600", "--virtual-time-budget=5000", f"--screenshot={png_path}",
+                     f"file://{html_path}"],
+                    check=True, capture_output=True, timeout=90,
+                )
+                break
+            except subprocess.TimeoutExpired:
+                if os.path.exists(png_path) and os.path.getsize(png_path) > 0:
+                    break
+                if attempt == 1:
+                    raise
     import matplotlib.image as mpimg
 
     return mpimg.imread(png_path)[..., :3]

@@ -27,7 +27,9 @@ def check_outputs(out, summary):
     starts = summary["starts"]
     assert len(starts) == 3  # two random sinusoid starts and the DTW warm start
     best = starts[summary["best_start"]]
-    assert best["final_cost"] < COST_REDUCTION * min(s["initial_cost"] for s in starts)
+    solved = [s for s in starts if s.get("final_cost") is not None]
+    assert len(solved) >= 2, [s["message"] for s in starts]  # a failed start is reported, the others go on
+    assert best["final_cost"] < COST_REDUCTION * min(s["initial_cost"] for s in solved)
     assert summary["time_warp_strictly_increasing"]
     assert summary["affine_map_nonsingular"]
     assert abs(np.linalg.det(np.array(best["M"]))) > 0.1

@@ -6,7 +6,7 @@ import pathlib
 ROOT = pathlib.Path(__file__).resolve().parents[1] / "workbench"
 # Figures and meshcat stay out of the top-level namespace: they are imported by name where drawn.
 SKIP = {"__init__", "marionette_kernel", "meshcat_render", "dancer_meshcat", "dancer_plot", "marionette_plot",
-        "plot_core", "plot_warp_studies", "plot_warps", "puppet_plot"}
+        "plot_core", "plot_warp_studies", "plot_warps", "puppet_plot", "sweep_plot"}
 
 entries = []
 for path in sorted(ROOT.glob("*.py")):

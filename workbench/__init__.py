@@ -129,7 +129,6 @@ _LOCATION = {
     "study_output_dir": "study_output",
     "write_json": "study_output",
     "to_jsonable": "study_output",
-    "plot_sweep": "sweep_plot",
     "ControlSystem": "systems",
     "ImplicitForm": "systems",
     "FunctionSystem": "systems",

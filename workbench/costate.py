@@ -370,7 +370,13 @@ class CostateSolver:
 
 
 def _jacobians(system, x, u, t, n, m):
-    f, f_x, f_u, f_t = system.f_jacobians(x, u, t)
+    if not np.all(np.isfinite(x)):
+        # A diverged Newton iterate: the system's own solvers would fail less clearly on it.
+        raise SolverError(f"forward pass of {system.name}: non-finite state (a diverged trial step)")
+    try:
+        f, f_x, f_u, f_t = system.f_jacobians(x, u, t)
+    except (np.linalg.LinAlgError, FloatingPointError) as error:
+        raise SolverError(f"forward pass of {system.name}: {error}") from error
     return (np.asarray(f, float).reshape(n), np.asarray(f_x, float).reshape(n, n),
             np.asarray(f_u, float).reshape(n, m), np.asarray(f_t, float).reshape(n))
 

@@ -19,16 +19,22 @@ def _pyplot():
 
 
 def plot_cost_histories(path, results):
-    """Fig. 6: the cost after each major iteration, one curve per start, log scale."""
+    """Fig. 6: the cost per iteration, one curve per start, log scale: the descent warm-up steps (dashed)
+    then the transcription's major iterations (solid)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    for r in results:
-        history = r.get("cost_history") or []
-        if len(history) < 2:
+    for i, r in enumerate(results):
+        warm = list(r.get("descent_cost_history") or [])
+        history = list(r.get("cost_history") or [])
+        if len(warm) + len(history) < 2:
             continue
-        ax.semilogy(np.arange(len(history)), np.maximum(history, 1e-12), lw=1.2,
+        colour = f"C{i % 10}"
+        if warm:
+            ax.semilogy(np.arange(len(warm)), np.maximum(warm, 1e-12), "--", color=colour, lw=1.0)
+        offset = max(len(warm) - 1, 0)
+        ax.semilogy(offset + np.arange(len(history)), np.maximum(history, 1e-12), color=colour, lw=1.4,
                     label=f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}")
-    ax.set_xlabel("major iteration")
+    ax.set_xlabel("iteration (dashed: descent warm-up steps; solid: transcription major iterations)")
     ax.set_ylabel("cost J (eq. 34)")
     ax.set_title("Fig. 6: cost per iteration, every start")
     ax.legend(fontsize=8)
