@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?=
 
-.PHONY: study test bench-core bench-marionette bench-puppet bench-sweep clean-results venv
+.PHONY: study test bench-core bench-marionette bench-puppet bench-sweep clean-results venv sweep registry
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -28,6 +28,10 @@ test: $(STAMP)
 
 bench-%: $(STAMP)
 	$(PY) -m benchmarks.$(subst -,_,$*) $(if $(OUT),--out $(OUT),)
+
+# Modules under studies/ that are not studies: a sweep needs its spec.
+sweep registry:
+	@echo "'$@' is not a study; run a sweep with: $(PY) -m studies.sweep SPEC.yaml --out DIR [--scheduler ADDRESS]" >&2; exit 2
 
 # `make NAME` runs the study studies/NAME.py into results/NAME/.
 %: studies/%.py $(STAMP)
