@@ -20,7 +20,6 @@ import argparse
 import sys
 import time
 
-import numpy as np
 
 from benchmarks.core import _machine
 from studies import puppet as study

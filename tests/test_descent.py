@@ -11,7 +11,7 @@ from workbench.piecewise_affine_warp import PiecewiseAffineWarp
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
 from workbench.solution import InitialGuess, TrackingSolution
-from workbench.time_warps import LinearWarp, NonparametricWarp, PolynomialWarp
+from workbench.time_warps import LinearWarp, PolynomialWarp
 from workbench.transcription import Transcription
 
 

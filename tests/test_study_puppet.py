@@ -1,7 +1,6 @@
 """The main study, `--quick`: it must lower the cost, keep the warps valid and write every output."""
 
 import json
-import os
 
 import numpy as np
 import pytest

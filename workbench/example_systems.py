@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable, Optional
+from typing import Callable
 
 import numpy as np
 from scipy.interpolate import CubicSpline
@@ -25,7 +25,8 @@ def _accepts_symbolic(function) -> bool:
     from pydrake.symbolic import Expression, Variable
 
     try:
-        result = np.atleast_1d(function(Expression(Variable("t"))))
+        with np.errstate(all="ignore"):  # numpy flags object-array arithmetic spuriously
+            result = np.atleast_1d(function(Expression(Variable("t"))))
     except Exception:
         return False
     return all(isinstance(item, Expression) for item in result.ravel())

@@ -17,7 +17,7 @@ warp comes from a DTW alignment of the reference against the puppet's own swing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np

@@ -29,7 +29,6 @@ classes run in C++ inside the solver.  So:
 from __future__ import annotations
 
 import collections
-import math
 import os
 import re
 import tempfile
@@ -317,7 +316,6 @@ class Transcription:
             tracking_scale = 1.0
         self.tracking_scale = tracking_scale
         Qw = pb.Q
-        nc = 0 if C_vars is None else C_vars.size
         C_lin = system.output_matrix
         if C_lin is not None:
             cols = np.flatnonzero(np.any(C_lin != 0, axis=0))
