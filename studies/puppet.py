@@ -111,8 +111,16 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         from workbench.descent import descend
         from workbench.errors import SolverError
 
+        last = [0.0]
+
+        def descent_progress(step, cost, elapsed):
+            if elapsed - last[0] >= 10.0:
+                last[0] = elapsed
+                print(f"  {label}: descent step {step}, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
+
         try:
-            warm = descend(setup.problem, guess, max_iterations=config.descent_steps, tolerance=1e-8)
+            warm = descend(setup.problem, guess, max_iterations=config.descent_steps, tolerance=1e-8,
+                           progress=descent_progress)
         except SolverError as error:  # the forward pass of a stiff start can fail: go on without warm-up
             print(f"  {label}: descent warm-up skipped: {error}", flush=True)
         if warm is not None:
