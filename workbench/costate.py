@@ -157,7 +157,7 @@ class CostateSolver:
         self.weights = pb.quadrature_weights
         self.B, self.D = pb.time_warp.matrices(self.tau)
         self.r_bar = pb.reference_on_knots()
-        self.tracking_scale = 1.0 / pb.duration if pb.effort == "system_time_average" else 1.0
+        self.tracking_scale = pb.tracking_scale
         self.nonparametric = isinstance(pb.time_warp, NonparametricWarp)
         n, m = self.system.num_states, self.system.num_inputs
         self.shape_u = (pb.num_knots, m)
@@ -235,18 +235,10 @@ class CostateSolver:
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
     def _cost_terms(self, y, target, u, v, c) -> dict:
-        """The same quadrature as :meth:`Transcription.cost_terms`."""
-        pb, w = self.problem, self.weights
-        e = y - target
-        tracking = self.tracking_scale * float(np.sum(w * np.einsum("kp,pq,kq->k", e, pb.Q, e)))
-        uRu = np.einsum("km,mn,kn->k", u, pb.R_u, u) if u.shape[1] else np.zeros(w.size)
-        if pb.effort == "system_time_average":
-            effort, time_warp = float(np.sum(w * uRu)) / pb.duration, 0.0
-        else:
-            effort = float(np.sum(w * v * uRu))
-            time_warp = pb.R_v * float(np.sum(w * (v - 1.0) ** 2))
+        """The problem's quadrature (:meth:`TrackingProblem.quadrature_cost_terms`) plus the regulariser."""
+        pb = self.problem
         output_warp = 0.0 if c is None else float(pb.output_warp.regularizer(c)[0])
-        return {"tracking": tracking, "effort": effort, "time_warp": time_warp, "output_warp": output_warp}
+        return {**pb.quadrature_cost_terms(y - target, u, v), "output_warp": output_warp}
 
     def cost(self, point: Point) -> float:
         return self.simulate(point).cost

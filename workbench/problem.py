@@ -170,6 +170,25 @@ class TrackingProblem:
         weights[1:] += h / 2
         return weights
 
+    @property
+    def tracking_scale(self) -> float:
+        """``1/T`` for the averaged cost (7), else 1."""
+        return 1.0 / self.duration if self.effort == "system_time_average" else 1.0
+
+    def quadrature_cost_terms(self, e: np.ndarray, u: np.ndarray, v: np.ndarray) -> dict:
+        """``tracking``, ``effort`` and ``time_warp`` of (5)/(34)/(7) by the trapezoid rule on the knots.
+
+        Shapes: ``e = y - s(r_bar)`` (N, p), ``u`` (N, m), ``v`` (N,).  The transcription and the
+        costate solver both evaluate their cost through this one function.
+        """
+        w = self.quadrature_weights
+        tracking = self.tracking_scale * float(np.sum(w * np.einsum("kp,pq,kq->k", e, self.Q, e)))
+        uRu = np.einsum("km,mn,kn->k", u, self.R_u, u) if u.shape[1] else np.zeros(w.size)
+        if self.effort == "system_time_average":
+            return {"tracking": tracking, "effort": float(np.sum(w * uRu)) / self.duration, "time_warp": 0.0}
+        return {"tracking": tracking, "effort": float(np.sum(w * v * uRu)),
+                "time_warp": self.R_v * float(np.sum(w * (v - 1.0) ** 2))}
+
     def reference_on_knots(self) -> np.ndarray:
         """(N, p) ``r_bar(tau_k)``."""
         return self.reference(self.tau)

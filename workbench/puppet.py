@@ -116,15 +116,13 @@ def dtw_time_warp(reference: np.ndarray, motion: np.ndarray, tau: np.ndarray, v_
     The path pairs reference sample ``i`` with motion sample ``j(i)``; ``w(tau_i) = tau_{j(i)}``,
     smoothed and differentiated, clipped to ``[v_min, v_max]``.
     """
-    from dtaidistance import dtw_ndim
+    from workbench.compare import Motion, dtw_path
 
-    path = dtw_ndim.warping_path(np.ascontiguousarray(reference, dtype=np.double),
-                                 np.ascontiguousarray(motion, dtype=np.double))
-    path = np.asarray(path)
-    j_of_i = np.zeros(len(tau))
-    for i in range(len(tau)):
-        j_of_i[i] = path[path[:, 0] == i, 1].mean()
-    w = tau[j_of_i.astype(int)] if False else np.interp(j_of_i, np.arange(len(tau)), tau)
+    # dtw_path(a, b) pairs (index into b, index into a); a = the reference, b = the motion.
+    path = dtw_path(Motion(tau, reference, "reference"), Motion(tau, motion, "motion"))
+    counts = np.bincount(path[:, 1], minlength=len(tau))
+    j_of_i = np.bincount(path[:, 1], weights=path[:, 0], minlength=len(tau)) / counts
+    w = np.interp(j_of_i, np.arange(len(tau)), tau)
     kernel = np.ones(9) / 9
     w_smooth = np.convolve(np.pad(w, 4, mode="edge"), kernel, mode="valid")
     return np.clip(np.gradient(w_smooth, tau), v_min, v_max)

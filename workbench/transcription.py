@@ -310,11 +310,7 @@ class Transcription:
             prog.AddConstraint(residual_callback, zeros, zeros, np.concatenate(parts), description=f"residual[{k}]")
 
         # Costs.
-        if pb.effort == "system_time_average":
-            tracking_scale = 1.0 / pb.duration
-        else:
-            tracking_scale = 1.0
-        self.tracking_scale = tracking_scale
+        tracking_scale = pb.tracking_scale
         Qw = pb.Q
         C_lin = system.output_matrix
         if C_lin is not None:
@@ -430,17 +426,7 @@ class Transcription:
     def cost_terms(self, x, u, theta, c) -> dict:
         """The cost (5)/(34)/(7) split into its terms, by the same quadrature as the program."""
         pb = self.problem
-        w = self.weights
-        e = self.outputs(x) - self.target(c)
-        tracking = self.tracking_scale * float(np.sum(w * np.einsum("kp,pq,kq->k", e, pb.Q, e)))
-        v = self.B @ theta
-        uRu = np.einsum("km,mn,kn->k", u, pb.R_u, u) if u.shape[1] else np.zeros(len(w))
-        if pb.effort == "system_time_average":
-            effort = float(np.sum(w * uRu)) / pb.duration
-            time_warp = 0.0
-        else:
-            effort = float(np.sum(w * v * uRu))
-            time_warp = pb.R_v * float(np.sum(w * (v - 1.0) ** 2))
+        terms = pb.quadrature_cost_terms(self.outputs(x) - self.target(c), u, self.B @ theta)
         if c is None:
             output_warp = 0.0
         else:
@@ -448,7 +434,7 @@ class Transcription:
                 output_warp = float(pb.output_warp.regularizer(c)[0])
             except InputError:
                 output_warp = _UNDEFINED_COST
-        return {"tracking": tracking, "effort": effort, "time_warp": time_warp, "output_warp": output_warp}
+        return {**terms, "output_warp": output_warp}
 
     def cost(self, z: np.ndarray) -> float:
         parts = self.unpack(z)
@@ -630,7 +616,8 @@ class Transcription:
             message = _message(name, result, log)
         else:
             # Stopped by the time limit: return the iterate of the last completed major iteration.
-            last_major = _snopt_majors(log)[-1][1] if _snopt_majors(log) else 0
+            majors = _snopt_majors(log)
+            last_major = majors[-1][1] if majors else 0
             z = recent.get(last_major, next(reversed(recent.values())) if recent else z0)
             success, status = False, "kTimeLimit"
             message = (f"stopped by the {time_limit:g} s time limit after {iterations or 0} major iterations; "
