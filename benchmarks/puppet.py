@@ -26,9 +26,17 @@ from studies import puppet as study
 from workbench.study_output import write_json
 
 
-def first_time_at_or_below(costs, seconds, level):
-    for cost, elapsed in zip(costs, seconds):
-        if cost <= level:
+#: an iterate counts as reaching a cost only if it also satisfies the dynamics to this [state units,
+#: residual forces]: the descent's iterates are trapezoid rollouts, feasible to ~1e-12, and 1e-6 changes
+#: the cost by far less than the digits compared.
+FEASIBLE = 1e-6
+
+
+def first_time_at_or_below(costs, seconds, level, violations=None):
+    """Seconds at the first entry with ``cost <= level`` (and violation <= FEASIBLE, if given); None if none."""
+    violations = violations if violations else [0.0] * len(costs)
+    for cost, elapsed, violation in zip(costs, seconds, violations):
+        if cost <= level and violation <= FEASIBLE:
             return float(elapsed)
     return None
 
@@ -52,13 +60,15 @@ def main(argv=None) -> int:
     setup = study._setup(config)
     guess = random_start(setup, config.seed * 1000 + 0)
     transcription = Transcription(setup.problem, rollout="discrete")
+    # The transcription gets the same budget as the descent, not the study's iteration count.
     solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
-                                   max_iterations=config.max_iterations, time_limit=args.budget,
+                                   max_iterations=100000, time_limit=args.budget,
                                    solver_options=study.solver_options(config.solver))
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=args.budget)
     descent_final = float(descent.cost_history[-1])
     descent_seconds = float(descent.time_history[-1])
-    reach = first_time_at_or_below(solution.cost_history, solution.cost_history_seconds, descent_final)
+    reach = first_time_at_or_below(solution.cost_history, solution.cost_history_seconds, descent_final,
+                                   solution.violation_history)
     speedup = None if reach is None or reach <= 0 else descent_seconds / reach
     rows = {
         "machine": _machine(),
@@ -72,7 +82,8 @@ def main(argv=None) -> int:
             "initial_cost": solution.initial_cost,
             "transcription": {"final_cost": solution.cost, "seconds": solution.solve_seconds,
                               "iterations": solution.iterations, "status": solution.status,
-                              "seconds_to_descent_final_cost": reach},
+                              "seconds_to_descent_final_cost": reach,
+                              "max_constraint_violation": solution.max_constraint_violation},
             "descent": {"final_cost": descent_final, "seconds": descent_seconds,
                         "iterations": descent.iterations, "status": descent.status},
         },

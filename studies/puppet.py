@@ -1,7 +1,7 @@
 """The puppet imitates a dancer (paper section 3.3, Figs. 6, 7, 8): the project's main study.
 
     python -m studies.puppet [--reference PATH] [--asf PATH] [--fps F] [--seconds S] [--knots N]
-                             [--starts K] [--seed S] [--solver snopt|ipopt] [--quick] --out DIR
+                             [--starts K] [--seed S] [--solver gauss_newton|snopt|ipopt] [--quick] --out DIR
 
 No reference: the built-in dancer.  ``K`` random sinusoid starts plus one start warmed
 by DTW, solved independently in parallel over the machine's cores.
@@ -35,28 +35,27 @@ class PuppetConfig:
     knots: int = 201
     starts: int = 4
     seed: int = 0
-    # IPOPT, not SNOPT: on this problem (10k variables, 8.6k nonlinear constraints at 201 knots) SNOPT's
-    # cold-start QP alone takes minutes; IPOPT's iterations cost ~1.5 s each (README, issue notes).
-    solver: str = "ipopt"
-    tolerance: float = 1e-4
+    # The workbench's Gauss-Newton SQP on the transcription (workbench.gauss_newton), not SNOPT or IPOPT:
+    # at 201 knots (10k variables, 8.4k nonlinear constraints) SNOPT's cold-start QP alone takes minutes
+    # and IPOPT's quasi-Newton iterations 1.5-3 s each, where one Gauss-Newton step takes ~0.25 s and
+    # forty of them go further than either in a minute (README).  --solver snopt|ipopt still works.
+    solver: str = "gauss_newton"
+    tolerance: float = 1e-6
     time_limit: float = 55.0  # s per start, warm-up included: the issue asks that no start take over 60 s
     # Steps of the paper's steepest descent (workbench.descent) before the transcription, 0 to skip
-    # (a step count, not a time, so that a seed gives the same numbers on every run).  Measured at 201
-    # knots: descent takes the cost 12.6 -> 4.1 in 3 s, where the transcription alone needs minutes for
-    # the same (README); the transcription then solves the joint problem from there.
-    descent_steps: int = 150
-    max_iterations: int = 3000
+    # (a step count, not a time, so that a seed gives the same numbers on every run).  Useful in front
+    # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
+    descent_steps: int = 0
+    max_iterations: int = 120
     start_offset: float = 0.0
     workers: int = 0  # 0: one per core
     weights: PuppetWeights = field(default_factory=PuppetWeights)
 
     @classmethod
     def quick(cls) -> "PuppetConfig":
-        # The iteration counts, not the time limit, end the quick solves, and SNOPT (fast at 31 knots) is
-        # deterministic where IPOPT's linear solver is not (two identical IPOPT solves differed in the 2nd
-        # digit), so a seed gives the same numbers.
-        return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60, descent_steps=60,
-                   solver="snopt")
+        # The iteration count, not the time limit, ends the quick solves, and Gauss-Newton is deterministic
+        # (QDLDL: one thread, a fixed order), so a seed gives the same numbers; IPOPT is not (SPRAL).
+        return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60)
 
 
 def load_dancer(config: PuppetConfig):
@@ -100,8 +99,10 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     guess = dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
     label = f"start {index} ({kind})"
 
-    def progress(evaluations, cost, elapsed):
-        print(f"  {label}: {evaluations} evaluations, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
+    unit = "iterations" if config.solver == "gauss_newton" else "evaluations"
+
+    def progress(count, cost, elapsed):
+        print(f"  {label}: {count} {unit}, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
 
     started = time.perf_counter()
     initial_cost = transcription.cost(transcription.initial_vector(guess))
@@ -191,11 +192,17 @@ def run(config: PuppetConfig, out) -> dict:
 
     from workbench.costate import fonc_residual
 
-    # The paper's first-order conditions at the best answer, relative to the identity guess.
+    # The paper's first-order conditions at the best answer.
     from workbench.errors import SolverError
 
+    from workbench.puppet import dtw_start, random_start
+
+    # Relative to the best start's own initial guess: the identity guess (zero input, the puppet hanging
+    # still) has a near-zero gradient, which made the ratio meaningless (9800 on the default run).
+    best_guess = dtw_start(setup) if best["kind"] == "dtw" else random_start(setup, config.seed * 1000 + best["index"])
     try:
-        fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"])))
+        fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"]),
+                                   initial=best_guess))
     except SolverError as error:  # its forward pass re-simulates the answer's inputs, which can be too stiff
         print(f"puppet: fonc_residual not computed: {error}", flush=True)
         fonc = None
@@ -246,7 +253,7 @@ def parse_args(argv=None) -> PuppetConfig:
     parser.add_argument("--knots", type=int)
     parser.add_argument("--starts", type=int)
     parser.add_argument("--seed", type=int)
-    parser.add_argument("--solver", choices=["snopt", "ipopt"])
+    parser.add_argument("--solver", choices=["gauss_newton", "snopt", "ipopt"])
     parser.add_argument("--offset", type=float, dest="start_offset", help="start of the span in the clip [s]")
     parser.add_argument("--time-limit", type=float, dest="time_limit", help="per start [s]")
     parser.add_argument("--quick", action="store_true")

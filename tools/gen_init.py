@@ -16,6 +16,12 @@ for path in sorted(ROOT.glob("*.py")):
         if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets):
             entries += [(e.value, path.stem) for e in node.value.elts]
 
+seen = {}
+for name, module in entries:
+    if name in seen:
+        raise SystemExit(f"gen_init: {name!r} is exported by both workbench.{seen[name]} and workbench.{module}")
+    seen[name] = module
+
 lines = ['"""The warping workbench: time and output warping of control systems on Drake.', "",
          "Every public name is importable from here (``from workbench import Transcription``); the",
          "submodule is imported on first use, so ``import workbench`` stays light and never pulls in",

@@ -166,9 +166,10 @@ def build_puppet_problem(dancer: MarkerTrajectory, seconds: float, knots: int,
     reference = Reference(tau, points.reshape(knots, 2 * NUM_POINTS), name=f"dancer ({dancer.source})")
     warp = AffineWarp(2, NUM_POINTS, alpha=weights.alpha, beta=weights.beta, gamma=weights.gamma)
     # Bounds that no dance needs but that keep trial points sane: the strings stiffen exponentially,
-    # so an unbounded step can stretch one by centimetres and overflow the cost.
-    x_min = np.concatenate([x0[:2] - 0.5, -np.pi * np.ones(NUM_Q - 2), -60 * np.ones(NUM_Q), DEFAULT_HANDLES - 0.4])
-    x_max = np.concatenate([x0[:2] + 0.5, np.pi * np.ones(NUM_Q - 2), 60 * np.ones(NUM_Q), DEFAULT_HANDLES + 0.4])
+    # so an unbounded step can stretch one by centimetres and overflow the cost.  The handles may
+    # move 0.6 m from rest (0.4 m held them at the bound in the 6 s default, measured).
+    x_min = np.concatenate([x0[:2] - 0.5, -np.pi * np.ones(NUM_Q - 2), -60 * np.ones(NUM_Q), DEFAULT_HANDLES - 0.6])
+    x_max = np.concatenate([x0[:2] + 0.5, np.pi * np.ones(NUM_Q - 2), 60 * np.ones(NUM_Q), DEFAULT_HANDLES + 0.6])
     problem = TrackingProblem(
         system, reference, x0=x0, Q=weights.Q, R_u=weights.R_u, R_v=weights.R_v,
         time_warp=NonparametricWarp(), output_warp=warp, num_knots=knots, v_min=v_min, v_max=v_max,

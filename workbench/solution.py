@@ -46,6 +46,8 @@ class TrackingSolution:
             iterations (SNOPT, IPOPT); the first entry is the initial guess.
         cost_history_seconds: wall seconds since the solve started at each entry (SNOPT: measured;
             IPOPT: the iterations spread evenly over the solve, which it does not time one by one).
+        violation_history: the largest constraint violation at each entry of ``cost_history``, where
+            the solver reports it (``gauss_newton``); empty otherwise.
         max_constraint_violation: the largest violation of any constraint at the solution.
         fonc_residual: the costate-gradient norm at the solution over that at the
             initial guess (the paper's optimality conditions), if computed.
@@ -74,6 +76,7 @@ class TrackingSolution:
     max_constraint_violation: float = float("nan")
     fonc_residual: Optional[float] = None
     F: Optional[np.ndarray] = None
+    violation_history: list = field(default_factory=list)
 
     def summary(self) -> dict:
         """The scalar facts, JSON-ready."""

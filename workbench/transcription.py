@@ -55,7 +55,7 @@ from workbench.time_warps import NonparametricWarp
 
 __all__ = ["Transcription", "solve", "SOLVERS"]
 
-SOLVERS = ("snopt", "ipopt")
+SOLVERS = ("snopt", "ipopt", "gauss_newton")
 
 #: how many recent evaluation points a time-limited SNOPT solve keeps, to return the last major iterate.
 _RECENT_POINTS = 64
@@ -502,6 +502,35 @@ class Transcription:
         return -np.linalg.solve(R_F, R0)
 
     # ------------------------------------------------------------------ solve
+    def _solve_gauss_newton(self, guess, max_iterations, tolerance, progress, progress_seconds, time_limit,
+                            solver_options) -> TrackingSolution:
+        from workbench.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
+
+        fields = dict(max_iterations=int(max_iterations), tolerance=float(tolerance), time_limit=time_limit)
+        known = set(GaussNewtonOptions.__dataclass_fields__)
+        for key, value in (solver_options or {}).items():
+            if key not in known:
+                raise SolverError(f"unknown gauss_newton option {key!r}; choose from {sorted(known)}")
+            fields[key] = value
+        options = GaussNewtonOptions(**fields)
+        options.check()
+        if getattr(self, "_gauss_newton", None) is None:
+            self._gauss_newton = GaussNewtonSQP(self)
+        z0 = self.initial_vector(guess)
+        initial_cost = self.cost(z0)
+        run = self._gauss_newton.solve(z0, options, progress=progress, progress_seconds=progress_seconds)
+        parts = self.unpack(run.z)
+        terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
+        return TrackingSolution(
+            tau=self.tau.copy(), x=parts["x"], u=parts["u"], v=self.B @ parts["theta"], w=parts["t"],
+            theta=parts["theta"], c=parts["c"], y=self.outputs(parts["x"]), target=self.target(parts["c"]),
+            cost=float(sum(terms.values())), cost_terms=terms, initial_cost=initial_cost, solver="gauss_newton",
+            success=run.status == "converged", status=run.status, message=run.message, iterations=run.iterations,
+            solve_seconds=run.seconds, cost_history=list(run.cost_history),
+            cost_history_seconds=list(run.seconds_history), violation_history=list(run.violation_history),
+            max_constraint_violation=self.constraint_violation(run.z), F=parts["F"],
+        )
+
     def constraint_violation(self, z: np.ndarray) -> float:
         """The largest violation of any constraint at ``z``."""
         worst = 0.0
@@ -525,7 +554,11 @@ class Transcription:
         time_limit: Optional[float] = None,
         solver_options: Optional[dict] = None,
     ) -> TrackingSolution:
-        """Solve from ``guess`` with ``solver`` (``"snopt"`` or ``"ipopt"``).
+        """Solve from ``guess`` with ``solver`` (``"snopt"``, ``"ipopt"`` or ``"gauss_newton"``).
+
+        ``"gauss_newton"`` is the workbench's structure-exploiting SQP on this same program
+        (:mod:`workbench.gauss_newton`); ``solver_options`` then names fields of
+        :class:`~workbench.gauss_newton.GaussNewtonOptions`.
 
         ``time_limit`` [s] stops the solver (status then says so); ``solver_options``
         are passed to the solver by name, after (and over) the defaults here.
@@ -536,6 +569,9 @@ class Transcription:
         name = str(solver).lower()
         if name not in SOLVERS:
             raise SolverError(f"unknown solver {solver!r}; choose one of {list(SOLVERS)}")
+        if name == "gauss_newton":
+            return self._solve_gauss_newton(guess, max_iterations, tolerance, progress, progress_seconds,
+                                            time_limit, solver_options)
         engine = SnoptSolver() if name == "snopt" else IpoptSolver()
         if not engine.available() or not engine.enabled():
             raise SolverError(f"solver {name} is not available in this Drake build")

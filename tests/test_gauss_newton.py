@@ -1,0 +1,168 @@
+"""The Gauss-Newton SQP: the program it solves is the transcription's, and it finds that program's optima.
+
+Cross-checks: constraint values against Drake's own evaluation of the ``MathematicalProgram``;
+Jacobian and gradient against central differences (fixed seeds); the rollout against the costate
+solver's forward pass; optima against closed forms and against SNOPT on the same program.
+"""
+
+import numpy as np
+import pytest
+
+from workbench.builtin_dancer import builtin_dancer
+from workbench.costate import CostateSolver, Point
+from workbench.errors import InputError, SolverError
+from workbench.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
+from workbench.problem import TrackingProblem
+from workbench.puppet import build_puppet_problem, random_start
+from workbench.reference import Reference
+from workbench.time_warps import LinearWarp
+from workbench.transcription import Transcription, solve
+
+from tests.test_transcription import oscillator_problem, ramp_generator
+
+
+@pytest.fixture(scope="module")
+def puppet():
+    """A small puppet program (0.5 s, 11 knots): stiff strings, nonlinear outputs, an affine output warp."""
+    setup = build_puppet_problem(builtin_dancer(), 0.5, 11)
+    transcription = Transcription(setup.problem, rollout="discrete")
+    return setup, transcription, GaussNewtonSQP(transcription)
+
+
+def perturbed(transcription, setup, seed, scale=1e-3):
+    z = transcription.initial_vector(random_start(setup, seed))
+    rng = np.random.default_rng(seed)
+    return z + scale * rng.standard_normal(z.size) * (1 + np.abs(z))
+
+
+def test_constraints_are_the_programs_equality_constraints(puppet):
+    # At a point off the dynamics, sum c_i^2 over the program's equality constraints (all but the bounding
+    # boxes, which hold x_0 and t_0 and are not perturbed here) as Drake evaluates them equals |c|^2 here.
+    setup, transcription, gn = puppet
+    z = perturbed(transcription, setup, seed=1)
+    L = transcription.layout
+    z0 = transcription.initial_vector(random_start(setup, 1))
+    z[L.x[0]], z[L.t[0]] = z0[L.x[0]], 0.0
+    prog = transcription.prog
+    total = 0.0
+    count = 0
+    for binding in prog.GetAllConstraints():
+        evaluator = binding.evaluator()
+        lower, upper = evaluator.lower_bound(), evaluator.upper_bound()
+        if "BoundingBox" in type(evaluator).__name__ or not np.array_equal(lower, upper):
+            continue
+        value = prog.EvalBinding(binding, z) - lower
+        total += float(value @ value)
+        count += value.size
+    c = gn.constraints(z)
+    assert count == c.size == gn.num_constraints
+    # Same numbers summed in another order: relative 1e-12.
+    assert float(c @ c) == pytest.approx(total, rel=1e-12)
+    assert float(c @ c) > 1e-6  # the check is not vacuous: the point is well off the dynamics
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_jacobian_matches_central_differences(puppet, seed):
+    setup, transcription, gn = puppet
+    z = perturbed(transcription, setup, seed)
+    c, J = gn.constraints_jacobian(z)
+    direction = np.random.default_rng(seed).standard_normal(z.size) * (1 + np.abs(z))
+    eps = 1e-6
+    fd = (gn.constraints(z + eps * direction) - gn.constraints(z - eps * direction)) / (2 * eps)
+    # Central differences: O(eps^2 |c'''|) truncation plus O(1e-16 |c| / eps) rounding; the strings'
+    # exponential stiffness makes |c'''| large, so 1e-6 relative to the derivative's size.
+    np.testing.assert_allclose(J @ direction, fd, atol=1e-6 * np.max(np.abs(fd)))
+
+
+@pytest.mark.parametrize("seed", [4, 5])
+def test_gradient_matches_central_differences_of_the_programs_cost(puppet, seed):
+    setup, transcription, gn = puppet
+    z = perturbed(transcription, setup, seed)
+    value, gradient, _ = gn.cost_derivatives(z)
+    assert value == pytest.approx(transcription.cost(z), rel=1e-13)
+    direction = np.random.default_rng(seed).standard_normal(z.size)
+    eps = 1e-6
+    fd = (transcription.cost(z + eps * direction) - transcription.cost(z - eps * direction)) / (2 * eps)
+    assert gradient @ direction == pytest.approx(fd, rel=1e-7)
+
+
+def test_gauss_newton_hessian_is_exact_for_a_quadratic_cost():
+    # Linear output, no input, a nonparametric warp with R_v: the cost is quadratic in z, so the
+    # Gauss-Newton Hessian is its Hessian: H d equals the central difference of the gradient exactly.
+    reference = Reference.from_function(lambda tau: 1.5 * tau, 2.0, 21)
+    problem = TrackingProblem(ramp_generator(), reference, x0=[0.0], R_v=0.3, num_knots=21)
+    transcription = Transcription(problem)
+    gn = GaussNewtonSQP(transcription)
+    z = transcription.initial_vector() + 0.1 * np.random.default_rng(6).standard_normal(transcription.prog.num_vars())
+    _, gradient, H = gn.cost_derivatives(z)
+    direction = np.random.default_rng(7).standard_normal(z.size)
+    fd = (gn.cost_derivatives(z + direction)[1] - gn.cost_derivatives(z - direction)[1]) / 2
+    np.testing.assert_allclose(H @ direction, fd, atol=1e-12)
+
+
+def test_rollout_is_feasible_and_is_the_costate_forward_pass(puppet):
+    setup, transcription, gn = puppet
+    z = perturbed(transcription, setup, seed=8, scale=1e-4)
+    rolled = gn.rollout(z)
+    assert rolled is not None
+    # Newton stops at 1e-12 (1 + |x|); the residual rows carry forces of the stiff strings, so 1e-9.
+    assert np.max(np.abs(gn.constraints(rolled))) < 1e-9
+    L = transcription.layout
+    point = Point(rolled[L.u], rolled[L.theta], rolled[L.c])
+    x = CostateSolver(setup.problem).simulate(point).x
+    # Two Newton solves of the same trapezoid steps, explicit (f = M^-1 ...) and implicit (R = 0).
+    np.testing.assert_allclose(rolled[L.x], x, atol=1e-8)
+
+
+def test_linear_warp_matches_its_closed_form():
+    # As tests/test_transcription.py: xi* = (2 S + R_v T) / (S + R_v T) for r = 2 tau, y o w = xi tau.
+    T, R_v = 2.0, 0.5
+    reference = Reference.from_function(lambda tau: 2 * tau, T, 5)
+    problem = TrackingProblem(ramp_generator(), reference, x0=[0.0], R_v=R_v, time_warp=LinearWarp(), num_knots=21)
+    S = np.sum(problem.quadrature_weights * problem.tau**2)
+    solution = solve(problem, solver="gauss_newton", tolerance=1e-12)
+    assert solution.success, solution.message
+    xi_closed = (2 * S + R_v * T) / (S + R_v * T)
+    # A quadratic program: the first full step is exact up to the damping, which then decays.
+    assert solution.theta[0] == pytest.approx(xi_closed, abs=1e-8)
+
+
+@pytest.mark.parametrize("v_max", [None, 1.1])
+def test_agrees_with_snopt_on_the_oscillator(v_max):
+    # The same program, two solvers: the optimal costs agree; with v_max = 1.1 the bound is active
+    # (the unconstrained optimum has v up to ~1.3) and both hold it.
+    problem = oscillator_problem(R_v=0.2, v_max=v_max)
+    transcription = Transcription(problem)
+    snopt = transcription.solve(solver="snopt", tolerance=1e-9)
+    ours = transcription.solve(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
+    assert snopt.success, snopt.message
+    assert ours.success, ours.message
+    # Both certified to ~1e-9 on a smooth problem: the costs agree to 1e-6 relative.
+    assert ours.cost == pytest.approx(snopt.cost, rel=1e-6)
+    assert ours.max_constraint_violation < 1e-8
+    if v_max is not None:
+        assert np.max(ours.v) <= v_max + 1e-12
+        assert np.max(ours.v) == pytest.approx(v_max)
+
+
+def test_every_accepted_step_lowers_the_cost_of_a_feasible_iterate(puppet):
+    setup, transcription, _ = puppet
+    solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=15)
+    costs = np.array(solution.cost_history)
+    feasible = np.array(solution.violation_history) < 1e-9
+    assert len(costs) == solution.iterations + 1
+    # Where consecutive iterates are both on the dynamics, the merit is the cost: it must go down.
+    both = feasible[1:] & feasible[:-1]
+    assert np.all(np.diff(costs)[both] < 0)
+    assert solution.cost < 0.5 * solution.initial_cost
+    assert solution.max_constraint_violation < 1e-6
+
+
+def test_bad_options_are_refused():
+    transcription = Transcription(oscillator_problem())
+    with pytest.raises(SolverError, match="unknown gauss_newton option 'trust'"):
+        transcription.solve(solver="gauss_newton", solver_options={"trust": 1.0})
+    with pytest.raises(InputError, match="damping must be finite and > 0"):
+        transcription.solve(solver="gauss_newton", solver_options={"damping": -1.0})
+    with pytest.raises(InputError, match="time_limit must be > 0"):
+        GaussNewtonOptions(time_limit=0.0).check()
