@@ -207,6 +207,16 @@ def run(config: PuppetConfig, out) -> dict:
         print(f"puppet: fonc_residual not computed: {error}", flush=True)
         fonc = None
 
+    from workbench.puppet import figure_height, tracking_error
+
+    puppet_points = np.array([setup.system.points(xk[:11]) for xk in best["x"]]).reshape(-1, 10, 2)
+    height = figure_height(np.asarray(setup.system.points(setup.x0[:11])).reshape(1, 10, 2))
+    error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
+    if not error["reachable"]:
+        print(f"puppet: the dancer is out of the puppet's reach: even after the output warp its points end "
+              f"{error['rms']:.3f} m RMS from the puppet's ({error['relative_rms']:.0%} of the puppet's height), "
+              f"at worst {error['max']:.3f} m ({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
+
     keys = ("index", "kind", "initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status",
             "success", "message", "M", "z", "max_constraint_violation", "descent_seconds",
             "transcription_initial_cost", "transcription_final_cost", "final_source")
@@ -218,6 +228,7 @@ def run(config: PuppetConfig, out) -> dict:
         "time_warp_strictly_increasing": bool(np.all(np.diff(best["w"]) > 0)),
         "affine_map_nonsingular": bijective,
         "fonc_residual": fonc,
+        "tracking_error": error,
         "reference": setup.source,
         "acknowledgement": setup.acknowledgement,
         "settings": {**{k: v for k, v in asdict(config).items() if k != "weights"}, "weights": asdict(config.weights),

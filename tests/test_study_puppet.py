@@ -32,6 +32,7 @@ def check_outputs(out, summary):
     assert summary["time_warp_strictly_increasing"]
     assert summary["affine_map_nonsingular"]
     assert abs(np.linalg.det(np.array(best["M"]))) > 0.1
+    assert summary["tracking_error"]["rms"] >= 0 and "worst_point" in summary["tracking_error"]
     for key in ("initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status", "M", "z"):
         assert key in best
     return html

@@ -120,6 +120,8 @@ _LOCATION = {
     "sinusoid_inputs": "puppet",
     "dtw_time_warp": "puppet",
     "figure_height": "puppet",
+    "tracking_error": "puppet",
+    "REACH_TOLERANCE": "puppet",
     "Reference": "reference",
     "simulate_on_knots": "rollout",
     "SkeletonMotion": "skeleton_motion",

@@ -23,7 +23,7 @@ from typing import Optional
 import numpy as np
 
 from workbench.affine_warp import AffineWarp
-from workbench.body_plan import NUM_POINTS, ROOT
+from workbench.body_plan import NUM_POINTS, POINT_NAMES, ROOT
 from workbench.errors import InputError
 from workbench.marionette import Marionette, NUM_P, NUM_Q
 from workbench.marionette_sim import hanging_equilibrium
@@ -42,7 +42,13 @@ __all__ = [
     "sinusoid_inputs",
     "dtw_time_warp",
     "figure_height",
+    "tracking_error",
+    "REACH_TOLERANCE",
 ]
+
+#: an answer whose points end, in RMS over knots and points, farther than this fraction of the puppet's
+#: height from the output-warped dancer is reported as out of the puppet's reach.
+REACH_TOLERANCE = 0.1
 
 #: string-end positions (p1x, p1z, ..., p4x, p4z) [m] the puppet hangs from at rest:
 #: p1 above the left hand, p2 above the right hand, p3/p4 above the knees.
@@ -80,6 +86,25 @@ def figure_height(points: np.ndarray) -> float:
     """Head height above the lower foot [m], median over frames; ``points`` (N, 10, 2)."""
     feet = np.minimum(points[:, 8, 1], points[:, 9, 1])
     return float(np.nanmedian(points[:, 0, 1] - feet))
+
+
+def tracking_error(points: np.ndarray, target: np.ndarray, tau: np.ndarray, height: float) -> dict:
+    """How far the puppet's points end from the (warped) dancer's: ``points``, ``target`` (N, 10, 2) [m].
+
+    Returns ``rms`` (over knots and points) and ``max`` distances [m], the point and time [s] of the
+    largest, ``relative_rms = rms / height`` and ``reachable = relative_rms <= REACH_TOLERANCE``.
+
+    >>> tau = np.array([0.0, 1.0])
+    >>> points = np.zeros((2, 10, 2)); target = np.zeros((2, 10, 2)); target[1, 0] = [0.3, 0.4]
+    >>> e = tracking_error(points, target, tau, height=1.0)
+    >>> round(e["max"], 12), e["worst_point"], e["worst_time"], round(e["rms"], 12)
+    (0.5, 'head', 1.0, 0.111803398875)
+    """
+    distance = np.linalg.norm(np.asarray(points, float) - np.asarray(target, float), axis=2)  # (N, 10)
+    k, i = np.unravel_index(int(np.argmax(distance)), distance.shape)
+    rms = float(np.sqrt(np.mean(distance**2)))
+    return {"rms": rms, "max": float(distance[k, i]), "worst_point": POINT_NAMES[i], "worst_time": float(tau[k]),
+            "relative_rms": rms / height, "reachable": bool(rms / height <= REACH_TOLERANCE)}
 
 
 def normalise_dancer(dancer: MarkerTrajectory, puppet_points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
