@@ -37,8 +37,8 @@ class PuppetConfig:
     seed: int = 0
     # The workbench's Gauss-Newton SQP on the transcription (workbench.gauss_newton), not SNOPT or IPOPT:
     # at 201 knots (10k variables, 8.4k nonlinear constraints) SNOPT's cold-start QP alone takes minutes
-    # and IPOPT's quasi-Newton iterations 1.5-3 s each, where one Gauss-Newton step takes ~0.25 s and
-    # forty of them go further than either in a minute (README).  --solver snopt|ipopt still works.
+    # and IPOPT's quasi-Newton iterations 1.5-3 s each, where one Gauss-Newton step takes ~0.14 s in a
+    # worker and ten of them go further than either in a minute (README).  --solver snopt|ipopt still work.
     solver: str = "gauss_newton"
     tolerance: float = 1e-6
     time_limit: float = 55.0  # s per start, warm-up included: the issue asks that no start take over 60 s
@@ -212,6 +212,9 @@ def run(config: PuppetConfig, out) -> dict:
     puppet_points = np.array([setup.system.points(xk[:11]) for xk in best["x"]]).reshape(-1, 10, 2)
     height = figure_height(np.asarray(setup.system.points(setup.x0[:11])).reshape(1, 10, 2))
     error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
+    print(f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
+          f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
+          f"({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
     if not error["reachable"]:
         print(f"puppet: the dancer is out of the puppet's reach: even after the output warp its points end "
               f"{error['rms']:.3f} m RMS from the puppet's ({error['relative_rms']:.0%} of the puppet's height), "

@@ -25,10 +25,11 @@ def test_tracking_error_is_zero_on_the_target_and_flags_an_unreachable_one():
     points = target.copy()
     points[..., 0] += 0.2
     points[3, 6, 0] += 0.3
-    error = tracking_error(points, target, tau, height=1.0)
+    error = tracking_error(points, target, tau, height=0.5)
     assert error["rms"] == pytest.approx(np.sqrt((49 * 0.04 + 0.25) / 50), rel=1e-12)
     assert error["max"] == pytest.approx(0.5, rel=1e-12)
     assert (error["worst_point"], error["worst_time"]) == ("left_knee", 0.75)
+    assert error["relative_rms"] == pytest.approx(error["rms"] / 0.5)
     assert error["relative_rms"] > REACH_TOLERANCE and not error["reachable"]
     # Measured against a taller puppet the same miss is within reach.
     assert tracking_error(points, target, tau, height=10.0)["reachable"]

@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from workbench.errors import InputError, SolverError
+from workbench.errors import InputError, SolverError, WorkbenchError
 from workbench.solution import InitialGuess, TrackingSolution
 from workbench.time_warps import NonparametricWarp
 
@@ -245,6 +245,12 @@ class GaussNewtonSQP:
         values = np.empty((self.N, self.nF))
         blocks = []
         zero_u = np.zeros(self.m)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(F)) and np.all(np.isfinite(u))):
+            # A diverged trial point: report non-finite constraints (the callers reject it) instead of
+            # letting the system's own input check raise.
+            if jacobian:
+                raise SolverError("constraint Jacobian requested at a non-finite point")
+            return np.full(self.N * self.nF, np.nan), None
         for k in range(self.N):
             R, R_x, R_u, R_t, R_F = self.form.residual(x[k, idx], u[k] if self.m else zero_u, t[k], F[k])
             values[k] = R
@@ -298,8 +304,13 @@ class GaussNewtonSQP:
         return c, sp.csr_matrix((data, (rows, cols)), shape=(self.num_constraints, self.num_vars))
 
     def cost(self, z: np.ndarray) -> float:
-        """The transcription's cost (5)/(34)/(37) at ``z``, by the program's own quadrature."""
-        return self.transcription.cost(z)
+        """The transcription's cost (5)/(34)/(37) at ``z``, by the program's own quadrature (inf where undefined)."""
+        if not np.all(np.isfinite(z)):
+            return np.inf
+        try:
+            return self.transcription.cost(z)
+        except WorkbenchError:  # e.g. a singular output warp at a trial point
+            return np.inf
 
     def cost_derivatives(self, z: np.ndarray):
         """``(J, g (num_vars,), H)``: the cost, its exact gradient and its Gauss-Newton Hessian (CSR)."""
@@ -428,6 +439,15 @@ class GaussNewtonSQP:
         def residual(k, xk, Fk):
             return form.residual(xk[idx], u[k] if m else zero_u, t[k], Fk)
 
+        try:
+            return self._rollout(z, x, u, F, t, v, A_x, A_F, Au_u, residual, max_newton)
+        except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError):  # a diverged trial: say so
+            return None
+
+    def _rollout(self, z, x, u, F, t, v, A_x, A_F, Au_u, residual, max_newton):
+        L, n, nF, N = self.layout, self.n, self.nF, self.N
+        idx = self.state_indices
+
         R, _, _, _, R_F = residual(0, x[0], F[0])
         F[0] = F[0] - np.linalg.solve(R_F, R)
         g_prev = A_x @ x[0] + A_F @ F[0] + Au_u[0]
@@ -450,7 +470,12 @@ class GaussNewtonSQP:
                 step = np.linalg.solve(jacobian, np.concatenate([defect, R]))
                 xk, Fk = xk - step[:n], Fk - step[n:]
             else:
-                return None
+                # Out of iterations: accept a residual at the roundoff floor of the stiff strings' forces,
+                # refuse anything else.
+                R = residual(k + 1, xk, Fk)[0]
+                defect = xk - known - a * (A_x @ xk + A_F @ Fk)
+                if max(float(np.max(np.abs(defect))), float(np.max(np.abs(R)))) > 1e-10 * (1.0 + float(np.max(np.abs(xk)))):
+                    return None
             x[k + 1], F[k + 1] = xk, Fk
             g_prev = A_x @ xk + A_F @ Fk + Au_u[k + 1]
         z[L.x], z[L.F], z[L.t] = x, F, t

@@ -50,7 +50,8 @@ def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.
     x, target = best["x"], best["target"].reshape(-1, NUM_POINTS, 2)
     N = len(x)
     offset = np.array([0.55, 0.0])
-    fig, axes = plt.subplots(1, len(fractions), figsize=(2.0 * len(fractions), 3.4), sharey=True)
+    # One scale for every frame, so that the frames compare.
+    fig, axes = plt.subplots(1, len(fractions), figsize=(2.0 * len(fractions), 3.4), sharex=True, sharey=True)
     for ax, fraction in zip(axes, fractions):
         k = int(round(fraction * (N - 1)))
         rho = system.points(x[k, :11])
