@@ -1,7 +1,8 @@
 """Benchmark: ex24's tracking problem (nonparametric warp) at N = 100, 200, 400, 800 knots.
 
 ``python -m benchmarks.core`` (``make bench-core``) solves the problem of
-:func:`studies.ex24.make_problem` from the identity warp with SNOPT, IPOPT and the
+:func:`studies.ex24.make_problem` from the identity warp with SNOPT, IPOPT, the workbench's
+Gauss-Newton SQP (:mod:`workbench.gauss_newton`) and the
 paper's steepest descent (:func:`workbench.descent.descend`, with a wall-time limit),
 and prints, per N and solver, the solve time, the time per knot, the iterations and
 the cost, so that the growth with N shows.  ``--out FILE`` also writes the rows as JSON.
@@ -21,7 +22,7 @@ from workbench.study_output import write_json
 from workbench.time_warps import NonparametricWarp
 from workbench.transcription import Transcription
 
-SOLVERS = ("snopt", "ipopt", "descent")
+SOLVERS = ("snopt", "ipopt", "gauss_newton", "descent")
 
 
 def _machine() -> str:

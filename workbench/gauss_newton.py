@@ -20,15 +20,16 @@ exact, ``g`` is the exact cost gradient and ``H`` the Gauss-Newton Hessian of th
 
 The constraints' curvature (``lambda^T c_zz``) is dropped: for a tracking problem whose
 residuals are small this is the classical Gauss-Newton trade, linear convergence at a
-fraction of a Newton step's cost.  One sparse LU factorisation of the KKT matrix per
-iteration (SuperLU through SciPy) is the whole linear algebra: at 201 knots of the
-marionette, 10k variables and 8.6k constraints, well under a second where IPOPT's
-quasi-Newton iterations took 1.5-3 s each (README).
+fraction of a Newton step's cost.  One sparse ``L D L^T`` of the (regularised, quasi-definite)
+KKT matrix per iteration (QDLDL, :class:`_KKT`) is the whole linear algebra: 0.11 s at 201 knots
+of the marionette (10k variables, 8.4k constraints), where IPOPT's quasi-Newton iterations took
+1.5-3 s each (README, docs/gauss_newton.md).
 
-Globalisation: backtracking on the l1 merit ``phi = J + mu ||c||_1`` with
-``mu >= 1.1 ||lambda||_inf`` (the QP step is then a descent direction of ``phi``), and a
-Levenberg-Marquardt damping ``delta`` raised when steps are cut and lowered when full steps are
-taken.  Simple bounds (``x_0``, ``t_0``, ``v_min <= v <= v_max`` for the nonparametric warp,
+Globalisation: every trial point is first made feasible by :meth:`GaussNewtonSQP.rollout` (the
+constraints are causal, so ``(u, theta)`` determine ``(x, F, t)``), else by chord corrections;
+backtracking on the l1 merit ``phi = J + mu ||c||_1`` with ``mu >= 1.1 ||lambda||_inf`` (the QP
+step is then a descent direction of ``phi``); a Levenberg-Marquardt damping ``delta`` driven by
+the ratio of actual to predicted decrease.  Simple bounds (``x_0``, ``t_0``, ``v_min <= v <= v_max`` for the nonparametric warp,
 input, state, ``F`` and output-warp bounds) are kept by a primal active set: a step is cut
 at the first bound it meets, that variable is fixed there, and it is released when its
 multiplier says the bound no longer holds it.  A parametric warp's ``v_min <= B theta``
@@ -43,10 +44,8 @@ from typing import Callable, Optional
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from workbench.errors import InputError, SolverError, WorkbenchError
-from workbench.solution import InitialGuess, TrackingSolution
 from workbench.time_warps import NonparametricWarp
 
 __all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun"]
@@ -215,9 +214,8 @@ class GaussNewtonSQP:
         self.equal = lb == ub
 
     def _build_constant_hessian(self):
-        """The time-warp term's exact Hessian ``2 R_v B^T W B`` and, for a linear output map, nothing else constant."""
+        """The time-warp term's exact Hessian ``2 R_v B^T W B`` as (rows, cols, values) in ``z``."""
         pb, L = self.problem, self.layout
-        nz = self.num_vars
         w = self.transcription.weights
         if pb.R_v > 0 and pb.effort != "system_time_average":
             Bs = sp.csr_matrix(self.B)
@@ -225,7 +223,6 @@ class GaussNewtonSQP:
             self._hessian_const = (L.theta[Htheta.row], L.theta[Htheta.col], Htheta.data)
         else:
             self._hessian_const = (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
-        del nz
 
     # ---------------------------------------------------------- evaluation
     def _split(self, z):
