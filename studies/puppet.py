@@ -207,7 +207,7 @@ def run(config: PuppetConfig, out) -> dict:
         print(f"puppet: fonc_residual not computed: {error}", flush=True)
         fonc = None
 
-    from workbench.puppet import figure_height, tracking_error
+    from workbench.puppet import REACH_TOLERANCE, figure_height, tracking_error
 
     puppet_points = np.array([setup.system.points(xk[:11]) for xk in best["x"]]).reshape(-1, 10, 2)
     height = figure_height(np.asarray(setup.system.points(setup.x0[:11])).reshape(1, 10, 2))
@@ -216,9 +216,11 @@ def run(config: PuppetConfig, out) -> dict:
           f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
           f"({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
     if not error["reachable"]:
-        print(f"puppet: the dancer is out of the puppet's reach: even after the output warp its points end "
-              f"{error['rms']:.3f} m RMS from the puppet's ({error['relative_rms']:.0%} of the puppet's height), "
-              f"at worst {error['max']:.3f} m ({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
+        print(f"puppet: warning: the puppet does not reach the dancer: even after the output warp her points are "
+              f"{error['rms']:.3f} m RMS ({error['relative_rms']:.0%} of the puppet's height, beyond the "
+              f"{REACH_TOLERANCE:.0%} it should manage) from the puppet's, at worst {error['max']:.3f} m "
+              f"({error['worst_point']} at {error['worst_time']:.2f} s); the best start ended '{best['status']}'",
+              flush=True)
 
     keys = ("index", "kind", "initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status",
             "success", "message", "M", "z", "max_constraint_violation", "descent_seconds",

@@ -64,3 +64,13 @@ def test_bad_settings_fail_with_a_message_and_write_nothing(tmp_path, capsys, ar
     assert puppet.main(["--quick", "--out", str(out), *argv]) == 1
     assert message in capsys.readouterr().err
     assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+def test_a_dancer_the_puppet_does_not_follow_is_reported_with_how_far_off_it_ends(tmp_path, capsys):
+    # With Q ~ 0 nothing pays the puppet to move: it hangs still, 0.195 m RMS (40 % of its height) from the
+    # dancer, beyond the 25 % the reach check allows.  The study still writes its outputs and says how far.
+    out, summary = run_quick(tmp_path, "--Q", "1e-6")
+    error = summary["tracking_error"]
+    assert not error["reachable"] and error["relative_rms"] > 0.25
+    printed = capsys.readouterr().out
+    assert "does not reach the dancer" in printed and f"{error['rms']:.3f} m RMS" in printed
