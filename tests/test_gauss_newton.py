@@ -15,7 +15,7 @@ from workbench.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
 from workbench.problem import TrackingProblem
 from workbench.puppet import build_puppet_problem, random_start
 from workbench.reference import Reference
-from workbench.time_warps import LinearWarp
+from workbench.time_warps import LinearWarp, PolynomialWarp
 from workbench.transcription import Transcription, solve
 
 from tests.test_transcription import oscillator_problem, ramp_generator
@@ -46,6 +46,7 @@ def test_constraints_are_the_programs_equality_constraints(puppet):
     prog = transcription.prog
     total = 0.0
     count = 0
+    values = []
     for binding in prog.GetAllConstraints():
         evaluator = binding.evaluator()
         lower, upper = evaluator.lower_bound(), evaluator.upper_bound()
@@ -54,24 +55,61 @@ def test_constraints_are_the_programs_equality_constraints(puppet):
         value = prog.EvalBinding(binding, z) - lower
         total += float(value @ value)
         count += value.size
+        values.extend(value)
     c = gn.constraints(z)
     assert count == c.size == gn.num_constraints
-    # Same numbers summed in another order: relative 1e-12.
+    # Same numbers summed in another order: relative 1e-12; and the same multiset of |c_i| (so no row is
+    # replaced by another of equal norm), to the same precision.
     assert float(c @ c) == pytest.approx(total, rel=1e-12)
+    np.testing.assert_allclose(np.sort(np.abs(c)), np.sort(np.abs(values)), rtol=1e-10, atol=1e-14)
     assert float(c @ c) > 1e-6  # the check is not vacuous: the point is well off the dynamics
 
 
-@pytest.mark.parametrize("seed", [2, 3])
-def test_jacobian_matches_central_differences(puppet, seed):
-    setup, transcription, gn = puppet
-    z = perturbed(transcription, setup, seed)
+def _check_jacobian_blocks(gn, z, seed):
     c, J = gn.constraints_jacobian(z)
     direction = np.random.default_rng(seed).standard_normal(z.size) * (1 + np.abs(z))
     eps = 1e-6
     fd = (gn.constraints(z + eps * direction) - gn.constraints(z - eps * direction)) / (2 * eps)
-    # Central differences: O(eps^2 |c'''|) truncation plus O(1e-16 |c| / eps) rounding; the strings'
-    # exponential stiffness makes |c'''| large, so 1e-6 relative to the derivative's size.
-    np.testing.assert_allclose(J @ direction, fd, atol=1e-6 * np.max(np.abs(fd)))
+    # Central differences: O(eps^2 |c^(3)|) truncation plus O(1e-16 |c| / eps) rounding.  Each block
+    # (defects, residuals, time recursion) against its own scale, so the large residual rows (forces ~1e3
+    # on the puppet) cannot hide an error in the small defect rows: 1e-6 of the block's largest derivative.
+    blocks = np.split(np.arange(c.size), [gn.num_defects, gn.num_defects + gn.num_residuals])
+    for name, rows in zip(("defects", "residuals", "time"), blocks):
+        scale = np.max(np.abs(fd[rows]))
+        assert scale > 0, name
+        np.testing.assert_allclose((J @ direction)[rows], fd[rows], atol=1e-6 * scale, rtol=0, err_msg=name)
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_jacobian_matches_central_differences_on_the_puppet(puppet, seed):
+    setup, transcription, gn = puppet
+    _check_jacobian_blocks(gn, perturbed(transcription, setup, seed), seed)
+
+
+def test_jacobian_matches_central_differences_with_inputs_time_and_a_parametric_warp():
+    # The oscillator's residual R = F - f(x, u) uses u; the ramp generator's uses t; the polynomial warp
+    # gives dense rows of B: the columns the puppet never exercises.
+    problems = (oscillator_problem(R_v=0.2, time_warp=PolynomialWarp(2)),
+                TrackingProblem(ramp_generator(), Reference.from_function(lambda tau: 1.5 * tau, 2.0, 21),
+                                x0=[0.0], R_v=0.3, time_warp=PolynomialWarp(2), num_knots=21))
+    for problem in problems:
+        transcription = Transcription(problem)
+        gn = GaussNewtonSQP(transcription)
+        assert gn.uses_u or gn.uses_t
+        z = transcription.initial_vector()
+        z = z + 0.05 * np.random.default_rng(11).standard_normal(z.size)
+        _check_jacobian_blocks(gn, z, 12)
+
+
+def test_gradient_matches_central_differences_with_a_linear_output_and_effort():
+    transcription = Transcription(oscillator_problem(R_v=0.2))
+    gn = GaussNewtonSQP(transcription)
+    z = transcription.initial_vector() + 0.1 * np.random.default_rng(13).standard_normal(transcription.prog.num_vars())
+    _, gradient, _ = gn.cost_derivatives(z)
+    direction = np.random.default_rng(14).standard_normal(z.size)
+    eps = 1e-6
+    fd = (transcription.cost(z + eps * direction) - transcription.cost(z - eps * direction)) / (2 * eps)
+    assert gradient @ direction == pytest.approx(fd, rel=1e-7)
 
 
 @pytest.mark.parametrize("seed", [4, 5])
@@ -145,6 +183,45 @@ def test_agrees_with_snopt_on_the_oscillator(v_max):
         assert np.max(ours.v) == pytest.approx(v_max)
 
 
+@pytest.mark.parametrize("bounds", [{"F_max": 1.0}, {"x_min": [-0.6, -np.inf]}, {"u_min": -0.3, "u_max": 0.3}])
+def test_agrees_with_snopt_and_ipopt_when_input_state_or_F_bounds_are_active(bounds):
+    # These bounds act on variables the rollout recomputes (x, F) or on the inputs themselves; each binds
+    # at the optimum (checked below), and the two solvers must agree on the same program.
+    # The program is not convex: with x_min SNOPT stops at a neighbouring point 5e-5 higher (1.621103) than
+    # IPOPT and Gauss-Newton (1.621019), so the reference is the better of the two library solvers.
+    problem = oscillator_problem(R_v=0.2, **bounds)
+    transcription = Transcription(problem)
+    references = [transcription.solve(solver=name, tolerance=1e-10) for name in ("snopt", "ipopt")]
+    assert all(r.success for r in references), [r.message for r in references]
+    best = min(r.cost for r in references)
+    ours = transcription.solve(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
+    assert ours.success, ours.message
+    assert ours.cost == pytest.approx(best, rel=1e-6)
+    assert ours.max_constraint_violation < 1e-8
+    unbounded = Transcription(oscillator_problem(R_v=0.2)).solve(solver="snopt", tolerance=1e-9)
+    assert unbounded.cost < best - 1e-4  # the bound does bind
+
+
+def test_a_parametric_warp_on_its_v_bound_is_refused_not_reported_converged():
+    # v_min = 0.9 binds for a linear warp here (SNOPT: xi = 0.9); Gauss-Newton does not hold B theta >= v_min
+    # in its QP, so it must stop and say so rather than claim a stalled point optimal.
+    problem = oscillator_problem(R_v=0.2, time_warp=LinearWarp(), v_min=0.9)
+    transcription = Transcription(problem)
+    snopt = transcription.solve(solver="snopt", tolerance=1e-9)
+    assert snopt.success and snopt.theta[0] == pytest.approx(0.9, abs=1e-6)
+    ours = transcription.solve(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
+    assert not ours.success
+    assert ours.status == "bound_not_supported" and "snopt or ipopt" in ours.message
+
+
+def test_time_limit_is_reported(puppet):
+    setup, transcription, _ = puppet
+    solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=10000,
+                                   time_limit=0.05)
+    assert solution.status == "time_limit" and not solution.success
+    assert "time limit" in solution.message
+
+
 def test_every_accepted_step_lowers_the_cost_of_a_feasible_iterate(puppet):
     setup, transcription, _ = puppet
     solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=15)
@@ -153,6 +230,7 @@ def test_every_accepted_step_lowers_the_cost_of_a_feasible_iterate(puppet):
     assert len(costs) == solution.iterations + 1
     # Where consecutive iterates are both on the dynamics, the merit is the cost: it must go down.
     both = feasible[1:] & feasible[:-1]
+    assert both.sum() >= 10  # not vacuous: most iterates are rollouts, on the dynamics
     assert np.all(np.diff(costs)[both] < 0)
     assert solution.cost < 0.5 * solution.initial_cost
     assert solution.max_constraint_violation < 1e-6
@@ -166,3 +244,5 @@ def test_bad_options_are_refused():
         transcription.solve(solver="gauss_newton", solver_options={"damping": -1.0})
     with pytest.raises(InputError, match="time_limit must be > 0"):
         GaussNewtonOptions(time_limit=0.0).check()
+    with pytest.raises(InputError, match="armijo must lie in"):
+        GaussNewtonOptions(armijo=1.5).check()

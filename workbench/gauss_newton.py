@@ -32,8 +32,10 @@ step is then a descent direction of ``phi``); a Levenberg-Marquardt damping ``de
 the ratio of actual to predicted decrease.  Simple bounds (``x_0``, ``t_0``, ``v_min <= v <= v_max`` for the nonparametric warp,
 input, state, ``F`` and output-warp bounds) are kept by a primal active set: a step is cut
 at the first bound it meets, that variable is fixed there, and it is released when its
-multiplier says the bound no longer holds it.  A parametric warp's ``v_min <= B theta``
-is kept by cutting the step at the boundary.
+multiplier says the bound no longer holds it (or when the rollout has moved a held state
+off it).  A parametric warp's ``v_min <= B theta <= v_max`` is not in the QP: steps are cut
+short of it, and a solve that reaches it stops with status ``bound_not_supported`` (use SNOPT
+or IPOPT there) rather than report a stalled point as optimal.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ from workbench.time_warps import NonparametricWarp
 
 __all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun"]
 
-STATUSES = ("converged", "max_iterations", "time_limit", "line_search_failed")
+STATUSES = ("converged", "max_iterations", "time_limit", "line_search_failed", "bound_not_supported")
 
 
 @dataclass
@@ -91,6 +93,10 @@ class GaussNewtonOptions:
                 raise InputError(f"{name} must be finite and > 0, got {value}")
         if self.time_limit is not None and not (self.time_limit > 0):
             raise InputError(f"time_limit must be > 0, got {self.time_limit}")
+        if int(self.max_backtracks) < 1:
+            raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
+        if not (0 < self.armijo < 1):
+            raise InputError(f"armijo must lie in (0, 1), got {self.armijo}")
 
 
 class _TimeUp(Exception):
@@ -400,11 +406,14 @@ class GaussNewtonSQP:
         gradient = np.asarray(gradient, float)
         step = 1e-6 * (1 + np.abs(c))
         hessian = np.empty((c.size, c.size))
-        for i in range(c.size):
-            plus, minus = c.copy(), c.copy()
-            plus[i] += step[i]
-            minus[i] -= step[i]
-            hessian[:, i] = (np.asarray(warp.regularizer(plus)[1]) - np.asarray(warp.regularizer(minus)[1])) / (2 * step[i])
+        try:
+            for i in range(c.size):
+                plus, minus = c.copy(), c.copy()
+                plus[i] += step[i]
+                minus[i] -= step[i]
+                hessian[:, i] = (np.asarray(warp.regularizer(plus)[1]) - np.asarray(warp.regularizer(minus)[1])) / (2 * step[i])
+        except InputError:  # within 1e-6 of a singular warp: no curvature from (37) this iteration
+            hessian[:] = 0.0
         hessian = 0.5 * (hessian + hessian.T)
         eigenvalues, vectors = np.linalg.eigh(hessian)
         hessian = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
@@ -418,7 +427,9 @@ class GaussNewtonSQP:
         in ``F``), and interval ``k``'s defect with knot ``k+1``'s residual fix ``(x_{k+1}, F_{k+1})``
         given knot ``k``.  Newton on that ``n + n_F`` system starts from ``z``'s own values (the QP's
         prediction, usually one or two iterations from the answer) and stops at a residual of
-        ``1e-12 (1 + |x|)``.  Returns None when a Newton solve fails (a stiff or diverging trial point).
+        ``1e-12 (1 + |x|)``, accepting after ``max_newton`` iterations a residual stalled below
+        ``1e-10 (1 + |x|)`` (roundoff of the stiff strings' forces).  Returns None when a Newton solve
+        fails (a stiff or diverging trial point, a non-finite value, a singular step).
         """
         L, form = self.layout, self.form
         N, n, nF, m = self.N, self.n, self.nF, self.m
@@ -533,7 +544,9 @@ class GaussNewtonSQP:
         :meth:`rollout` (or, if that fails, chord corrections); the first with
         ``phi(trial) <= phi(z) + armijo * a * D phi`` is taken.  ``delta`` follows the ratio ``rho``
         of actual to predicted decrease (Levenberg-Marquardt): ``rho > 0.75`` thirds it, ``rho < 0.25``
-        or a cut step doubles it, and a failed line search quadruples it and solves the QP again.
+        or a backtracked step doubles it, and a failed line search quadruples it and solves the QP again.
+        Convergence is declared only at the initial damping (a heavily damped step is short whatever
+        the gradient).  Releases, holds and retries count against ``10 max_iterations + 100`` QPs.
         """
         options.check()
         start = time.perf_counter()
@@ -555,6 +568,8 @@ class GaussNewtonSQP:
         status, message = "max_iterations", f"stopped after {options.max_iterations} iterations"
         last_report = 0.0
         iteration = factorisations = 0
+        # Releases, holds and damping retries solve the QP again without a step: bound them too.
+        max_factorisations = 10 * options.max_iterations + 100
         kkt = _KKT(nz, self.num_constraints)
 
         def elapsed():
@@ -571,31 +586,41 @@ class GaussNewtonSQP:
             while iteration < options.max_iterations:
                 if options.time_limit is not None and elapsed() > options.time_limit:
                     raise _TimeUp
+                if factorisations >= max_factorisations:
+                    status, message = "line_search_failed", (f"{factorisations} QPs solved for {iteration} steps: "
+                                                             "the active set or the damping cycles")
+                    break
+                free = ~active
                 try:
+                    factorisations += 1
                     kkt.factor(H_entries, J_entries, active, delta)
-                except ValueError as error:  # a singular KKT matrix: damp more and retry
+                    solution = kkt.solve(np.concatenate([-grad * free, -c]))
+                except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     delta *= 10
                     if delta > 1e8:
-                        raise SolverError(f"KKT matrix singular even with damping {delta:g}: {error}") from error
+                        status, message = "line_search_failed", f"KKT matrix singular even with damping {delta:g}: {error}"
+                        break
                     continue
-                factorisations += 1
-                free = ~active
-                solution = kkt.solve(np.concatenate([-grad * free, -c]))
                 d, lam = solution[:nz], solution[nz:]
                 d[active] = 0.0
                 # Release the bounds whose multiplier has the wrong sign (the QP wants to leave them).
                 reduced = kkt.bound_multipliers(grad, d, lam)
                 held = active & ~self.equal
                 at_lower = held & (np.abs(z - self.lb) <= np.abs(z - self.ub))
-                release = (at_lower & (reduced < 0)) | (held & ~at_lower & (reduced > 0))
+                # A multiplier within roundoff of zero does not release (a degenerate bound would cycle).
+                threshold = 1e-10 * (1.0 + float(np.max(np.abs(grad))))
+                release = (at_lower & (reduced < -threshold)) | (held & ~at_lower & (reduced > threshold))
                 if np.any(release):
                     active &= ~release
                     say(f"released {int(np.sum(release))} bounds")
                     continue
                 predicted = -float(grad @ d)  # first-order decrease of the cost along d
-                model = predicted - 0.5 * float(d @ kkt.hessian_times(d))  # the QP model's decrease
                 violation = float(np.max(np.abs(c), initial=0.0))
                 if violation <= options.feasibility_tolerance and abs(predicted) <= options.tolerance * (1 + abs(cost)):
+                    if delta > options.damping:
+                        # A heavily damped step is short whatever the gradient: judge with the damping reset.
+                        delta = float(options.damping)
+                        continue
                     status, message = "converged", (f"converged: predicted decrease {predicted:.2e}, "
                                                     f"largest violation {violation:.2e}")
                     break
@@ -613,6 +638,12 @@ class GaussNewtonSQP:
                     warp_limit = self._warp_step_limit(z[self.layout.theta], d[self.layout.theta])
                     if warp_limit < step_limit:
                         step_limit, blocking = warp_limit, None
+                    if step_limit <= 1e-12:
+                        # B theta >= v_min is not in the QP: on that bound no step is possible.
+                        status, message = "bound_not_supported", (
+                            "the step would cross v_min or v_max of the parametric time warp, a bound this "
+                            "solver does not hold (it cuts steps short of it): solve with snopt or ipopt")
+                        break
                 if blocking is not None and step_limit <= 1e-12:
                     # Already on the bound it would cross: hold it there and solve the QP again.
                     active[blocking] = True
@@ -647,12 +678,17 @@ class GaussNewtonSQP:
                     continue
                 if alpha == step_limit and blocking is not None:
                     active[blocking] = True
-                rho = (cost - trial_cost) / max(alpha * model, 1e-300)
+                curvature = float(d @ kkt.hessian_times(d))
+                model_at_alpha = alpha * predicted - 0.5 * alpha**2 * curvature  # the QP model's decrease at alpha
+                rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
                 if alpha < step_limit or rho < 0.25:
                     delta = min(2 * delta, 1e8)
                 elif rho > 0.75:
                     delta = max(delta / 3, 1e-10)
                 z = trial
+                # 1: the rollout recomputes x, F and t, so a held state or F bound may have left its bound.
+                gap = np.minimum(np.abs(z - self.lb), np.abs(z - self.ub))
+                active &= self.equal | (gap <= 1e-12 * (1.0 + np.abs(z)))
                 iteration += 1
                 cost, grad, H_entries = self._cost_derivatives(z)
                 c, J_entries = self._constraints(z, jacobian=True)
@@ -713,16 +749,17 @@ class _KKT:
         self._inverse = inverse
         self._indices = (unique % size).astype(np.int32)
         self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
-        self._num_h = hr.size
-        self._num_j = jr.size
 
     def factor(self, H_entries, J_entries, active, delta):
         import qdldl
 
         hr, hc, hd = H_entries
         jr, jc, jd = J_entries
-        if self._factor is None or hr.size != self._num_h or jr.size != self._num_j:
+        # QDLDL's update silently gives wrong answers on another pattern: compare the index arrays.
+        if self._factor is None or not (np.array_equal(hr, self._hr) and np.array_equal(hc, self._hc)
+                                        and np.array_equal(jr, self._jr) and np.array_equal(jc, self._jc)):
             self._pattern(H_entries, J_entries)
+            self._hr, self._hc, self._jr, self._jc = hr.copy(), hc.copy(), jr.copy(), jc.copy()
             self._factor = None
         nz, nc = self.nz, self.nc
         hd = np.where(active[hr] | active[hc], 0.0, hd)

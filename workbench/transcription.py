@@ -518,7 +518,16 @@ class Transcription:
             self._gauss_newton = GaussNewtonSQP(self)
         z0 = self.initial_vector(guess)
         initial_cost = self.cost(z0)
-        run = self._gauss_newton.solve(z0, options, progress=progress, progress_seconds=progress_seconds)
+        started = time.perf_counter()
+        try:
+            run = self._gauss_newton.solve(z0, options, progress=progress, progress_seconds=progress_seconds)
+        except (SolverError, RuntimeError, np.linalg.LinAlgError) as error:
+            # Reported, not raised (as for SNOPT and IPOPT): the guess comes back with the reason.
+            from workbench.gauss_newton import GaussNewtonRun
+
+            run = GaussNewtonRun(z=z0, status="failed", message=f"{type(error).__name__}: {error}", iterations=0,
+                                 cost_history=[initial_cost], violation_history=[self.constraint_violation(z0)],
+                                 seconds_history=[0.0], seconds=time.perf_counter() - started)
         parts = self.unpack(run.z)
         terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
         return TrackingSolution(
@@ -562,7 +571,8 @@ class Transcription:
 
         ``time_limit`` [s] stops the solver (status then says so); ``solver_options``
         are passed to the solver by name, after (and over) the defaults here.
-        ``progress(evaluations, cost, elapsed_seconds)`` is called every
+        ``progress(count, cost, elapsed_seconds)`` (``count``: function evaluations for SNOPT and IPOPT,
+        iterations for ``gauss_newton``) is called every
         ``progress_seconds`` of wall time at most (at the next function evaluation).  A solver failure is reported in
         the returned solution (``success=False``, status and message), not raised.
         """
