@@ -161,6 +161,39 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     return record
 
 
+def check_answer(config: PuppetConfig, setup, best: dict):
+    """``(fonc_residual or None, tracking_error)`` of the best start's answer; prints the reach report."""
+    from types import SimpleNamespace
+
+    from workbench.costate import fonc_residual
+    from workbench.errors import SolverError
+    from workbench.puppet import REACH_TOLERANCE, dtw_start, figure_height, random_start, tracking_error
+
+    # The paper's first-order conditions at the answer, relative to the start's own initial guess: the
+    # identity guess (zero input, the puppet hanging still) has a near-zero gradient, which made the ratio
+    # meaningless (9800 on the default run).
+    guess = dtw_start(setup) if best["kind"] == "dtw" else random_start(setup, config.seed * 1000 + best["index"])
+    try:
+        fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"]),
+                                   initial=guess))
+    except SolverError as failure:  # its forward pass re-simulates the answer's inputs, which can be too stiff
+        print(f"puppet: fonc_residual not computed: {failure}", flush=True)
+        fonc = None
+    puppet_points = np.array([setup.system.points(xk[:11]) for xk in best["x"]]).reshape(-1, 10, 2)
+    height = figure_height(np.asarray(setup.system.points(setup.x0[:11])).reshape(1, 10, 2))
+    error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
+    print(f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
+          f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
+          f"({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
+    if not error["reachable"]:
+        print(f"puppet: warning: the puppet does not reach the dancer: even after the output warp her points are "
+              f"{error['rms']:.3f} m RMS ({error['relative_rms']:.0%} of the puppet's height, beyond the "
+              f"{REACH_TOLERANCE:.0%} it should manage) from the puppet's, at worst {error['max']:.3f} m "
+              f"({error['worst_point']} at {error['worst_time']:.2f} s); the best start ended '{best['status']}'",
+              flush=True)
+    return fonc, error
+
+
 def run(config: PuppetConfig, out) -> dict:
     from workbench.study_output import study_output_dir, write_json
 
@@ -188,39 +221,7 @@ def run(config: PuppetConfig, out) -> dict:
     best = min(usable, key=lambda r: r["final_cost"])
     bijective = bool(abs(np.linalg.det(best["M"])) > 1e-9)
 
-    from types import SimpleNamespace
-
-    from workbench.costate import fonc_residual
-
-    # The paper's first-order conditions at the best answer.
-    from workbench.errors import SolverError
-
-    from workbench.puppet import dtw_start, random_start
-
-    # Relative to the best start's own initial guess: the identity guess (zero input, the puppet hanging
-    # still) has a near-zero gradient, which made the ratio meaningless (9800 on the default run).
-    best_guess = dtw_start(setup) if best["kind"] == "dtw" else random_start(setup, config.seed * 1000 + best["index"])
-    try:
-        fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"]),
-                                   initial=best_guess))
-    except SolverError as error:  # its forward pass re-simulates the answer's inputs, which can be too stiff
-        print(f"puppet: fonc_residual not computed: {error}", flush=True)
-        fonc = None
-
-    from workbench.puppet import REACH_TOLERANCE, figure_height, tracking_error
-
-    puppet_points = np.array([setup.system.points(xk[:11]) for xk in best["x"]]).reshape(-1, 10, 2)
-    height = figure_height(np.asarray(setup.system.points(setup.x0[:11])).reshape(1, 10, 2))
-    error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
-    print(f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
-          f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
-          f"({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
-    if not error["reachable"]:
-        print(f"puppet: warning: the puppet does not reach the dancer: even after the output warp her points are "
-              f"{error['rms']:.3f} m RMS ({error['relative_rms']:.0%} of the puppet's height, beyond the "
-              f"{REACH_TOLERANCE:.0%} it should manage) from the puppet's, at worst {error['max']:.3f} m "
-              f"({error['worst_point']} at {error['worst_time']:.2f} s); the best start ended '{best['status']}'",
-              flush=True)
+    fonc, error = check_answer(config, setup, best)
 
     keys = ("index", "kind", "initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status",
             "success", "message", "M", "z", "max_constraint_violation", "descent_seconds",
