@@ -52,7 +52,8 @@ from workbench.time_warps import NonparametricWarp
 
 __all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun"]
 
-STATUSES = ("converged", "max_iterations", "time_limit", "line_search_failed", "bound_not_supported")
+#: ``failed`` is set by :meth:`Transcription.solve` when an exception escapes the iteration.
+STATUSES = ("converged", "max_iterations", "time_limit", "line_search_failed", "bound_not_supported", "failed")
 
 
 @dataclass
@@ -192,32 +193,10 @@ class GaussNewtonSQP:
         self._time_entries = (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
 
     def _build_bounds(self):
-        pb, L = self.problem, self.layout
-        nz = self.num_vars
-        lb, ub = -np.inf * np.ones(nz), np.inf * np.ones(nz)
-        lb[L.x[0]] = ub[L.x[0]] = pb.x0
-        lb[L.t[0]] = ub[L.t[0]] = 0.0
-        if self.nonparametric:
-            lb[L.theta] = pb.v_min
-            ub[L.theta] = np.inf if pb.v_max is None else pb.v_max
-        if self.m:
-            if pb.u_min is not None:
-                lb[L.u] = np.broadcast_to(pb.u_min, L.u.shape)
-            if pb.u_max is not None:
-                ub[L.u] = np.broadcast_to(pb.u_max, L.u.shape)
-        if pb.x_min is not None:
-            lb[L.x[1:]] = np.broadcast_to(pb.x_min, L.x[1:].shape)
-        if pb.x_max is not None:
-            ub[L.x[1:]] = np.broadcast_to(pb.x_max, L.x[1:].shape)
-        if pb.F_max is not None:
-            lb[L.F], ub[L.F] = -pb.F_max, pb.F_max
-        if L.c is not None:
-            if pb.c_min is not None:
-                lb[L.c] = pb.c_min
-            if pb.c_max is not None:
-                ub[L.c] = pb.c_max
-        self.lb, self.ub = lb, ub
-        self.equal = lb == ub
+        """Simple bounds: the program's own bounding boxes (``x_0``, ``t_0``, a nonparametric ``v``, ``u``,
+        ``x``, ``F``, ``c``), so that the two solvers hold exactly the same ones."""
+        self.lb, self.ub = self.transcription.bounds()
+        self.equal = self.lb == self.ub
 
     def _build_constant_hessian(self):
         """The time-warp term's exact Hessian ``2 R_v B^T W B`` as (rows, cols, values) in ``z``."""
@@ -348,7 +327,6 @@ class GaussNewtonSQP:
             y, h_x = np.array(ys), np.array(hs)
         e = y - target
         Qe = e @ Q  # Q symmetric
-        tracking = float(np.sum(omega * np.einsum("kp,kp->k", e, Qe)))
         grad_x_out = 2 * omega[:, None] * np.einsum("kpj,kp->kj", h_x, Qe)
         np.add.at(grad, L.x[:, out_idx], grad_x_out)
         QH = np.einsum("pq,kqj->kpj", Q, h_x)
@@ -377,12 +355,10 @@ class GaussNewtonSQP:
         else:
             value = 0.0
         R_u = pb.R_u
-        effort = 0.0
         if self.m and np.any(R_u != 0):
             uR = u @ R_u
             uRu = np.einsum("km,km->k", uR, u)
             scale = w / pb.duration if pb.effort == "system_time_average" else w * v
-            effort = float(np.sum(scale * uRu))
             grad[L.u] += 2 * scale[:, None] * uR
             if pb.effort != "system_time_average":
                 grad[L.theta] += self.B.T @ (w * uRu)
@@ -391,11 +367,11 @@ class GaussNewtonSQP:
             rows.append(np.repeat(L.u, m, axis=1).ravel())
             cols.append(np.tile(L.u, (1, m)).ravel())
             data.append(Huu.ravel())
-        warp_term = 0.0
         if pb.R_v > 0 and pb.effort != "system_time_average":
-            warp_term = pb.R_v * float(np.sum(w * (v - 1) ** 2))
             grad[L.theta] += 2 * pb.R_v * self.B.T @ (w * (v - 1))
-        return tracking + effort + warp_term + value, grad, (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
+        # The value by the problem's one quadrature (the transcription's and the costate solver's too).
+        value += sum(pb.quadrature_cost_terms(e, u, v).values())
+        return value, grad, (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
 
     def _regularizer(self, c):
         warp = self.problem.output_warp
@@ -489,6 +465,13 @@ class GaussNewtonSQP:
         z[L.x], z[L.F], z[L.t] = x, F, t
         return z
 
+    def _rollout_within_bounds(self, z):
+        """:meth:`rollout`, or None if it fails or leaves a simple bound (the chord corrections then take over)."""
+        rolled = self.rollout(z)
+        if rolled is None or np.any(rolled < self.lb) or np.any(rolled > self.ub):
+            return None
+        return rolled
+
     def _warp_step_limit(self, theta, d_theta) -> float:
         """Largest ``a <= 1`` keeping ``v_min <= B (theta + a d) <= v_max`` (parametric warps), with a margin."""
         pb = self.problem
@@ -552,8 +535,8 @@ class GaussNewtonSQP:
         start = time.perf_counter()
         z = np.clip(np.asarray(z0, float).copy(), self.lb, self.ub)
         if options.rollout:
-            rolled = self.rollout(z)
-            if rolled is not None and np.all(rolled >= self.lb) and np.all(rolled <= self.ub):
+            rolled = self._rollout_within_bounds(z)
+            if rolled is not None:
                 z = rolled
         active = self.equal.copy()
         delta = float(options.damping)
@@ -604,12 +587,14 @@ class GaussNewtonSQP:
                 d, lam = solution[:nz], solution[nz:]
                 d[active] = 0.0
                 # Release the bounds whose multiplier has the wrong sign (the QP wants to leave them).
-                reduced = kkt.bound_multipliers(grad, d, lam)
                 held = active & ~self.equal
-                at_lower = held & (np.abs(z - self.lb) <= np.abs(z - self.ub))
-                # A multiplier within roundoff of zero does not release (a degenerate bound would cycle).
-                threshold = 1e-10 * (1.0 + float(np.max(np.abs(grad))))
-                release = (at_lower & (reduced < -threshold)) | (held & ~at_lower & (reduced > threshold))
+                release = np.zeros_like(held)
+                if np.any(held):
+                    reduced = kkt.bound_multipliers(grad, d, lam, H_entries, J_entries)
+                    at_lower = held & (np.abs(z - self.lb) <= np.abs(z - self.ub))
+                    # A multiplier within roundoff of zero does not release (a degenerate bound would cycle).
+                    threshold = 1e-10 * (1.0 + float(np.max(np.abs(grad))))
+                    release = (at_lower & (reduced < -threshold)) | (held & ~at_lower & (reduced > threshold))
                 if np.any(release):
                     active &= ~release
                     say(f"released {int(np.sum(release))} bounds")
@@ -659,8 +644,8 @@ class GaussNewtonSQP:
                     trial = z + alpha * d
                     if alpha == step_limit and blocking is not None:
                         trial[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
-                    rolled = self.rollout(trial) if options.rollout else None
-                    if rolled is not None and np.all(rolled >= self.lb) and np.all(rolled <= self.ub):
+                    rolled = self._rollout_within_bounds(trial) if options.rollout else None
+                    if rolled is not None:
                         trial, trial_c = rolled, self.constraints(rolled)
                     else:
                         trial, trial_c = self._restore(trial, kkt, active, options.feasibility_tolerance)
@@ -770,11 +755,9 @@ class _KKT:
         data = np.concatenate([hd, jd, diagonal])[self._upper]
         values = np.bincount(self._inverse, weights=data, minlength=self._indices.size)
         regularised = sp.csc_matrix((values, self._indices, self._indptr), shape=(self.size, self.size))
-        # H and J again, unregularised, for the refinement; and unmasked, for the bounds' multipliers.
+        # H and J again, unregularised, for the refinement.
         self.H = sp.csr_matrix((hd, (hr, hc)), shape=(nz, nz)) + sp.diags(np.where(active, 1.0, delta))
         self.J = sp.csr_matrix((jd, (jr, jc)), shape=(nc, nz))
-        self.H_full = sp.csr_matrix((H_entries[2], (hr, hc)), shape=(nz, nz))
-        self.J_full = sp.csr_matrix((J_entries[2], (jr, jc)), shape=(nc, nz))
         if self._factor is None:
             self._factor = qdldl.Solver(regularised, upper=True)
         else:
@@ -784,9 +767,12 @@ class _KKT:
         """``(H + delta I) d`` with held variables masked (their rows give ``d_i``)."""
         return self.H @ d
 
-    def bound_multipliers(self, grad, d, lam):
+    def bound_multipliers(self, grad, d, lam, H_entries, J_entries):
         """``g + H d + J^T lambda`` with the unmasked ``H``, ``J``: for a held variable, the QP's bound multiplier."""
-        return grad + self.H_full @ d + self.J_full.T @ lam
+        (hr, hc, hd), (jr, jc, jd) = H_entries, J_entries
+        H = sp.csr_matrix((hd, (hr, hc)), shape=(self.nz, self.nz))
+        J = sp.csr_matrix((jd, (jr, jc)), shape=(self.nc, self.nz))
+        return grad + H @ d + J.T @ lam
 
     def _times(self, x):
         top, bottom = x[: self.nz], x[self.nz:]

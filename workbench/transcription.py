@@ -528,17 +528,33 @@ class Transcription:
             run = GaussNewtonRun(z=z0, status="failed", message=f"{type(error).__name__}: {error}", iterations=0,
                                  cost_history=[initial_cost], violation_history=[self.constraint_violation(z0)],
                                  seconds_history=[0.0], seconds=time.perf_counter() - started)
-        parts = self.unpack(run.z)
+        return self._solution(run.z, "gauss_newton", run.status == "converged", run.status, run.message,
+                              run.iterations, run.seconds, initial_cost, list(run.cost_history),
+                              list(run.seconds_history), list(run.violation_history))
+
+    def _solution(self, z, solver, success, status, message, iterations, seconds, initial_cost, history,
+                  history_seconds, violation_history=()) -> TrackingSolution:
+        """The :class:`TrackingSolution` of decision vector ``z`` with what the solver reported."""
+        parts = self.unpack(z)
         terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
         return TrackingSolution(
             tau=self.tau.copy(), x=parts["x"], u=parts["u"], v=self.B @ parts["theta"], w=parts["t"],
             theta=parts["theta"], c=parts["c"], y=self.outputs(parts["x"]), target=self.target(parts["c"]),
-            cost=float(sum(terms.values())), cost_terms=terms, initial_cost=initial_cost, solver="gauss_newton",
-            success=run.status == "converged", status=run.status, message=run.message, iterations=run.iterations,
-            solve_seconds=run.seconds, cost_history=list(run.cost_history),
-            cost_history_seconds=list(run.seconds_history), violation_history=list(run.violation_history),
-            max_constraint_violation=self.constraint_violation(run.z), F=parts["F"],
+            cost=float(sum(terms.values())), cost_terms=terms, initial_cost=initial_cost, solver=solver,
+            success=success, status=status, message=message, iterations=iterations, solve_seconds=seconds,
+            cost_history=history, cost_history_seconds=history_seconds, violation_history=list(violation_history),
+            max_constraint_violation=self.constraint_violation(z), F=parts["F"],
         )
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower, upper)`` (num_vars,): the intersection of the program's bounding-box constraints."""
+        prog = self.prog
+        lower, upper = -np.inf * np.ones(prog.num_vars()), np.inf * np.ones(prog.num_vars())
+        for binding in prog.bounding_box_constraints():
+            index = np.asarray(prog.FindDecisionVariableIndices(binding.variables()))
+            lower[index] = np.maximum(lower[index], binding.evaluator().lower_bound())
+            upper[index] = np.minimum(upper[index], binding.evaluator().upper_bound())
+        return lower, upper
 
     def constraint_violation(self, z: np.ndarray) -> float:
         """The largest violation of any constraint at ``z``."""
@@ -668,17 +684,8 @@ class Transcription:
             success, status = False, "kTimeLimit"
             message = (f"stopped by the {time_limit:g} s time limit after {iterations or 0} major iterations; "
                        "the last major iterate is returned")
-        parts = self.unpack(z)
-        terms = self.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
-        v, w = self.B @ parts["theta"], parts["t"]
-        return TrackingSolution(
-            tau=self.tau.copy(), x=parts["x"], u=parts["u"], v=v, w=w, theta=parts["theta"], c=parts["c"],
-            y=self.outputs(parts["x"]), target=self.target(parts["c"]), cost=float(sum(terms.values())),
-            cost_terms=terms, initial_cost=initial_cost, solver=name, success=success, status=status,
-            message=message, iterations=iterations, solve_seconds=seconds, cost_history=history,
-            cost_history_seconds=history_seconds,
-            max_constraint_violation=self.constraint_violation(z), F=parts["F"],
-        )
+        return self._solution(z, name, success, status, message, iterations, seconds, initial_cost, history,
+                              history_seconds)
 
 
 _SNOPT_ROW = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+(?:[0-9.E+-]+\s+)?(\d+)\s+[\(]?[0-9.E+-]+")
