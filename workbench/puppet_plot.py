@@ -19,8 +19,8 @@ def _pyplot():
 
 
 def plot_cost_histories(path, results):
-    """Fig. 6: the cost per iteration, one curve per start, log scale: the descent warm-up steps (dashed)
-    then the transcription's major iterations (solid)."""
+    """Fig. 6: the cost per iteration, one curve per start, log scale: the descent warm-up steps (dashed,
+    when the study ran any) then the transcription's major iterations (solid)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for i, r in enumerate(results):
@@ -34,7 +34,10 @@ def plot_cost_histories(path, results):
         offset = max(len(warm) - 1, 0)
         ax.semilogy(offset + np.arange(len(history)), np.maximum(history, 1e-12), color=colour, lw=1.4,
                     label=f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}")
-    ax.set_xlabel("iteration (dashed: descent warm-up steps; solid: transcription major iterations)")
+    if any(r.get("descent_cost_history") for r in results):
+        ax.set_xlabel("iteration (dashed: descent warm-up steps; solid: transcription major iterations)")
+    else:
+        ax.set_xlabel("transcription iteration")
     ax.set_ylabel("cost J (eq. 34)")
     ax.set_title("Fig. 6: cost per iteration, every start")
     ax.legend(fontsize=8)
