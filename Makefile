@@ -1,11 +1,21 @@
 # Set-up is implicit: every target below creates .venv and installs the project when absent.
+#   make study            the main study (the puppet imitates the dancer) into results/puppet/
+#   make NAME             the study studies/NAME.py into results/NAME/
+#   make bench-NAME       the benchmark benchmarks/NAME.py into results/bench-NAME/
+#   QUICK=1               the test-sized settings of any of these (--quick)
+#   OUT=DIR               another results folder
+#   ARGS="--seed 3 ..."  further options of the study or benchmark (see python -m studies.NAME --help)
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 OUT ?=
+QUICK ?=
+QUICK_FLAG := $(if $(QUICK),--quick,)
+ARGS ?=
+BENCHMARKS := bench-core bench-marionette bench-puppet bench-sweep
 
-.PHONY: study test bench-core bench-marionette bench-puppet bench-sweep clean-results venv sweep registry
+.PHONY: study test venv sweep registry $(BENCHMARKS)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -15,19 +25,16 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# The main study (the puppet imitates the dancer) once it exists; until then the core studies.
 study: $(STAMP)
-	@if [ -f studies/puppet.py ]; then \
-		$(PY) -m studies.puppet --out results/puppet; \
-	else \
-		for s in ex21 ex22 ex23 ex24; do $(PY) -m studies.$$s --out results/$$s || exit 1; done; \
-	fi
+	$(PY) -m studies.puppet --out $(or $(OUT),results/puppet) $(QUICK_FLAG) $(ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-bench-%: $(STAMP)
-	$(PY) -m benchmarks.$(subst -,_,$*) $(if $(OUT),--out $(OUT),)
+# A static pattern rule: make never applies an implicit (%) rule to a phony target, which once made
+# every benchmark target a silent no-op.
+$(BENCHMARKS): bench-%: $(STAMP)
+	$(PY) -m benchmarks.$(subst -,_,$*) --out $(or $(OUT),results/$@) $(QUICK_FLAG) $(ARGS)
 
 # Modules under studies/ that are not studies: a sweep needs its spec.
 sweep registry:
@@ -35,7 +42,4 @@ sweep registry:
 
 # `make NAME` runs the study studies/NAME.py into results/NAME/.
 %: studies/%.py $(STAMP)
-	$(PY) -m studies.$* --out results/$*
-
-clean-results:
-	rm -rf results
+	$(PY) -m studies.$* --out $(or $(OUT),results/$*) $(QUICK_FLAG) $(ARGS)

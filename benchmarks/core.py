@@ -5,20 +5,21 @@
 Gauss-Newton SQP (:mod:`workbench.gauss_newton`) and the
 paper's steepest descent (:func:`workbench.descent.descend`, with a wall-time limit),
 and prints, per N and solver, the solve time, the time per knot, the iterations and
-the cost, so that the growth with N shows.  ``--out FILE`` also writes the rows as JSON.
+the cost, so that the growth with N shows, and writes the rows to ``--out DIR``/summary.json.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import sys
 import time
+from dataclasses import asdict, dataclass, field
 from typing import Optional, Sequence
 
 from studies.ex24 import Ex24Config, make_problem
-from workbench.study_output import write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 from workbench.time_warps import NonparametricWarp
 from workbench.transcription import Transcription
 
@@ -58,28 +59,45 @@ def bench_one(config: Ex24Config, N: int, solver: str, descent_time_limit: float
             "ms_per_knot": 1e3 * seconds / N, "iterations": iterations, "cost": cost, "status": status}
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ns", type=int, nargs="+", default=[100, 200, 400, 800], help="knot counts")
-    parser.add_argument("--solvers", nargs="+", choices=SOLVERS, default=list(SOLVERS))
-    parser.add_argument("--descent-time-limit", type=float, default=120.0, help="wall seconds per descent run")
-    parser.add_argument("--out", default=None, help="optional JSON file for the rows")
-    args = parser.parse_args(argv)
-    config = Ex24Config()
+@dataclass
+class CoreBenchConfig:
+    """Settings of the benchmark (``--quick``: one small N, for the tests)."""
+
+    ns: tuple[int, ...] = field(default=(100, 200, 400, 800), metadata=option("knot counts", minimum=2))
+    solvers: tuple[str, ...] = field(default=SOLVERS, metadata=option("solvers compared", choices=SOLVERS))
+    descent_time_limit: float = field(default=120.0, metadata=option("wall time per descent run", unit="s",
+                                                                      above=0.0))
+
+    @classmethod
+    def quick(cls) -> "CoreBenchConfig":
+        return cls(ns=(40,), descent_time_limit=5.0)
+
+
+def run(config: CoreBenchConfig, out) -> dict:
+    """Every (N, solver) of ``config``, printed as it finishes; ``out/summary.json`` holds the rows."""
+    validate_config(config)
+    check_output_folder(out)
+    problem_config = Ex24Config()
     machine = _machine()
     print(f"ex24 problem, nonparametric warp; machine: {machine}")
     header = f"{'N':>5} {'solver':>8} {'build s':>8} {'solve s':>9} {'ms/knot':>8} {'iter':>6} {'cost':>10}  status"
     print(header)
     rows = []
-    for N in args.ns:
-        for solver in args.solvers:
-            row = bench_one(config, N, solver, args.descent_time_limit)
+    for N in config.ns:
+        for solver in config.solvers:
+            row = bench_one(problem_config, N, solver, config.descent_time_limit)
             rows.append(row)
             print(f"{N:>5} {solver:>8} {row['build_seconds']:>8.2f} {row['solve_seconds']:>9.2f} {row['ms_per_knot']:>8.2f} "
                   f"{str(row['iterations']):>6} {row['cost']:>10.6f}  {row['status']}", flush=True)
-    if args.out:
-        write_json(args.out, {"machine": machine, "rows": rows})
-    return 0
+    summary = {"machine": machine, "rows": rows, "settings": asdict(config)}
+    with study_output_dir(out, "bench-core") as folder:
+        write_json(folder / "summary.json", summary)
+    return summary
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    return study_main("benchmarks.core", CoreBenchConfig, run, argv, description=__doc__,
+                      report=lambda summary, out: f"bench-core: {len(summary['rows'])} rows -> {out}/summary.json")
 
 
 if __name__ == "__main__":

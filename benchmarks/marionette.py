@@ -15,16 +15,19 @@ and prints microseconds per knot and the ratio Drake / closed form side by side.
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
+import sys
 import time
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from workbench.body_plan import STRINGS
 from workbench.marionette import Marionette
 from workbench.marionette_model import load_marionette_plant, marionette_body_name
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 
 
 def _states(system, count, seed):
@@ -107,7 +110,7 @@ def _per_call_us(fn, states, repeats):
     return (time.perf_counter() - start) / (repeats * len(states)) * 1e6
 
 
-def run(count=20, repeats=20, seed=0):
+def measure(count=20, repeats=20, seed=0):
     system = Marionette()
     states = _states(system, count, seed)
     u = np.zeros(8)
@@ -154,29 +157,43 @@ def _cpu_name():
     return platform.processor() or platform.machine()
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--states", type=int, default=20)
-    parser.add_argument("--repeats", type=int, default=20)
-    parser.add_argument("--out", default=None, help="also write marionette_benchmark.json into this folder")
-    args = parser.parse_args(argv)
-    rows = run(args.states, args.repeats)
+@dataclass
+class MarionetteBenchConfig:
+    """Settings of the benchmark (``--quick``: a few states, for the tests)."""
+
+    states: int = field(default=20, metadata=option("random hanging states evaluated", minimum=1))
+    repeats: int = field(default=20, metadata=option("repetitions of each evaluation per state", minimum=1))
+    seed: int = field(default=0, metadata=option("seed of the states", minimum=0))
+
+    @classmethod
+    def quick(cls) -> "MarionetteBenchConfig":
+        return cls(states=3, repeats=3)
+
+
+def run(config: MarionetteBenchConfig, out) -> dict:
+    """Time every evaluation, print the table, write ``out/summary.json``."""
+    validate_config(config)
+    check_output_folder(out)
+    rows = measure(config.states, config.repeats, config.seed)
     print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, python {platform.python_version()}; "
           f"compiled kernels: {Marionette().compiled}")
     print(f"{'evaluation per knot':38s} {'closed form us':>15s} {'Drake us':>10s} {'ratio':>8s}")
     for name, mine, theirs, _ in rows:
         print(f"{name:38s} {mine:15.1f} {theirs:10.1f} {theirs / mine:8.1f}x")
-    if args.out:
-        from pathlib import Path
+    summary = {
+        "machine": _cpu_name(), "cores": os.cpu_count(), "compiled": Marionette().compiled,
+        "rows": [{"evaluation": n, "closed_form_us": a, "drake_us": b, "ratio": b / a, "what": w} for n, a, b, w in rows],
+        "settings": asdict(config),
+    }
+    with study_output_dir(out, "bench-marionette") as folder:
+        write_json(folder / "summary.json", summary)
+    return summary
 
-        from workbench.study_output import write_json
 
-        write_json(Path(args.out) / "marionette_benchmark.json", {
-            "machine": _cpu_name(), "cores": os.cpu_count(), "compiled": Marionette().compiled,
-            "rows": [{"evaluation": n, "closed_form_us": a, "drake_us": b, "ratio": b / a, "what": w} for n, a, b, w in rows],
-        })
-    return rows
+def main(argv=None) -> int:
+    return study_main("benchmarks.marionette", MarionetteBenchConfig, run, argv, description=__doc__,
+                      report=lambda summary, out: f"bench-marionette: -> {out}/summary.json")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -16,14 +16,14 @@ Everything goes to ``DIR/summary.json`` and is printed side by side.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
-
+from dataclasses import dataclass, field
 
 from benchmarks.core import _machine
 from studies import puppet as study
-from workbench.study_output import write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 
 
 #: an iterate counts as reaching a cost only if it also satisfies the dynamics to this [state units,
@@ -41,30 +41,47 @@ def first_time_at_or_below(costs, seconds, level, violations=None):
     return None
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="results/bench_puppet")
-    parser.add_argument("--budget", type=float, default=55.0, help="seconds for each of the two head-to-head solves")
-    parser.add_argument("--quick", action="store_true", help="the study's quick settings (for a smoke test)")
-    args = parser.parse_args(argv)
+@dataclass
+class PuppetBenchConfig:
+    """Settings of the benchmark: the study's default run (``--quick``: its quick run), then the head to head."""
 
-    config = study.PuppetConfig.quick() if args.quick else study.PuppetConfig()
-    started = time.perf_counter()
-    summary = study.run(config, f"{args.out}/study")
-    study_seconds = time.perf_counter() - started
+    budget: float = field(default=55.0, metadata=option("wall time of each of the two head-to-head solves",
+                                                        unit="s", above=0.0))
+    quick_study: bool = field(default=False, metadata=option("run the study's quick settings", command_line=False))
 
+    @classmethod
+    def quick(cls) -> "PuppetBenchConfig":
+        return cls(budget=5.0, quick_study=True)
+
+
+def run(config: PuppetBenchConfig, out) -> dict:
+    """The study into ``out/study``, then the head to head; ``out/summary.json`` holds both."""
+    validate_config(config)
+    check_output_folder(out)
+    study_config = study.PuppetConfig.quick() if config.quick_study else study.PuppetConfig()
+    with study_output_dir(out, "bench-puppet") as folder:
+        started = time.perf_counter()
+        summary = study.run(study_config, folder / "study")
+        study_seconds = time.perf_counter() - started
+        rows = head_to_head(study_config, config.budget, summary, study_seconds)
+        write_json(folder / "summary.json", rows)
+    return rows
+
+
+def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> dict:
+    """From start 0's guess: the study's solver and the paper's descent, ``budget`` seconds each, printed side by side."""
     from workbench.descent import descend
     from workbench.puppet import random_start
     from workbench.transcription import Transcription
 
-    setup = study._setup(config)
+    setup = study.build_setup(config)
     guess = random_start(setup, config.seed * 1000 + 0)
     transcription = Transcription(setup.problem, rollout="discrete")
     # The transcription gets the same budget as the descent, not the study's iteration count.
     solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
-                                   max_iterations=100000, time_limit=args.budget,
+                                   max_iterations=100000, time_limit=budget,
                                    solver_options=study.solver_options(config.solver))
-    descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=args.budget)
+    descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)
     descent_final = float(descent.cost_history[-1])
     descent_seconds = float(descent.time_history[-1])
     reach = first_time_at_or_below(solution.cost_history, solution.cost_history_seconds, descent_final,
@@ -78,7 +95,7 @@ def main(argv=None) -> int:
         "starts": [{k: s.get(k) for k in ("index", "kind", "initial_cost", "final_cost", "seconds", "status")}
                    for s in summary["starts"]],
         "head_to_head": {
-            "budget_seconds": args.budget,
+            "budget_seconds": budget,
             "initial_cost": solution.initial_cost,
             "transcription": {"final_cost": solution.cost, "seconds": solution.solve_seconds,
                               "iterations": solution.iterations, "status": solution.status,
@@ -89,7 +106,6 @@ def main(argv=None) -> int:
         },
         "speedup_vs_gradient_descent": speedup,
     }
-    write_json(f"{args.out}/summary.json", rows)
     print(f"machine: {rows['machine']}")
     print(f"default study: total {rows['total_seconds']:.1f} s, slowest start {rows['max_start_seconds']:.1f} s")
     print(f"{'':24s}{'transcription':>16s}{'descent':>16s}")
@@ -99,7 +115,12 @@ def main(argv=None) -> int:
     print(f"time for the transcription to reach the descent's final cost: "
           f"{'not reached' if reach is None else f'{reach:.1f} s'}; speedup "
           f"{'n/a' if speedup is None else f'{speedup:.1f}x'}")
-    return 0
+    return rows
+
+
+def main(argv=None) -> int:
+    return study_main("benchmarks.puppet", PuppetBenchConfig, run, argv, description=__doc__,
+                      report=lambda rows, out: f"bench-puppet: -> {out}/summary.json")
 
 
 if __name__ == "__main__":

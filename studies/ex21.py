@@ -6,25 +6,29 @@ problem (1) regularised by ``R_v``.  Solved twice: with the nonparametric warp (
 general method; ``max_abs_warp_error``) and with the quadratic polynomial warp (26),
 whose family contains ``w*``.
 
-    python -m studies.ex21 --out results/ex21 [--knots N] [--quick]
+    python -m studies.ex21 --out DIR [--knots N] [--R_v W] [--v-min V] [--tolerance TOL]
+                           [--reference-samples M] [--quick]
+
+No solver option: IPOPT finds the optimum's neighbourhood, SNOPT polishes it (see
+``solve_nonparametric``).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from workbench.costate import fonc_residual
-from workbench.errors import WorkbenchError
+from workbench.errors import StudyError
 from workbench.example_systems import SignalGenerator
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
 from workbench.solution import InitialGuess
-from workbench.study_output import study_output_dir, write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 from workbench.time_warps import NonparametricWarp, PolynomialWarp
 from workbench.transcription import Transcription
 
@@ -33,11 +37,15 @@ from workbench.transcription import Transcription
 class Ex21Config:
     """Settings of the study (defaults: the README's numbers)."""
 
-    knots: int = 401
-    R_v: float = 1e-6  # small: the warp is set by the tracking term, R_v only regularises
-    v_min: float = 1e-4  # w*'(0) = 0, so the bound must sit close to 0
-    tolerance: float = 1e-10
-    reference_samples: int = 2001
+    knots: int = field(default=401, metadata=option("knots of the transcription on tau in [0, 2 pi] s", minimum=3))
+    # small: the warp is set by the tracking term, R_v only regularises
+    R_v: float = field(default=1e-6, metadata=option("time-warp weight R_v of (5)", minimum=0.0))
+    # w*'(0) = 0, so the bound must sit close to 0
+    v_min: float = field(default=1e-4, metadata=option("lower bound of the warp rate v = w'", above=0.0))
+    tolerance: float = field(default=1e-10, metadata=option(
+        "optimality tolerance of both solves (IPOPT, then SNOPT; the polynomial warp: SNOPT)", above=0.0))
+    reference_samples: int = field(default=2001, metadata=option(
+        "samples of the reference r(tau) on [0, 2 pi] s (linearly interpolated between)", minimum=2))
 
     @classmethod
     def quick(cls) -> "Ex21Config":
@@ -97,13 +105,16 @@ def plot(path, problem, solution, polynomial_solution):
 
 
 def run(config: Ex21Config, out) -> dict:
+    """Both solves, ``ex21.png`` and ``summary.json`` into ``out``; returns the summary."""
+    validate_config(config)
+    check_output_folder(out)
     started = time.perf_counter()
     problem, solution, solve_seconds = solve_nonparametric(config)
     if not solution.success:
-        raise WorkbenchError(f"ex21: the nonparametric solve failed: {solution.status}: {solution.message}")
+        raise StudyError(f"the nonparametric solve failed: {solution.status}: {solution.message}")
     polynomial = Transcription(build_problem(config, PolynomialWarp(2))).solve(solver="snopt", tolerance=config.tolerance)
     if not polynomial.success:
-        raise WorkbenchError(f"ex21: the polynomial solve failed: {polynomial.status}: {polynomial.message}")
+        raise StudyError(f"the polynomial solve failed: {polynomial.status}: {polynomial.message}")
     tau = solution.tau
     summary = {
         "max_abs_warp_error": float(np.abs(solution.w - w_star(tau)).max()),
@@ -123,30 +134,20 @@ def run(config: Ex21Config, out) -> dict:
     solution.fonc_residual = float(fonc_residual(problem, solution))
     summary["fonc_residual"] = solution.fonc_residual
     summary["nonparametric"]["fonc_residual"] = solution.fonc_residual
-    with study_output_dir(out) as folder:
+    with study_output_dir(out, "ex21") as folder:
         plot(folder / "ex21.png", problem, solution, polynomial)
         write_json(folder / "summary.json", summary)
     summary["total_seconds"] = time.perf_counter() - started
     return summary
 
 
+def report(summary: dict, out) -> str:
+    return (f"ex21: max |w - w*| = {summary['max_abs_warp_error']:.2e}, cost {summary['cost']:.3e}, "
+            f"solve {summary['solve_seconds']:.1f} s -> {out}")
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="output folder (replaced only when complete)")
-    parser.add_argument("--knots", type=int, help="number of knots (default 401)")
-    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
-    args = parser.parse_args(argv)
-    config = Ex21Config.quick() if args.quick else Ex21Config()
-    if args.knots:
-        config.knots = args.knots
-    try:
-        summary = run(config, args.out)
-    except WorkbenchError as error:
-        print(f"ex21: {error}", file=sys.stderr)
-        return 1
-    print(f"ex21: max |w - w*| = {summary['max_abs_warp_error']:.2e}, cost {summary['cost']:.3e}, "
-          f"solve {summary['solve_seconds']:.1f} s -> {args.out}")
-    return 0
+    return study_main("studies.ex21", Ex21Config, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":

@@ -36,11 +36,10 @@ problem SNOPT converges in ~25 major iterations (3 s at 401 knots) while IPOPT t
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
@@ -51,9 +50,10 @@ from workbench.problem import TrackingProblem
 from workbench.reference import Reference
 from workbench.costate import fonc_residual
 from workbench.solution import InitialGuess
-from workbench.study_output import study_output_dir, write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 from workbench.time_warps import LinearWarp
-from workbench.transcription import Transcription
+from workbench.transcription import SOLVERS, Transcription
 
 __all__ = [
     "Ex22Config",
@@ -62,8 +62,11 @@ __all__ = [
     "xi_closed_form_trapezoid",
     "steady_state_cost",
     "run",
+    "report",
     "main",
 ]
+
+_ZETA_BELOW = 1.0 / math.sqrt(2.0)
 
 
 def _check_underdamped(zeta: float) -> None:
@@ -97,38 +100,38 @@ def steady_state_cost(xi: float, zeta: float, omega0: float, omega_r: float, Q: 
 
 @dataclass
 class Ex22Config:
-    """Settings of the sweep.
+    """Settings of the sweep (each field's help, unit and range: ``python -m studies.ex22 --help``)."""
 
-    Fields:
-        zetas: damping ratios (dimensionless), each < 1/sqrt 2.
-        omega_rs: reference frequencies [rad/s].
-        omega0: natural frequency [rad/s].
-        periods: horizon T in reference periods 2 pi / omega_r.
-        knots_per_period: knot intervals per reference period (sets h = 2 pi / (omega_r * this)).
-        Q, R_u: weights of (7).
-        x0: initial state (position [m], velocity [m/s]).
-        solver, tolerance, max_iterations: see ``Transcription.solve``.
-        horizon_periods: horizons (in periods) for the horizon-convergence check at the
-            largest zeta and the first omega_r (empty: skip).
-    """
-
-    zetas: Sequence[float] = (0.1, 0.3, 0.5)
-    omega_rs: Sequence[float] = (0.5, 1.0, 2.0)
-    omega0: float = 1.0
-    periods: int = 20
-    knots_per_period: int = 20
-    Q: float = 1.0
-    R_u: float = 1.0
-    x0: Sequence[float] = (1.0, 0.0)
-    solver: str = "snopt"
-    tolerance: float = 1e-8
-    max_iterations: int = 500
-    horizon_periods: Sequence[int] = (10, 20, 40)
+    zetas: tuple[float, ...] = field(default=(0.1, 0.3, 0.5), metadata=option(
+        "damping ratios of the sweep, 0 <= zeta < 1/sqrt 2 (where |h| has a peak: the closed form)", minimum=0.0, below=_ZETA_BELOW))
+    omega_rs: tuple[float, ...] = field(default=(0.5, 1.0, 2.0), metadata=option(
+        "reference frequencies of the sweep", unit="rad/s", above=0.0))
+    omega0: float = field(default=1.0, metadata=option("natural frequency of the oscillator", unit="rad/s",
+                                                       above=0.0))
+    periods: int = field(default=20, metadata=option("horizon T in reference periods 2 pi / omega_r", minimum=1))
+    # h = 2 pi / (omega_r * this); the trapezoid correction tan(omega_r h / 2) needs omega_r h / 2 < pi / 2.
+    knots_per_period: int = field(default=20, metadata=option(
+        "knot intervals per reference period (the knot spacing h = 2 pi / (omega_r * this))", minimum=3))
+    Q: float = field(default=1.0, metadata=option("tracking weight of (7)", above=0.0))
+    R_u: float = field(default=1.0, metadata=option("effort weight of (7)", above=0.0))
+    x0: tuple[float, ...] = field(default=(1.0, 0.0), metadata=option(
+        "initial state: position [m] and velocity [m/s]"))
+    solver: str = field(default="snopt", metadata=option("the solver of every solve", choices=SOLVERS))
+    tolerance: float = field(default=1e-8, metadata=option("optimality tolerance of the solver", above=0.0))
+    max_iterations: int = field(default=500, metadata=option("solver iterations per solve", minimum=1))
+    # None: no horizon-convergence check (the tuple options take one value at least).
+    horizon_periods: Optional[tuple[int, ...]] = field(default=(10, 20, 40), metadata=option(
+        "horizons (in periods) of the horizon-convergence check at the largest zeta and the first omega_r "
+        "(None: no check)", minimum=1))
 
     @classmethod
     def quick(cls) -> "Ex22Config":
         """One zeta (0.3) and two frequencies, a short coarse horizon: a few seconds."""
-        return cls(zetas=(0.3,), omega_rs=(1.0, 2.0), periods=10, knots_per_period=20, horizon_periods=())
+        return cls(zetas=(0.3,), omega_rs=(1.0, 2.0), periods=10, knots_per_period=20, horizon_periods=None)
+
+    def check(self) -> None:
+        if len(self.x0) != 2:
+            raise InputError(f"--x0 must be 2 numbers, position and velocity (got {len(self.x0)})")
 
 
 def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional[int] = None) -> dict:
@@ -148,7 +151,7 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional
         tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False,
     )
     if not solution.success:
-        raise StudyError(f"ex22: {config.solver} failed for zeta={zeta}, omega_r={omega_r}: "
+        raise StudyError(f"{config.solver} failed for zeta={zeta}, omega_r={omega_r}: "
                          f"{solution.status}: {solution.message}")
     xi = float(solution.theta[0])
     h = T / (N - 1)
@@ -174,10 +177,11 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional
     }
 
 
-def run(config: Ex22Config, progress=print) -> dict:
-    """Every ``(zeta, omega_r)`` of the sweep, and the relative errors against each closed form."""
-    for zeta in config.zetas:
-        _check_underdamped(zeta)
+def run(config: Ex22Config, out, *, progress=print) -> dict:
+    """Every ``(zeta, omega_r)`` of the sweep and the relative errors against each closed form; writes
+    ``ex22_xi.png`` and ``summary.json`` into ``out`` and returns the summary."""
+    validate_config(config)
+    check_output_folder(out)
     rows = []
     start = time.perf_counter()
     for zeta in config.zetas:
@@ -191,7 +195,7 @@ def run(config: Ex22Config, progress=print) -> dict:
                          f"(h-corrected {row['xi_closed_form_trapezoid']:.5f}) paper={row['xi_closed_form_paper']:.5f} "
                          f"[{row['solve_seconds']:.1f} s, {row['iterations']} it]")
     horizon_rows = []
-    for periods in config.horizon_periods:
+    for periods in config.horizon_periods or ():
         row = solve_one(config, float(max(config.zetas)), float(config.omega_rs[0]), periods)
         row["relative_error_trapezoid"] = row["xi"] / row["xi_closed_form_trapezoid"] - 1.0
         horizon_rows.append(row)
@@ -199,8 +203,9 @@ def run(config: Ex22Config, progress=print) -> dict:
             progress(f"horizon {periods} periods: xi={row['xi']:.5f}, relative error vs h-corrected "
                      f"{row['relative_error_trapezoid']:.2e}")
     worst = {key: max(abs(r[f"relative_error_{key}"]) for r in rows) for key in ("paper", "derived", "trapezoid")}
-    return {
-        "config": asdict(config),
+    summary = {
+        # no horizon check is written as an empty list of horizons, as before the config took None for it
+        "config": {**asdict(config), "horizon_periods": list(config.horizon_periods or ())},
         "rows": rows,
         "horizon_rows": horizon_rows,
         "max_relative_error_paper": worst["paper"],
@@ -212,31 +217,22 @@ def run(config: Ex22Config, progress=print) -> dict:
         "solve_seconds": sum(r["solve_seconds"] for r in rows),
         "wall_seconds": time.perf_counter() - start,
     }
+    from workbench.plot_core import plot_ex22
+
+    with study_output_dir(out, "ex22") as folder:
+        plot_ex22(summary["rows"], folder / "ex22_xi.png")
+        write_json(folder / "summary.json", summary)
+    return summary
+
+
+def report(summary: dict, out) -> str:
+    return (f"ex22: numbers match the {summary['matches']} closed form; max relative error derived "
+            f"{summary['max_relative_error_derived']:.2e} (h-corrected {summary['max_relative_error_trapezoid']:.2e}), "
+            f"paper {summary['max_relative_error_paper']:.2e} -> {out}")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="output folder (summary.json, ex22_xi.png)")
-    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
-    args = parser.parse_args(argv)
-    config = Ex22Config.quick() if args.quick else Ex22Config()
-    if args.solver:
-        config.solver = args.solver
-    try:
-        summary = run(config)
-    except (StudyError, InputError) as error:
-        print(f"ex22 failed: {error}", file=sys.stderr)
-        return 1
-    from workbench.plot_core import plot_ex22
-
-    with study_output_dir(args.out) as folder:
-        plot_ex22(summary["rows"], folder / "ex22_xi.png")
-        write_json(folder / "summary.json", summary)
-    print(f"ex22: numbers match the {summary['matches']} closed form; max relative error derived "
-          f"{summary['max_relative_error_derived']:.2e} (h-corrected {summary['max_relative_error_trapezoid']:.2e}), "
-          f"paper {summary['max_relative_error_paper']:.2e}")
-    return 0
+    return study_main("studies.ex22", Ex22Config, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":

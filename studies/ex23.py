@@ -35,11 +35,10 @@ at 200 knots, and the faster of the two as N grows).
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
@@ -49,40 +48,37 @@ from workbench.errors import InputError, StudyError
 from workbench.example_systems import SignalGenerator
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
-from workbench.study_output import study_output_dir, write_json
-from workbench.transcription import Transcription
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
+from workbench.transcription import SOLVERS, Transcription
 
-__all__ = ["Ex23Config", "make_signals", "dtw_alignment", "dtw_integral_cost", "alignment_disagreement", "run", "main"]
+__all__ = ["Ex23Config", "make_signals", "dtw_alignment", "dtw_integral_cost", "alignment_disagreement", "run", "report",
+           "main"]
 
 
 @dataclass
 class Ex23Config:
-    """Settings.
+    """Settings (each field's help, unit and range: ``python -m studies.ex23 --help``)."""
 
-    Fields:
-        samples: N samples of each signal.
-        duration: T [s].
-        a2, omega2: amplitude and frequency [rad/s] of y's second harmonic.
-        beta: distortion depth of phi (0 <= beta < 1 keeps phi increasing).
-        noise: standard deviation of the noise added to r (signal units).
-        seed: numpy seed of the noise.
-        R_v: time-warp weight of (5), small so that the warp is nearly free (DTW-like).
-        v_min: lower bound on v = w' (DTW allows flat steps; the warp must stay increasing).
-        solver, tolerance, max_iterations: see ``Transcription.solve``.
-    """
-
-    samples: int = 200
-    duration: float = 4 * math.pi
-    a2: float = 0.4
-    omega2: float = 2.7
-    beta: float = 0.4
-    noise: float = 0.02
-    seed: int = 0
-    R_v: float = 1e-3
-    v_min: float = 0.05
-    solver: str = "ipopt"
-    tolerance: float = 1e-8
-    max_iterations: int = 1000
+    samples: int = field(default=200, metadata=option(
+        "N samples of each signal (one knot per reference sample)", minimum=10))
+    duration: float = field(default=4 * math.pi, metadata=option("length T of both signals", unit="s", above=0.0))
+    a2: float = field(default=0.4, metadata=option("amplitude of y's second harmonic", minimum=0.0))
+    omega2: float = field(default=2.7, metadata=option("frequency of y's second harmonic", unit="rad/s",
+                                                       minimum=0.0))
+    beta: float = field(default=0.4, metadata=option(
+        "distortion depth of phi, 0 <= beta < 1 (phi then increasing)", minimum=0.0, below=1.0))
+    noise: float = field(default=0.02, metadata=option(
+        "standard deviation of the noise added to r (signal units)", minimum=0.0))
+    seed: int = field(default=0, metadata=option("numpy seed of the noise", minimum=0))
+    R_v: float = field(default=1e-3, metadata=option(
+        "time-warp weight of (5), small so that the warp is nearly free (DTW-like)", minimum=0.0))
+    v_min: float = field(default=0.05, metadata=option(
+        "lower bound of v = w' (DTW allows flat steps; the warp must stay increasing)", above=0.0))
+    solver: str = field(default="ipopt", metadata=option("the solver of the signal-generator problem",
+                                                         choices=SOLVERS))
+    tolerance: float = field(default=1e-8, metadata=option("optimality tolerance of the solver", above=0.0))
+    max_iterations: int = field(default=1000, metadata=option("solver iterations", minimum=1))
 
     @classmethod
     def quick(cls) -> "Ex23Config":
@@ -130,8 +126,10 @@ def alignment_disagreement(path: np.ndarray, indices: np.ndarray) -> np.ndarray:
     return np.maximum(0.0, np.maximum(low - indices, indices - high))
 
 
-def run(config: Ex23Config) -> tuple[dict, dict]:
-    """Solve both; returns the summary and the arrays the figure needs."""
+def run(config: Ex23Config, out) -> dict:
+    """Solve both; writes ``ex23_alignment.png`` and ``summary.json`` into ``out``; returns the summary."""
+    validate_config(config)
+    check_output_folder(out)
     t, y, r, phi = make_signals(config)
     dt = float(t[1] - t[0])
     generator = SignalGenerator.from_samples(t, y, name="y (samples)")
@@ -143,7 +141,7 @@ def run(config: Ex23Config) -> tuple[dict, dict]:
     solution = transcription.solve(solver=config.solver, tolerance=config.tolerance,
                                    max_iterations=config.max_iterations, record_history=False)
     if not solution.success:
-        raise StudyError(f"ex23: {config.solver} failed on the signal-generator problem: "
+        raise StudyError(f"{config.solver} failed on the signal-generator problem: "
                          f"{solution.status}: {solution.message}")
     start = time.perf_counter()
     path, distance = dtw_alignment(y, r)
@@ -179,35 +177,24 @@ def run(config: Ex23Config) -> tuple[dict, dict]:
         "solve_seconds": solution.solve_seconds,
         "dtw_seconds": dtw_seconds,
     }
-    arrays = {"cost_matrix": (y[:, None] - r[None, :]) ** 2, "path": path, "warp_indices": warp_indices,
-              "truth_indices": truth_indices}
-    return summary, arrays
+    cost_matrix = (y[:, None] - r[None, :]) ** 2
+    from workbench.plot_core import plot_ex23
+
+    with study_output_dir(out, "ex23") as folder:
+        plot_ex23(cost_matrix, path, warp_indices, folder / "ex23_alignment.png", truth_indices=truth_indices)
+        write_json(folder / "summary.json", summary)
+    return summary
+
+
+def report(summary: dict, out) -> str:
+    return (f"ex23: warped tracking cost {summary['warp_tracking_cost']:.4g}, DTW (same scale) "
+            f"{summary['dtw_cost_integral']:.4g}; max alignment disagreement "
+            f"{summary['max_alignment_disagreement_samples']:.2f} samples; solve {summary['solve_seconds']:.1f} s "
+            f"-> {out}")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="output folder (summary.json, ex23_alignment.png)")
-    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
-    args = parser.parse_args(argv)
-    config = Ex23Config.quick() if args.quick else Ex23Config()
-    if args.solver:
-        config.solver = args.solver
-    try:
-        summary, arrays = run(config)
-    except (StudyError, InputError) as error:
-        print(f"ex23 failed: {error}", file=sys.stderr)
-        return 1
-    from workbench.plot_core import plot_ex23
-
-    with study_output_dir(args.out) as folder:
-        plot_ex23(arrays["cost_matrix"], arrays["path"], arrays["warp_indices"], folder / "ex23_alignment.png",
-                  truth_indices=arrays["truth_indices"])
-        write_json(folder / "summary.json", summary)
-    print(f"ex23: warped tracking cost {summary['warp_tracking_cost']:.4g}, DTW (same scale) "
-          f"{summary['dtw_cost_integral']:.4g}; max alignment disagreement "
-          f"{summary['max_alignment_disagreement_samples']:.2f} samples; solve {summary['solve_seconds']:.1f} s")
-    return 0
+    return study_main("studies.ex23", Ex23Config, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":

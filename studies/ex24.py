@@ -20,9 +20,8 @@ iteration grows more slowly with N than SNOPT's, see ``benchmarks/core.py``).
 
 from __future__ import annotations
 
-import argparse
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Optional, Sequence
 
 import numpy as np
@@ -31,49 +30,46 @@ from workbench.errors import InputError, StudyError
 from workbench.example_systems import DampedOscillator
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
-from workbench.study_output import study_output_dir, write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 from workbench.time_warps import BSplineWarp, NonparametricWarp, TimeWarp
-from workbench.transcription import Transcription
+from workbench.transcription import SOLVERS, Transcription
 
-__all__ = ["Ex24Config", "make_problem", "run", "main"]
+__all__ = ["Ex24Config", "make_problem", "run", "report", "main"]
+
+_V_MIN = TrackingProblem.v_min  # make_problem keeps the problem's default lower bound of v
 
 
 @dataclass
 class Ex24Config:
-    """Settings.
+    """Settings (each field's help, unit and range: ``python -m studies.ex24 --help``)."""
 
-    Fields:
-        Ks: b-spline sample counts.
-        num_knots: N collocation knots on [0, T].
-        duration: T [s]; omega_a, omega_b: chirp start/end frequency [rad/s].
-        omega0 [rad/s], zeta: the oscillator (6).
-        Q, R_u, R_v: weights of (5); u_bound: |u| <= u_bound [N]; v_max: upper bound on v.
-        solver, tolerance, max_iterations: see ``Transcription.solve``.
-    """
-
-    Ks: Sequence[int] = (4, 8, 16, 32)
-    num_knots: int = 201
-    duration: float = 20.0
-    omega_a: float = 0.6
-    omega_b: float = 2.0
-    omega0: float = 1.0
-    zeta: float = 0.3
-    Q: float = 1.0
-    R_u: float = 0.1
-    R_v: float = 0.5
-    u_bound: float = 1.0
-    v_max: float = 3.0
-    solver: str = "ipopt"
-    tolerance: float = 1e-7
-    max_iterations: int = 1000
+    Ks: tuple[int, ...] = field(default=(4, 8, 16, 32), metadata=option("b-spline sample counts K", minimum=2))
+    knots: int = field(default=201, metadata=option("N collocation knots on [0, T]", minimum=3,
+                                                    aliases=("--num-knots",)))
+    duration: float = field(default=20.0, metadata=option("horizon T of the chirp", unit="s", above=0.0))
+    omega_a: float = field(default=0.6, metadata=option("start frequency of the chirp", unit="rad/s", above=0.0))
+    omega_b: float = field(default=2.0, metadata=option("end frequency of the chirp", unit="rad/s", above=0.0))
+    omega0: float = field(default=1.0, metadata=option("natural frequency of the oscillator (6)", unit="rad/s",
+                                                       above=0.0))
+    zeta: float = field(default=0.3, metadata=option("damping ratio of the oscillator (6)", minimum=0.0))
+    Q: float = field(default=1.0, metadata=option("tracking weight of (5)", minimum=0.0))
+    R_u: float = field(default=0.1, metadata=option("effort weight of (5)", minimum=0.0))
+    R_v: float = field(default=0.5, metadata=option("time-warp weight of (5)", minimum=0.0))
+    u_bound: float = field(default=1.0, metadata=option("input bound |u| <= u_bound", unit="N", above=0.0))
+    v_max: float = field(default=3.0, metadata=option(
+        f"upper bound of v = w' (above the problem's v_min = {_V_MIN:g})", above=_V_MIN))
+    solver: str = field(default="ipopt", metadata=option("the solver of every solve", choices=SOLVERS))
+    tolerance: float = field(default=1e-7, metadata=option("optimality tolerance of the solver", above=0.0))
+    max_iterations: int = field(default=1000, metadata=option("solver iterations per solve", minimum=1))
 
     @classmethod
     def quick(cls) -> "Ex24Config":
-        return cls(num_knots=101)
+        return cls(knots=101)
 
 
 def make_problem(config: Ex24Config, time_warp: TimeWarp, num_knots: Optional[int] = None) -> TrackingProblem:
-    """Example 2.4's tracking problem with ``time_warp`` on ``num_knots`` knots (default ``config.num_knots``)."""
+    """Example 2.4's tracking problem with ``time_warp`` on ``num_knots`` knots (default ``config.knots``)."""
     if not (config.duration > 0 and config.omega_a > 0 and config.omega_b > 0):
         raise InputError("ex24: duration, omega_a and omega_b must be > 0")
     T, a, b = config.duration, config.omega_a, config.omega_b
@@ -83,7 +79,7 @@ def make_problem(config: Ex24Config, time_warp: TimeWarp, num_knots: Optional[in
     return TrackingProblem(
         system=DampedOscillator(omega0=config.omega0, zeta=config.zeta), reference=reference, x0=np.zeros(2),
         Q=config.Q, R_u=config.R_u, R_v=config.R_v, time_warp=time_warp,
-        num_knots=config.num_knots if num_knots is None else num_knots,
+        num_knots=config.knots if num_knots is None else num_knots,
         u_min=-config.u_bound, u_max=config.u_bound, v_max=config.v_max,
     )
 
@@ -92,11 +88,15 @@ def _solve(config: Ex24Config, warp: TimeWarp, label: str):
     solution = Transcription(make_problem(config, warp)).solve(
         solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False)
     if not solution.success:
-        raise StudyError(f"ex24: {config.solver} failed for the {label} warp: {solution.status}: {solution.message}")
+        raise StudyError(f"{config.solver} failed for the {label} warp: {solution.status}: {solution.message}")
     return solution
 
 
-def run(config: Ex24Config, progress=print) -> dict:
+def run(config: Ex24Config, out, *, progress=print) -> dict:
+    """The nonparametric solve and one b-spline solve per K; writes ``ex24_cost.png`` and ``summary.json``
+    into ``out``; returns the summary."""
+    validate_config(config)
+    check_output_folder(out)
     nonparametric = _solve(config, NonparametricWarp(), "nonparametric")
     if progress:
         progress(f"nonparametric: cost {nonparametric.cost:.6f} [{nonparametric.solve_seconds:.1f} s]")
@@ -110,7 +110,7 @@ def run(config: Ex24Config, progress=print) -> dict:
         })
         if progress:
             progress(f"K={K}: cost {solution.cost:.6f} [{solution.solve_seconds:.1f} s]")
-    return {
+    summary = {
         "config": asdict(config),
         "rows": rows,
         "nonparametric_cost": nonparametric.cost,
@@ -120,28 +120,22 @@ def run(config: Ex24Config, progress=print) -> dict:
         "identity_warp_cost": nonparametric.initial_cost,
         "solve_seconds": nonparametric.solve_seconds + sum(r["solve_seconds"] for r in rows),
     }
+    from workbench.plot_core import plot_ex24
+
+    with study_output_dir(out, "ex24") as folder:
+        plot_ex24(summary["rows"], summary["nonparametric_cost"], folder / "ex24_cost.png")
+        write_json(folder / "summary.json", summary)
+    return summary
+
+
+def report(summary: dict, out) -> str:
+    costs = ", ".join(f"{r['K']}: {r['cost']:.4f}" for r in summary["rows"])
+    return (f"ex24: cost by K ({costs}), nonparametric {summary['nonparametric_cost']:.4f}; "
+            f"solve {summary['solve_seconds']:.1f} s -> {out}")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True, help="output folder (summary.json, ex24_cost.png)")
-    parser.add_argument("--quick", action="store_true", help="reduced settings for tests")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
-    args = parser.parse_args(argv)
-    config = Ex24Config.quick() if args.quick else Ex24Config()
-    if args.solver:
-        config.solver = args.solver
-    try:
-        summary = run(config)
-    except (StudyError, InputError) as error:
-        print(f"ex24 failed: {error}", file=sys.stderr)
-        return 1
-    from workbench.plot_core import plot_ex24
-
-    with study_output_dir(args.out) as folder:
-        plot_ex24(summary["rows"], summary["nonparametric_cost"], folder / "ex24_cost.png")
-        write_json(folder / "summary.json", summary)
-    return 0
+    return study_main("studies.ex24", Ex24Config, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":

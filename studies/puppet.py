@@ -1,7 +1,6 @@
 """The puppet imitates a dancer (paper section 3.3, Figs. 6, 7, 8): the project's main study.
 
-    python -m studies.puppet [--reference PATH] [--asf PATH] [--fps F] [--seconds S] [--knots N]
-                             [--starts K] [--seed S] [--solver gauss_newton|snopt|ipopt] [--quick] --out DIR
+    python -m studies.puppet --out DIR [--quick] [--reference PATH [--asf PATH]] [options; see --help]
 
 No reference: the built-in dancer.  ``K`` random sinusoid starts plus one start warmed
 by DTW, solved independently in parallel over the machine's cores.
@@ -9,46 +8,55 @@ by DTW, solved independently in parallel over the machine's cores.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from typing import Optional
 
 import numpy as np
 
 from workbench.errors import InputError, WorkbenchError
+from workbench.marionette import NUM_P, NUM_Q
+from workbench.process_pool import process_pool
 from workbench.puppet import PuppetWeights
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 
 
 @dataclass
 class PuppetConfig:
-    """Settings of the study; the defaults are the README's run."""
+    """Settings of the study; the defaults are the README's run (``make study``)."""
 
-    reference: Optional[str] = None
-    asf: Optional[str] = None
-    fps: Optional[float] = None
-    seconds: float = 6.0
-    knots: int = 201
-    starts: int = 4
-    seed: int = 0
+    reference: Optional[str] = field(default=None, metadata=option(
+        "a BVH file, or an AMC file with --asf (default: the built-in dancer)"))
+    asf: Optional[str] = field(default=None, metadata=option("the ASF skeleton of an AMC --reference"))
+    fps: Optional[float] = field(default=None, metadata=option(
+        "frame rate of the clip (AMC default 120; overrides a BVH's Frame Time)", unit="Hz", above=0.0))
+    seconds: float = field(default=6.0, metadata=option("length of the dance imitated", unit="s", above=0.0))
+    knots: int = field(default=201, metadata=option("knots of the transcription", minimum=10))
+    starts: int = field(default=4, metadata=option("random sinusoid starts (one DTW start is added)", minimum=1))
+    seed: int = field(default=0, metadata=option("seed of the random starts", minimum=0))
     # The workbench's Gauss-Newton SQP on the transcription (workbench.gauss_newton), not SNOPT or IPOPT:
     # at 201 knots (10k variables, 8.4k nonlinear constraints) SNOPT's cold-start QP alone takes minutes
     # and IPOPT's quasi-Newton iterations 1.5-3 s each, where one Gauss-Newton step takes ~0.14 s in a
-    # worker and ten of them go further than either in a minute (README).  --solver snopt|ipopt still work.
-    solver: str = "gauss_newton"
-    tolerance: float = 1e-6
-    time_limit: float = 55.0  # s per start, warm-up included: the issue asks that no start take over 60 s
-    # Steps of the paper's steepest descent (workbench.descent) before the transcription, 0 to skip
-    # (a step count, not a time, so that a seed gives the same numbers on every run).  Useful in front
+    # worker and ten of them go further than either in a minute (README).
+    solver: str = field(default="gauss_newton", metadata=option(
+        "the solver of every start", choices=("gauss_newton", "snopt", "ipopt")))
+    tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
+    # The issue asks that no start take over 60 s.
+    time_limit: float = field(default=55.0, metadata=option("wall time per start, warm-up included", unit="s",
+                                                            above=0.0))
+    # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
-    descent_steps: int = 0
-    max_iterations: int = 120
-    start_offset: float = 0.0
-    workers: int = 0  # 0: one per core
+    descent_steps: int = field(default=0, metadata=option(
+        "steps of the paper's steepest descent before the solver (0: none)", minimum=0))
+    max_iterations: int = field(default=120, metadata=option("solver iterations per start", minimum=1))
+    start_offset: float = field(default=0.0, metadata=option("start of the span in the clip", unit="s",
+                                                             minimum=0.0, aliases=("--offset",)))
+    v_min: float = field(default=0.2, metadata=option("lower bound of the time-warp rate w'", above=0.0))
+    v_max: float = field(default=5.0, metadata=option("upper bound of the time-warp rate w'", above=0.0))
+    workers: int = field(default=0, metadata=option("worker processes (0: one per core)", minimum=0))
     weights: PuppetWeights = field(default_factory=PuppetWeights)
 
     @classmethod
@@ -56,6 +64,13 @@ class PuppetConfig:
         # The iteration count, not the time limit, ends the quick solves, and Gauss-Newton is deterministic
         # (QDLDL: one thread, a fixed order), so a seed gives the same numbers; IPOPT is not (SPRAL).
         return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60)
+
+    def check(self) -> None:
+        if self.asf is not None and self.reference is None:
+            raise InputError("--asf given without --reference")
+        if self.v_min >= self.v_max:
+            raise InputError(f"--v-min ({self.v_min:g}) must be below --v-max ({self.v_max:g})")
+        self.weights.check()
 
 
 def load_dancer(config: PuppetConfig):
@@ -68,11 +83,12 @@ def load_dancer(config: PuppetConfig):
     return load_clip(config.reference, asf=config.asf, fps=config.fps)
 
 
-def _setup(config: PuppetConfig):
+def build_setup(config: PuppetConfig):
+    """The puppet problem of ``config`` (clip, span, weights and bounds validated here, before any solve)."""
     from workbench.puppet import build_puppet_problem
 
     return build_puppet_problem(load_dancer(config), config.seconds, config.knots, config.weights,
-                                start_offset=config.start_offset)
+                                v_min=config.v_min, v_max=config.v_max, start_offset=config.start_offset)
 
 
 def solver_options(solver: str) -> dict:
@@ -88,13 +104,31 @@ def solver_options(solver: str) -> dict:
             "bound_push": 1e-9, "bound_frac": 1e-9, "mu_strategy": "monotone"}
 
 
+def compile_kernels() -> float:
+    """Compile (first run on a machine) or load from numba's on-disk cache the marionette kernels; seconds taken.
+
+    Called once in the parent before the workers start, so that the workers load the cache instead of
+    each compiling the same kernels, and once in each worker before its start's clock starts.
+    """
+    from workbench.marionette import Marionette
+    from workbench.puppet import DEFAULT_HANDLES
+
+    started = time.perf_counter()
+    system = Marionette()
+    rest = system.state(np.zeros(NUM_Q), p=DEFAULT_HANDLES)
+    system.f_jacobians(rest, np.zeros(NUM_P))
+    system.residual(rest, np.zeros(NUM_P), 0.0, np.zeros(NUM_Q))
+    return time.perf_counter() - started
+
+
 def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     """One start, in a worker process: build, guess, solve; returns plain data."""
     from workbench.puppet import dtw_start, random_start
     from workbench.solution import InitialGuess
     from workbench.transcription import Transcription
 
-    setup = _setup(config)
+    compile_kernels()  # loads numba's on-disk cache: kept out of the start's time
+    setup = build_setup(config)
     transcription = Transcription(setup.problem, rollout="discrete")
     guess = dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
     label = f"start {index} ({kind})"
@@ -179,8 +213,8 @@ def check_answer(config: PuppetConfig, setup, best: dict):
     except SolverError as failure:  # its forward pass re-simulates the answer's inputs, which can be too stiff
         print(f"puppet: fonc_residual not computed: {failure}", flush=True)
         fonc = None
-    puppet_points = np.array([setup.system.points(xk[:11]) for xk in best["x"]]).reshape(-1, 10, 2)
-    height = figure_height(np.asarray(setup.system.points(setup.x0[:11])).reshape(1, 10, 2))
+    puppet_points = np.array([setup.system.points(xk[:NUM_Q]) for xk in best["x"]]).reshape(-1, 10, 2)
+    height = figure_height(np.asarray(setup.system.points(setup.x0[:NUM_Q])).reshape(1, 10, 2))
     error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
     print(f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
           f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
@@ -195,10 +229,12 @@ def check_answer(config: PuppetConfig, setup, best: dict):
 
 
 def run(config: PuppetConfig, out) -> dict:
-    from workbench.study_output import study_output_dir, write_json
-
+    """Solve every start, keep the best, write the figures, ``puppet.html`` and ``summary.json`` into ``out``."""
     started = time.perf_counter()
-    setup = _setup(config)  # validates the clip, span and weights before any work
+    validate_config(config)
+    check_output_folder(out)
+    setup = build_setup(config)  # validates the clip, span and weights before any work
+    compile_seconds = compile_kernels()
     jobs = [(i, "random") for i in range(config.starts)] + [(config.starts, "dtw")]
     workers = config.workers or min(len(jobs), os.cpu_count() or 1)
     print(f"puppet: {len(jobs)} starts ({config.starts} random + 1 DTW) on {workers} processes, "
@@ -207,12 +243,12 @@ def run(config: PuppetConfig, out) -> dict:
     # One thread per worker process: the starts already fill the cores, and IPOPT's linear solver (SPRAL)
     # sums in a thread-dependent order, so a seed gives the same numbers only single-threaded.
     os.environ["OMP_NUM_THREADS"] = "1"
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    with process_pool(workers) as pool:
         futures = [pool.submit(solve_start, config, i, kind) for i, kind in jobs]
         for future in futures:
             try:
                 results.append(future.result())
-            except Exception as error:  # a failed start is reported; the others go on
+            except Exception as error:  # noqa: BLE001 - a failed start is reported; the others go on
                 results.append({"index": len(results), "status": f"failed: {type(error).__name__}",
                                 "message": str(error), "final_cost": float("inf"), "success": False})
     usable = [r for r in results if np.isfinite(r.get("final_cost", np.inf)) and "x" in r]
@@ -236,11 +272,13 @@ def run(config: PuppetConfig, out) -> dict:
         "fonc_residual": fonc,
         "tracking_error": error,
         "reference": setup.source,
+        "asf": setup.asf,
         "acknowledgement": setup.acknowledgement,
         "settings": {**{k: v for k, v in asdict(config).items() if k != "weights"}, "weights": asdict(config.weights),
                      "dancer_scale": setup.scale, "dancer_shift": setup.shift},
     }
-    with study_output_dir(out) as folder:
+    summary["kernel_compile_seconds"] = compile_seconds
+    with study_output_dir(out, "puppet") as folder:
         from workbench import puppet_plot
 
         puppet_plot.plot_cost_histories(folder / "fig6.png", results)
@@ -252,7 +290,7 @@ def run(config: PuppetConfig, out) -> dict:
         caption = "Puppet (solid) imitating the output-warped dancer (translucent), in reference time."
         if setup.acknowledgement:
             caption += " " + setup.acknowledgement
-        record_marionette_html(folder / "puppet.html", best["tau"], best["x"][:, :11], best["x"][:, 22:30],
+        record_marionette_html(folder / "puppet.html", best["tau"], best["x"][:, :NUM_Q], best["x"][:, 2 * NUM_Q:2 * NUM_Q + NUM_P],
                                reference_points=target_points, caption=caption, system=setup.system,
                                reference_offset=(0.6, 0.0))
         summary["total_seconds"] = time.perf_counter() - started
@@ -260,48 +298,14 @@ def run(config: PuppetConfig, out) -> dict:
     return summary
 
 
-def parse_args(argv=None) -> PuppetConfig:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", required=True)
-    parser.add_argument("--reference", help="a BVH file, or an AMC file with --asf (default: the built-in dancer)")
-    parser.add_argument("--asf")
-    parser.add_argument("--fps", type=float)
-    parser.add_argument("--seconds", type=float)
-    parser.add_argument("--knots", type=int)
-    parser.add_argument("--starts", type=int)
-    parser.add_argument("--seed", type=int)
-    parser.add_argument("--solver", choices=["gauss_newton", "snopt", "ipopt"])
-    parser.add_argument("--offset", type=float, dest="start_offset", help="start of the span in the clip [s]")
-    parser.add_argument("--time-limit", type=float, dest="time_limit", help="per start [s]")
-    parser.add_argument("--quick", action="store_true")
-    for name in ("Q", "R_u", "R_v", "alpha", "beta", "gamma"):
-        parser.add_argument(f"--{name}", type=float)
-    args = parser.parse_args(argv)
-    config = PuppetConfig.quick() if args.quick else PuppetConfig()
-    for name in ("reference", "asf", "fps", "seconds", "knots", "starts", "seed", "solver", "start_offset", "time_limit"):
-        value = getattr(args, name)
-        if value is not None:
-            setattr(config, name, value)
-    for name in ("Q", "R_u", "R_v", "alpha", "beta", "gamma"):
-        value = getattr(args, name)
-        if value is not None:
-            setattr(config.weights, name, value)
-    if config.starts < 1:
-        raise InputError("--starts must be at least 1")
-    return config, args.out
+def report(summary: dict, out) -> str:
+    best = summary["starts"][summary["best_start"]]
+    return (f"puppet: best start {summary['best_start']}: cost {best['initial_cost']:.3f} -> {best['final_cost']:.4f}; "
+            f"total {summary['total_seconds']:.0f} s -> {out}")
 
 
 def main(argv=None) -> int:
-    try:
-        config, out = parse_args(argv)
-        summary = run(config, out)
-    except WorkbenchError as error:
-        print(f"puppet: {error}", file=sys.stderr)
-        return 1
-    best = summary["starts"][summary["best_start"]]
-    print(f"puppet: best start {summary['best_start']}: cost {best['initial_cost']:.3f} -> {best['final_cost']:.4f}; "
-          f"total {summary['total_seconds']:.0f} s -> {out}")
-    return 0
+    return study_main("studies.puppet", PuppetConfig, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":

@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from benchmarks.marionette import DrakeMarionette, run
+from benchmarks.marionette import DrakeMarionette, measure
 from workbench.marionette import Marionette
 
 
 def test_benchmark_rows_are_positive_timings():
-    rows = run(count=2, repeats=1)  # run() asserts f and f_x agree with Drake before timing
+    rows = measure(count=2, repeats=1)  # measure() asserts f and f_x agree with Drake before timing
     assert len(rows) >= 3
     for name, mine, theirs, _ in rows:
         assert mine > 0 and theirs > 0, name

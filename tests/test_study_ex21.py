@@ -2,7 +2,18 @@
 
 import json
 
+import pytest
+
 from studies import ex21
+from workbench.errors import InputError
+
+
+def exit_status(argv):
+    """``ex21.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
+    try:
+        return ex21.main(argv)
+    except SystemExit as exit_:
+        return exit_.code
 
 
 def test_quick_run_recovers_the_warp(tmp_path):
@@ -10,6 +21,7 @@ def test_quick_run_recovers_the_warp(tmp_path):
     assert ex21.main(["--quick", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert (out / "ex21.png").stat().st_size > 1000
+    assert json.loads((out / "manifest.json").read_text())["study"] == "ex21"
     # Quick: 121 knots.  The nonparametric warp is weakly determined only at the peaks of sin (the tracking
     # error is quartic there); 1e-2 at 121 knots, 1e-3 at the default 401 (README).
     assert summary["max_abs_warp_error"] < 1e-2
@@ -17,3 +29,47 @@ def test_quick_run_recovers_the_warp(tmp_path):
     assert summary["polynomial"]["max_abs_warp_error"] < 1e-3
     assert summary["nonparametric"]["success"]
     assert summary["fonc_residual"] < 1e-3
+    assert summary["settings"]["knots"] == 121
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--knots", "0"], "--knots must be >= 3 (got 0)"),  # issue 12: 0 silently became the default 121
+    (["--knots", "2"], "--knots must be >= 3 (got 2)"),
+    (["--knots", "abc"], "--knots"),
+    (["--R_v", "-1"], "--R-v must be >= 0"),
+    (["--R-v", "nan"], "--R-v"),
+    (["--v-min", "0"], "--v-min must be > 0"),
+    (["--tolerance=-1e-9"], "--tolerance must be > 0"),  # "--tolerance -1e-9": argparse takes it for an option
+    (["--reference-samples", "1"], "--reference-samples must be >= 2"),
+    (["--solver", "snopt"], "--solver"),  # ex21 picks its solvers itself (IPOPT, then SNOPT)
+])
+def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
+    out = tmp_path / "never"
+    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and err.startswith("ex21: error:"), err
+    assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+def test_an_out_folder_holding_a_users_file_is_refused_before_any_solve(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert ex21.main(["--quick", "--out", str(mine)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and err.count("\n") == 1
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"] and (mine / "notes.txt").read_text() == "keep"
+
+
+def test_run_checks_a_config_built_in_python_too(tmp_path):
+    with pytest.raises(InputError, match="--knots must be >= 3"):
+        ex21.run(ex21.Ex21Config(knots=0), tmp_path / "never")
+    assert not (tmp_path / "never").exists()
+
+
+def test_help_lists_every_setting_with_its_default(capsys):
+    assert ex21.main(["--help"]) == 0
+    shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
+    for flag, default in (("--knots", "401"), ("--R-v", "1e-06"), ("--v-min", "0.0001"), ("--tolerance", "1e-10"),
+                          ("--reference-samples", "2001")):
+        assert flag in shown and f"default: {default}" in shown, flag

@@ -7,12 +7,21 @@ import numpy as np
 import pytest
 
 from studies import ex22
+from workbench.errors import InputError
 
 # The trapezoid (Tustin) correction is exact in steady state; what is left is the 1/T effect of the
 # initial transient and of the free end, measured at 1.7e-4 for zeta=0.3 over 10 periods.
 TRAPEZOID_TOLERANCE = 1e-3
 # At 20 knots per period the trapezoid rule shifts the optimum by tan(pi/20)/(pi/20) - 1 = 0.83 %.
 CONTINUOUS_TOLERANCE = 0.015
+
+
+def exit_status(argv):
+    """``ex22.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
+    try:
+        return ex22.main(argv)
+    except SystemExit as exit_:
+        return exit_.code
 
 
 @pytest.fixture(scope="module")
@@ -66,11 +75,62 @@ def test_numeric_xi_matches_derived_not_paper(quick_run):
     assert summary["solve_seconds"] > 0
 
 
-def test_solver_failure_exits_non_zero_and_writes_nothing(tmp_path, monkeypatch, capsys):
+def test_solver_failure_is_one_line_with_exit_status_2_and_writes_nothing(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(ex22.Ex22Config, "quick", classmethod(
         lambda cls: cls(zetas=(0.3,), omega_rs=(1.0,), periods=10, knots_per_period=20, max_iterations=1,
-                        horizon_periods=())))
+                        horizon_periods=None)))
     out = tmp_path / "run"
-    assert ex22.main(["--quick", "--out", str(out)]) == 1
-    assert "failed" in capsys.readouterr().err
+    assert ex22.main(["--quick", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ex22: error: snopt failed for zeta=0.3") and err.count("\n") == 1
+    assert not out.exists() and not any(p.name.startswith(".run") for p in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--zetas", "0.8"], "--zetas must be < 0.707107 (got 0.8)"),  # no peak of |h|: no closed form
+    (["--zetas", "0.3", "-0.1"], "--zetas must be >= 0 (got -0.1)"),
+    (["--omega-rs", "0"], "--omega-rs must be > 0 rad/s"),
+    (["--omega0", "-1"], "--omega0 must be > 0 rad/s"),
+    (["--periods", "0"], "--periods must be >= 1"),
+    (["--knots-per-period", "2"], "--knots-per-period must be >= 3"),
+    (["--Q", "0"], "--Q must be > 0"),
+    (["--R_u", "nan"], "--R-u"),
+    (["--x0", "1", "0", "0"], "--x0 must be 2 numbers"),
+    (["--solver", "newton"], "--solver"),
+    (["--tolerance", "0"], "--tolerance must be > 0"),
+    (["--max-iterations", "0"], "--max-iterations must be >= 1"),
+    (["--horizon-periods", "10", "0"], "--horizon-periods must be >= 1"),
+    (["--periods", "ten"], "--periods"),
+])
+def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
+    out = tmp_path / "never"
+    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and err.startswith("ex22: error:"), err
     assert not out.exists()
+
+
+def test_an_out_folder_holding_a_users_file_is_refused_before_any_solve(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert ex22.main(["--quick", "--out", str(mine)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"] and (mine / "notes.txt").read_text() == "keep"
+
+
+def test_run_checks_a_config_built_in_python_too(tmp_path):
+    with pytest.raises(InputError, match="--zetas"):
+        ex22.run(ex22.Ex22Config(zetas=(0.8,)), tmp_path / "never", progress=None)
+    assert not (tmp_path / "never").exists()
+
+
+def test_help_lists_every_setting_with_its_default(capsys):
+    assert ex22.main(["--help"]) == 0
+    shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
+    for flag, default in (("--zetas", "0.1 0.3 0.5"), ("--omega-rs", "0.5 1 2"), ("--omega0", "1"), ("--periods", "20"),
+                          ("--knots-per-period", "20"), ("--Q", "1"), ("--R-u", "1"), ("--x0", "1 0"),
+                          ("--solver", "snopt"), ("--tolerance", "1e-08"), ("--max-iterations", "500"),
+                          ("--horizon-periods", "10 20 40")):
+        assert flag in shown and f"default: {default}" in shown, flag
+    assert "{snopt,ipopt,gauss_newton}" in shown

@@ -50,3 +50,58 @@ def test_quick_study_alignments_agree(tmp_path):
     assert 0 < summary["warp_tracking_cost"] <= summary["noise_energy"]
     assert summary["dtw_cost_integral"] > 0
     assert summary["dtw_cost_path_sum"] == pytest.approx(summary["dtw_distance"] ** 2 * summary["dt_seconds"])
+
+
+def exit_status(argv):
+    """``ex23.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
+    try:
+        return ex23.main(argv)
+    except SystemExit as exit_:
+        return exit_.code
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--beta", "1.2"], "--beta must be < 1 (got 1.2)"),  # phi would not be increasing
+    (["--beta", "-0.1"], "--beta must be >= 0"),
+    (["--samples", "5"], "--samples must be >= 10 (got 5)"),
+    (["--duration", "0"], "--duration must be > 0 s"),
+    (["--noise", "-1"], "--noise must be >= 0"),
+    (["--seed", "-1"], "--seed must be >= 0"),
+    (["--R_v", "inf"], "--R-v"),
+    (["--v-min", "0"], "--v-min must be > 0"),
+    (["--solver", "newton"], "--solver"),
+    (["--max-iterations", "0"], "--max-iterations must be >= 1"),
+    (["--samples", "1.5"], "--samples"),
+])
+def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
+    out = tmp_path / "never"
+    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and err.startswith("ex23: error:"), err
+    assert not out.exists()
+
+
+def test_an_out_folder_holding_a_users_file_is_refused_before_any_solve(tmp_path, capsys):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert ex23.main(["--quick", "--out", str(mine)]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"] and (mine / "notes.txt").read_text() == "keep"
+
+
+def test_run_checks_a_config_built_in_python_too(tmp_path):
+    with pytest.raises(ex23.InputError, match="--beta"):
+        ex23.run(ex23.Ex23Config(beta=1.2), tmp_path / "never")
+    assert not (tmp_path / "never").exists()
+
+
+def test_help_lists_every_setting_with_its_default(capsys):
+    assert ex23.main(["--help"]) == 0
+    shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
+    for flag, default in (("--samples", "200"), ("--duration", "12.5664"), ("--a2", "0.4"), ("--omega2", "2.7"),
+                          ("--beta", "0.4"), ("--noise", "0.02"), ("--seed", "0"), ("--R-v", "0.001"),
+                          ("--v-min", "0.05"), ("--solver", "ipopt"), ("--tolerance", "1e-08"),
+                          ("--max-iterations", "1000")):
+        assert flag in shown and f"default: {default}" in shown, flag
+    assert "{snopt,ipopt,gauss_newton}" in shown

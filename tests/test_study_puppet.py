@@ -55,15 +55,34 @@ def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, 
 
 @pytest.mark.parametrize("argv, message", [
     (["--seconds", "20"], "shorter than"),
-    (["--knots", "5"], "at least 10"),
-    (["--Q", "-1"], "weight Q"),
-    (["--R_v", "nan"], "weight R_v"),
+    (["--seconds", "0"], "--seconds must be > 0 s"),
+    (["--knots", "5"], "--knots must be >= 10"),
+    (["--starts", "0"], "--starts must be >= 1"),
+    (["--time-limit", "0"], "--time-limit must be > 0 s"),
+    (["--time-limit", "-3"], "--time-limit must be > 0 s"),
+    (["--Q", "-1"], "--Q must be > 0"),
+    (["--v-min", "6"], "--v-min (6) must be below --v-max (5)"),
+    (["--asf", "some.asf"], "--asf given without --reference"),
+    (["--reference", "no/such/clip.bvh"], "no/such/clip.bvh"),
 ])
-def test_bad_settings_fail_with_a_message_and_write_nothing(tmp_path, capsys, argv, message):
+def test_bad_settings_fail_with_one_line_and_write_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
-    assert puppet.main(["--quick", "--out", str(out), *argv]) == 1
-    assert message in capsys.readouterr().err
+    assert puppet.main(["--quick", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--knots", "abc"], "--knots"),
+    (["--R_v", "nan"], "--R-v"),
+    (["--seconds", "inf"], "--seconds"),
+    (["--solver", "newton"], "--solver"),
+])
+def test_malformed_options_are_one_usage_line_with_exit_status_2(tmp_path, capsys, argv, option):
+    assert puppet.main(["--quick", "--out", str(tmp_path / "never"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert option in err and err.count("\n") == 1 and err.startswith("puppet: error:")
 
 
 def test_a_dancer_the_puppet_does_not_follow_is_reported_with_how_far_off_it_ends(tmp_path, capsys):

@@ -2,12 +2,14 @@
 
 ``load_clip(path)`` = read (BVH, or AMC with its ASF) -> the joint map's ten points
 and hips (:mod:`workbench.marker_map`) -> coronal projection
-(:mod:`workbench.coronal`) -> :class:`MarkerTrajectory` with ``times = k / fps``.
+(:mod:`workbench.coronal`) -> :class:`MocapClip` (a :class:`MarkerTrajectory` that also
+names the ASF an AMC was read with) with ``times = k / fps``.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 from workbench.asf_amc_reader import DEFAULT_AMC_FPS, read_amc
@@ -19,6 +21,22 @@ from workbench.marker_trajectory import CMU_ACKNOWLEDGEMENT, MarkerTrajectory
 from workbench.skeleton_motion import SkeletonMotion
 
 __all__ = ["load_motion", "load_clip", "project_motion", "is_cmu_clip"]
+
+
+@dataclass(frozen=True)
+class MocapClip(MarkerTrajectory):
+    """A :class:`MarkerTrajectory` read from a file by :func:`load_clip`.
+
+    Attributes (besides the trajectory's):
+        asf: the ASF skeleton file an AMC motion was read with, as an absolute path; None for a BVH,
+            which carries its own skeleton.  An AMC names bones and gives their angles; the bone lengths
+            and axes are the ASF's, so another subject's ASF with the same bone names reads without
+            complaint into a differently built dancer: this records which one it was.
+
+    :meth:`resample` returns a plain :class:`MarkerTrajectory` (a window, not the clip).
+    """
+
+    asf: str | None = None
 
 
 def is_cmu_clip(path: str | os.PathLike) -> bool:
@@ -83,14 +101,17 @@ def load_clip(
     projection: CoronalProjection = CoronalProjection(),
     skip_first_frame: bool | None = None,
     acknowledgement: str | None = "auto",
-) -> MarkerTrajectory:
+) -> MocapClip:
     """Load a clip as a planar ten-point reference.
 
     ``acknowledgement="auto"`` attaches the CMU line when :func:`is_cmu_clip` says so
-    (for an AMC, either the AMC or its ASF); pass a string or None to choose.
+    (for an AMC, either the AMC or its ASF); pass a string or None to choose.  The
+    result's ``asf`` is the ASF file used (absolute path), None for a BVH.
     """
     motion = load_motion(path, asf=asf, fps=fps, skip_first_frame=skip_first_frame)
     if acknowledgement == "auto":
         cmu = is_cmu_clip(path) or (asf is not None and is_cmu_clip(asf))
         acknowledgement = CMU_ACKNOWLEDGEMENT if cmu else None
-    return project_motion(motion, projection, acknowledgement=acknowledgement)
+    trajectory = project_motion(motion, projection, acknowledgement=acknowledgement)
+    return MocapClip(trajectory.times, trajectory.points, trajectory.source, trajectory.acknowledgement,
+                     asf=None if asf is None else str(Path(asf).absolute()))

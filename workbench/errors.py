@@ -14,6 +14,7 @@ __all__ = [
     "MocapError",
     "SolverError",
     "StudyError",
+    "OutputFolderError",
 ]
 
 
@@ -43,3 +44,7 @@ class SolverError(WorkbenchError):
 
 class StudyError(WorkbenchError):
     """A study could not produce its outputs."""
+
+
+class OutputFolderError(InputError):
+    """A study's ``--out`` names a place it must not write to (not its own results folder) or cannot."""

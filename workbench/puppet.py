@@ -6,9 +6,11 @@ output warp of the plane shared by all ten points (six parameters, eqs. 36-37), 
 in one :class:`~workbench.transcription.Transcription`.
 
 Before the affine warp, the dancer is brought to the puppet's size by a fixed similarity
-(:func:`normalise_dancer`): scaled by the ratio of the figures' heights and shifted so that
-its mean pelvis sits on the puppet's hanging pelvis.  The affine warp then starts at the
-identity and (37) measures how far it had to move from that.
+(:func:`normalise_dancer`): scaled by the ratio of the puppet's hanging height to the dancer's
+standing height measured along her rods over the whole clip (:func:`dancer_stature`, which no
+pose changes: upside down or lying she keeps her size), and shifted so that her mean pelvis in
+the window sits on the puppet's hanging pelvis.  The affine warp then starts at the identity and
+(37) measures how far it had to move from that.
 
 Initial guesses (Fig. 6): ``K`` random handle motions from a space of sinusoids
 (:func:`sinusoid_inputs`, seeded), each with the identity warps; and one start whose time
@@ -17,7 +19,7 @@ warp comes from a DTW alignment of the reference against the puppet's own swing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
@@ -32,6 +34,7 @@ from workbench.problem import TrackingProblem
 from workbench.reference import Reference
 from workbench.rollout import simulate_on_knots
 from workbench.solution import InitialGuess
+from workbench.study_cli import option
 from workbench.time_warps import NonparametricWarp
 
 __all__ = [
@@ -68,15 +71,17 @@ class PuppetWeights:
             and ``|z|^2`` [1/m^2].
     """
 
-    Q: float = 10.0
-    R_u: float = 0.02
-    R_v: float = 0.5
-    alpha: float = 1e-3
+    Q: float = field(default=10.0, metadata=option("tracking weight per output coordinate", unit="1/(m^2 s)",
+                                                   above=0.0))
+    R_u: float = field(default=0.02, metadata=option("handle-velocity weight", unit="s/m^2 per s", minimum=0.0))
+    R_v: float = field(default=0.5, metadata=option("time-warp regularisation weight", unit="1/s", minimum=0.0))
+    alpha: float = field(default=1e-3, metadata=option("affine warp (37): conditioning weight", minimum=0.0))
     # beta = gamma = 1 let the warp lift the whole dancer 0.22 m onto the puppet (cost 0.05) instead of
     # the puppet moving like her: RMS distance to the *unwarped* dancer 0.20 m; with these, 0.095 m
     # (measured on starts 0 and 1, 120 iterations), tracking the warped dancer as closely (0.07 m).
-    beta: float = 5.0
-    gamma: float = 20.0
+    beta: float = field(default=5.0, metadata=option("affine warp (37): weight of |M - I|^2", minimum=0.0))
+    gamma: float = field(default=20.0, metadata=option("affine warp (37): weight of |z|^2", unit="1/m^2",
+                                                       minimum=0.0))
 
     def check(self) -> None:
         for name, value in self.__dict__.items():
@@ -87,7 +92,11 @@ class PuppetWeights:
 
 
 def figure_height(points: np.ndarray) -> float:
-    """Head height above the lower foot [m], median over frames; ``points`` (N, 10, 2)."""
+    """Head height above the lower foot [m], median over frames; ``points`` (N, 10, 2).
+
+    A pose, not a size: negative for a figure head down.  The puppet's (it hangs upright); for the
+    dancer's size see :func:`dancer_stature`.
+    """
     feet = np.minimum(points[:, 8, 1], points[:, 9, 1])
     return float(np.nanmedian(points[:, 0, 1] - feet))
 
@@ -111,16 +120,104 @@ def tracking_error(points: np.ndarray, target: np.ndarray, tau: np.ndarray, heig
             "relative_rms": rms / height, "reachable": bool(rms / height <= REACH_TOLERANCE)}
 
 
-def normalise_dancer(dancer: MarkerTrajectory, puppet_points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+#: the percentile over frames of each rod's projected length taken as its length (:func:`dancer_stature`).
+ROD_LENGTH_PERCENTILE = 95.0
+
+#: a dancer whose head-pelvis-knee-foot rods measure less than this [m] is refused: no figure is that
+#: small (the puppet is 0.48 m), so it is a degenerate clip (every point in one place) or a unit mistake.
+MIN_STATURE = 1e-3
+
+#: the rods of the head-pelvis-knee-foot chain: (pelvis, head), then per side (pelvis, knee), (knee, foot).
+_TRUNK = (ROOT, 0)
+_LEGS = (((ROOT, 6), (6, 8)), ((ROOT, 7), (7, 9)))
+
+
+def _rod_length(points: np.ndarray, rod: tuple[int, int], percentile: float) -> float:
+    """``percentile`` over the frames where both ends are finite of the rod's length [m]; NaN if none."""
+    a, b = rod
+    length = np.linalg.norm(points[:, b] - points[:, a], axis=-1)
+    length = length[np.isfinite(length)]
+    return float(np.percentile(length, percentile)) if length.size else float("nan")
+
+
+def dancer_stature(points: np.ndarray, percentile: float = ROD_LENGTH_PERCENTILE) -> float:
+    """The dancer's standing height [m] measured along her rods, whatever her pose; ``points`` (N, 10, 2) [m].
+
+    ``S = L(pelvis, head) + 1/2 sum over the sides of [L(pelvis, knee) + L(knee, foot)]``, where ``L(a, b)``
+    is the ``percentile`` (default 95) over frames of the distance between points ``a`` and ``b``
+    (frames where both are finite).
+
+    Why this is her size and not her pose:
+
+    * A rod of the body plan joins two joints of a skeleton whose bones keep their lengths: the shank
+      (knee-ankle) exactly; pelvis-knee is the hip offset ``w`` and the thigh ``t``, ``sqrt(t^2 + w^2)``
+      standing, a few mm more when the hip turns (built-in dancer, in 3-D: 0.425-0.437 m); pelvis-head is
+      the spine and neck, longest when they are straight.  So each rod has a length ``l`` fixed by the
+      clip, attained when she stands straight.
+    * The coronal projection is orthographic onto a vertical plane (``x = (p - o) . l``, ``z = p_z``,
+      :mod:`workbench.coronal`), so a rod at angle ``theta`` to the plane projects to ``l cos(theta) <= l``,
+      with equality in the plane; resampling onto knots (a chord between frames) can only shorten it too.
+      The projected length's upper percentile over frames therefore approaches ``l`` from below as soon
+      as the rod spends more than ``100 - percentile`` % of the frames near the plane (10 degrees off
+      costs ``1 - cos 10 deg`` = 1.5 %).  Each rod is taken on its own: it needs to lie in the plane at
+      some time, not all three at once (standing straight, facing the audience).
+    * A percentile, not the maximum: the maximum is the tightest such bound for a rigid skeleton, but a
+      single glitched marker frame would inflate it; the 95th percentile ignores up to 5 % of bad frames.
+      Measured over whole clips it is below the maximum by 0.02 % (built-in dancer), 1.6 % (CMU 94_05
+      BVH) and 1.2 % (CMU 05_02 AMC).
+    * The two sides are averaged: the same bones, twice the frames.
+    * Rotating or mirroring any frame in the plane keeps every distance, so ``S`` is the same upside
+      down, lying down or upright; it is >= 0, and 0 only when the rods' ends coincide in every frame.
+    * What it cannot see: a rod that never comes near the plane in the whole clip (a clip spent lying
+      along the line of sight) is measured short by ``cos(theta)`` and the dancer comes out that much too
+      large; the 3-D bone lengths would not be, but a :class:`MarkerTrajectory` carries only the plane.
+
+    Standing straight with her legs under her, her head is ``S`` above her ankles up to the thigh rod's
+    slant, ``sqrt(t^2 + w^2) - t ~ w^2 / (2 t)``: 8.6 mm, 0.5 %, for the built-in dancer (``w`` = 0.085 m,
+    ``t`` = 0.4165 m), whose median head height above the lower foot is 1.633 m and ``S`` = 1.643 m.
+
+    >>> standing = np.zeros((1, 10, 2)); standing[0, :, 1] = [1.7, 0, 0, 0, 0, 0.9, 0.5, 0.5, 0.1, 0.1]
+    >>> upside_down = -standing
+    >>> round(dancer_stature(standing), 12), round(dancer_stature(upside_down), 12)
+    (1.6, 1.6)
+    """
+    points = np.asarray(points, dtype=float)
+    legs = [_rod_length(points, thigh, percentile) + _rod_length(points, shank, percentile)
+            for thigh, shank in _LEGS]
+    return _rod_length(points, _TRUNK, percentile) + 0.5 * (legs[0] + legs[1])
+
+
+def normalise_dancer(dancer: MarkerTrajectory, puppet_points: np.ndarray,
+                     clip: Optional[MarkerTrajectory] = None) -> tuple[np.ndarray, float, np.ndarray]:
     """Scale and shift the dancer to the puppet's size: returns ``(points (N, 10, 2), scale, shift (2,))``.
 
-    ``puppet_points`` (10, 2) is the hanging puppet.  ``points = scale * dancer + shift``.
+    ``dancer`` is the window to track; ``clip`` the whole recording it was cut from (default: the window
+    itself), whose rods give her size; ``puppet_points`` (10, 2) [m] is the hanging puppet.
+    ``points = scale * dancer + shift`` with
+
+        ``scale = figure_height(puppet) / dancer_stature(clip)``    [m / m]
+        ``shift = puppet pelvis - scale * (mean pelvis of the window)``    [m]
+
+    The puppet hangs upright from its strings by construction, so its head height above its feet is its
+    standing height; the dancer's is not (on the floor, head down, it is negative), so her standing height
+    is measured along her rods (:func:`dancer_stature`), which no pose changes.  ``scale`` is a property
+    of the clip: the same at every offset, positive and finite, or an :class:`InputError` naming the clip
+    and the window.  For the built-in dancer ``scale`` = 0.2942 (the median head height gave 0.2959).
     """
     points = dancer.points
+    clip = dancer if clip is None else clip
+    window = f"window [{dancer.times[0]:.3f}, {dancer.times[-1]:.3f}] s"
     if not np.all(np.isfinite(points)):
         frame = int(np.flatnonzero(~np.all(np.isfinite(points.reshape(len(points), -1)), axis=1))[0])
         raise InputError(f"{dancer.source}: frame {frame} has a missing or non-finite marker")
-    scale = figure_height(puppet_points[None]) / figure_height(points)
+    stature = dancer_stature(clip.points)
+    if not (np.isfinite(stature) and stature >= MIN_STATURE):
+        raise InputError(f"{clip.source}, {window}: the dancer's head-pelvis-knee-foot rods measure "
+                         f"{stature:.3g} m (need >= {MIN_STATURE} m), so she cannot be brought to the puppet's size")
+    puppet_height = figure_height(np.asarray(puppet_points, dtype=float)[None])
+    if not (np.isfinite(puppet_height) and puppet_height > 0):
+        raise InputError(f"the puppet's head is {puppet_height:.3g} m above its feet: it must hang upright")
+    scale = puppet_height / stature
     shift = puppet_points[ROOT] - scale * points[:, ROOT].mean(axis=0)
     return scale * points + shift, float(scale), shift
 
@@ -159,7 +256,11 @@ def dtw_time_warp(reference: np.ndarray, motion: np.ndarray, tau: np.ndarray, v_
 
 @dataclass
 class PuppetSetup:
-    """The problem plus what the study needs to draw it."""
+    """The problem plus what the study needs to draw it.
+
+    ``scale`` [-] and ``shift`` [m] are the dancer's normalisation (:func:`normalise_dancer`);
+    ``source`` the clip's path (or ``"builtin"``) and ``asf`` the ASF file of an AMC clip.
+    """
 
     problem: TrackingProblem
     system: Marionette
@@ -169,13 +270,21 @@ class PuppetSetup:
     shift: np.ndarray
     acknowledgement: Optional[str] = None
     source: str = "builtin"
+    #: the ASF skeleton file an AMC dancer was read with (absolute path), None for a BVH or the built-in
+    #: dancer: the AMC's bone names are matched against it, so the summary should say which one it was.
+    asf: Optional[str] = None
 
 
 def build_puppet_problem(dancer: MarkerTrajectory, seconds: float, knots: int,
                          weights: PuppetWeights = PuppetWeights(), v_min: float = 0.2, v_max: float = 5.0,
                          start_offset: float = 0.0, system: Optional[Marionette] = None,
                          F_max: float = 2000.0, u_max: float = 3.0) -> PuppetSetup:
-    """The puppet problem on ``[0, seconds]`` of the dancer (from ``start_offset``) with ``knots`` knots."""
+    """The puppet problem on ``[0, seconds]`` of the dancer (from ``start_offset``) with ``knots`` knots.
+
+    The dancer's size comes from the whole clip, not the window (:func:`normalise_dancer`), so every
+    window of a clip gets the same ``scale``.  ``setup.asf`` is the dancer's ``asf`` attribute when she has
+    one (a clip :func:`workbench.dancer_reference.load_clip` read from an AMC), else None.
+    """
     weights.check()
     if not (np.isfinite(seconds) and seconds > 0):
         raise InputError(f"--seconds must be positive, got {seconds}")
@@ -191,7 +300,7 @@ def build_puppet_problem(dancer: MarkerTrajectory, seconds: float, knots: int,
     puppet_points = system.points(equilibrium.q).reshape(NUM_POINTS, 2)
     tau = np.linspace(0.0, seconds, knots)
     window = dancer.resample(dancer.times[0] + start_offset + tau)
-    points, scale, shift = normalise_dancer(window, puppet_points)
+    points, scale, shift = normalise_dancer(window, puppet_points, clip=dancer)
     reference = Reference(tau, points.reshape(knots, 2 * NUM_POINTS), name=f"dancer ({dancer.source})")
     warp = AffineWarp(2, NUM_POINTS, alpha=weights.alpha, beta=weights.beta, gamma=weights.gamma)
     # Bounds that no dance needs but that keep trial points sane: the strings stiffen exponentially,
@@ -206,7 +315,8 @@ def build_puppet_problem(dancer: MarkerTrajectory, seconds: float, knots: int,
         # M within [-3, 3] entrywise and |z| <= 0.5 m: generous for a dance, and it keeps (37) finite.
         c_min=np.array([-3.0, -3.0, -3.0, -3.0, -0.5, -0.5]), c_max=np.array([3.0, 3.0, 3.0, 3.0, 0.5, 0.5]),
     )
-    return PuppetSetup(problem, system, x0, points, scale, shift, dancer.acknowledgement, dancer.source)
+    return PuppetSetup(problem, system, x0, points, scale, shift, dancer.acknowledgement, dancer.source,
+                       asf=getattr(dancer, "asf", None))
 
 
 def random_start(setup: PuppetSetup, seed: int) -> InitialGuess:

@@ -1,17 +1,28 @@
-"""Writing a study's outputs: all or nothing.
+"""Writing a study's outputs: all or nothing, and only into a folder the workbench owns.
 
 A study writes into a fresh temporary folder beside its final folder and renames
 it into place only when everything has been written, so an interrupted or failed
 run never leaves a half-written ``DIR`` (and never clobbers an earlier one until
 the new one is complete).
+
+A results folder is marked by a ``manifest.json`` that names the writer
+(:data:`WRITER`), the study and the time.  ``DIR`` is replaced only when it is
+absent, an empty folder, or a folder so marked; everything else (the working
+directory or one of its ancestors, a git work tree, a file, a folder holding
+anything else) is refused by :func:`check_output_folder` with a one-line
+:class:`~workbench.errors.OutputFolderError`, before anything is touched.  Studies
+call it before any computing starts, so an impossible ``--out`` is found in a
+second, not after the solves.
 """
 
 from __future__ import annotations
 
+import datetime
 import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -19,7 +30,13 @@ from typing import Any, Iterator
 
 import numpy as np
 
-__all__ = ["study_output_dir", "write_json", "to_jsonable"]
+from workbench.errors import OutputFolderError
+
+__all__ = ["study_output_dir", "write_json", "to_jsonable", "check_output_folder", "is_study_result",
+           "MANIFEST", "WRITER"]
+
+MANIFEST = "manifest.json"
+WRITER = "warping-workbench"
 
 
 def to_jsonable(value: Any) -> Any:
@@ -64,30 +81,108 @@ def write_json(path: str | os.PathLike, data: Any) -> Path:
     return path
 
 
+def is_study_result(folder: str | os.PathLike) -> bool:
+    """True when ``folder`` holds a ``manifest.json`` written by the workbench (an earlier study's results)."""
+    manifest = Path(folder) / MANIFEST
+    try:
+        return json.loads(manifest.read_text()).get("written_by") == WRITER
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _nearest_existing(path: Path) -> Path:
+    while not path.exists():
+        path = path.parent
+    return path
+
+
+def check_output_folder(out: str | os.PathLike | None, option: str = "--out") -> Path:
+    """The absolute results folder for ``out``, or :class:`OutputFolderError` (one line, nothing touched).
+
+    Refused: an empty name, the working directory or one of its ancestors, a git work
+    tree, an existing file, an existing non-empty folder that is not an earlier study's
+    results (see :func:`is_study_result`), and a place where no folder can be made (the
+    nearest existing ancestor is a file, or a temporary folder cannot be created in it).
+
+    >>> import os, tempfile
+    >>> check_output_folder(".")
+    Traceback (most recent call last):
+    ...
+    workbench.errors.OutputFolderError: --out '.' is the working directory or one of its ancestors: name a new folder, e.g. results/NAME
+    """
+    text = "" if out is None else os.fspath(out)
+    if not text.strip():
+        raise OutputFolderError(f"{option} is empty: name a new folder, e.g. results/NAME")
+    path = Path(text).expanduser().resolve()
+    cwd = Path.cwd().resolve()
+    if cwd == path or path in cwd.parents:
+        raise OutputFolderError(f"{option} {text!r} is the working directory or one of its ancestors: "
+                                "name a new folder, e.g. results/NAME")
+    if path.exists():
+        if not path.is_dir():
+            raise OutputFolderError(f"{option} {text!r} is an existing file, not a results folder: "
+                                    "name a new folder")
+        if (path / ".git").exists():
+            raise OutputFolderError(f"{option} {text!r} is a git work tree: name a new folder, e.g. results/NAME")
+        if any(path.iterdir()) and not is_study_result(path):
+            raise OutputFolderError(f"{option} {text!r} is a folder with other files in it (no {MANIFEST} "
+                                    "of an earlier study): it is not replaced; name a new or empty folder")
+    anchor = _nearest_existing(path.parent)
+    if not anchor.is_dir():
+        raise OutputFolderError(f"{option} {text!r} cannot be made: {anchor} is a file")
+    try:  # root passes os.access everywhere, so try for real (e.g. /proc refuses new folders)
+        Path(tempfile.mkdtemp(prefix=".workbench-probe.", dir=anchor)).rmdir()
+    except OSError as error:
+        raise OutputFolderError(f"{option} {text!r} cannot be made: {anchor} is not writable "
+                                f"({error.strerror or error})") from None
+    return path
+
+
+def _manifest(study: str) -> dict:
+    return {"written_by": WRITER, "study": study,
+            "written_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "command": [os.path.basename(sys.executable), *sys.argv]}
+
+
 @contextmanager
-def study_output_dir(out: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary folder; on success it replaces ``out``, on failure it is removed.
+def study_output_dir(out: str | os.PathLike, study: str) -> Iterator[Path]:
+    """Yield a temporary folder; on success it replaces ``out`` (marked by a manifest), on failure it is removed.
+
+    ``out`` is vetted by :func:`check_output_folder` before the folder is made and
+    again just before the rename (a user may have put a file there meanwhile); an
+    interruption (``KeyboardInterrupt``, including the studies' SIGTERM) removes the
+    temporary folder too.
 
     >>> import tempfile, pathlib
     >>> root = pathlib.Path(tempfile.mkdtemp())
-    >>> with study_output_dir(root / "run") as tmp:
+    >>> with study_output_dir(root / "run", "demo") as tmp:
     ...     _ = (tmp / "a.txt").write_text("x")
     >>> sorted(p.name for p in (root / "run").iterdir())
-    ['a.txt']
+    ['a.txt', 'manifest.json']
+    >>> (root / "mine").mkdir(); _ = (root / "mine" / "notes.txt").write_text("keep")
+    >>> with study_output_dir(root / "mine", "demo") as tmp:
+    ...     pass
+    Traceback (most recent call last):
+    ...
+    workbench.errors.OutputFolderError: --out '...' is a folder with other files in it (no manifest.json of an earlier study): it is not replaced; name a new or empty folder
+    >>> (root / "mine" / "notes.txt").read_text()
+    'keep'
     """
-    out = Path(out).resolve()
+    out = check_output_folder(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial.", dir=out.parent))
     os.chmod(tmp, 0o755)  # mkdtemp creates 0700; the renamed results folder is for everyone to read
     try:
         yield tmp
+        write_json(tmp / MANIFEST, _manifest(study))
+        check_output_folder(out)
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=out.parent))
+            os.replace(out, old / out.name)
+        os.replace(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old.{os.getpid()}")
-        os.replace(out, old)
-    os.replace(tmp, out)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
