@@ -11,37 +11,37 @@ reference is the pendulum's own output mapped by ``s_true^-1``::
 with ``y_ode`` from an accurate ODE solve (DOP853, rtol 1e-11), so the warp that
 makes the reference match the output is exactly ``s_true``.  With tiny ``alpha``,
 ``beta``, ``gamma`` (37) the program recovers ``(M_true, z_true)``; what is left is
-the transcription's trapezoid error in ``y`` (O(h^2)), which ``num_knots`` controls.
+the transcription's trapezoid error in ``y`` (O(h^2)), which ``knots`` controls.
 
 A contrast run frees the input (``R_u`` small): then the pendulum can bend its output
 towards a different, cheaper-to-regularise warp and the map is no longer identified
 (reported as ``free_input_max_abs_M_error``, not checked).
 
-``python -m studies.ex31 --out results/ex31`` writes ``summary.json``
+``python -m studies.ex31 --out results/ex31 [--knots N] [--quick]`` writes ``summary.json``
 (``max_abs_M_error``, ``max_abs_z_error``, the recovered and true ``M``, ``z``, the
 discretisation error of ``y``), ``ex31_recovery.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from workbench.affine_warp import AffineWarp
-from workbench.errors import SolverError, StudyError, WorkbenchError
+from workbench.errors import InputError, SolverError, StudyError
 from workbench.example_systems import DrivenPendulum
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
 from workbench.solution import InitialGuess, TrackingSolution
-from workbench.study_output import study_output_dir, write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 from workbench.time_warps import LinearWarp
 from workbench.transcription import Transcription
 
-__all__ = ["Ex31Config", "run", "main", "true_map", "pendulum_output"]
+__all__ = ["Ex31Config", "run", "main", "report", "true_map", "pendulum_output"]
 
 
 @dataclass
@@ -50,40 +50,62 @@ class Ex31Config:
 
     System: ``DrivenPendulum(length, mass, damping)`` from ``x0`` (rad, rad/s) under the
     constant torque ``u0`` [N m] for ``duration`` s; ``length`` 4 m (natural frequency
-    ~1.57 rad/s) keeps the trapezoid error of ``num_knots`` knots small.
+    ~1.57 rad/s) keeps the trapezoid error of ``knots`` knots small.
     True map: rotation by ``angle`` rad, then axis scales ``scale`` (``M_true = R(angle)
     diag(scale)``), shift ``shift``.  Regulariser (37): ``alpha``, ``beta``, ``gamma``.
+
+    ``knots`` >= 3 is what a transcription needs; the recovery meets the 1e-3 bar
+    (``target_error``) only from about 300 knots (201 knots: 1.2e-3), below which the study
+    writes its outputs and ends with "checks failed".
     """
 
-    length: float = 4.0
-    mass: float = 1.0
-    damping: float = 0.2
-    u0: float = 0.5
-    x0: tuple = (1.0, 0.0)
-    duration: float = 6.0
-    angle: float = 0.4
-    scale: tuple = (1.3, 0.8)
-    shift: tuple = (0.3, -0.5)
-    alpha: float = 1e-8
-    beta: float = 1e-8
-    gamma: float = 1e-8
-    num_knots: int = 801
-    solver: str = "snopt"
-    tolerance: float = 1e-10
-    max_iterations: int = 3000
+    length: float = field(default=4.0, metadata=option("pendulum length", unit="m", above=0.0))
+    mass: float = field(default=1.0, metadata=option("pendulum mass", unit="kg", above=0.0))
+    damping: float = field(default=0.2, metadata=option("pendulum damping", unit="1/s", minimum=0.0))
+    u0: float = field(default=0.5, metadata=option("the known constant torque", unit="N m"))
+    x0: tuple[float, ...] = field(default=(1.0, 0.0), metadata=option(
+        "pendulum initial state: two numbers, angle [rad] and rate [rad/s]"))
+    duration: float = field(default=6.0, metadata=option("length of the run", unit="s", above=0.0))
+    angle: float = field(default=0.4, metadata=option("rotation of the true map M_true", unit="rad"))
+    scale: tuple[float, ...] = field(default=(1.3, 0.8), metadata=option(
+        "axis scales of the true map M_true: two non-zero numbers"))
+    shift: tuple[float, ...] = field(default=(0.3, -0.5), metadata=option("shift z_true of the true map: two numbers"))
+    alpha: float = field(default=1e-8, metadata=option("weight alpha of the regulariser (37)", minimum=0.0))
+    beta: float = field(default=1e-8, metadata=option("weight beta of the regulariser (37)", minimum=0.0))
+    gamma: float = field(default=1e-8, metadata=option("weight gamma of the regulariser (37)", minimum=0.0))
+    knots: int = field(default=801, metadata=option("knots of the fixed-input transcription", minimum=3,
+                                                    aliases=("--num-knots",)))
+    solver: str = field(default="snopt", metadata=option("the solver of both programs", choices=("snopt", "ipopt")))
+    tolerance: float = field(default=1e-10, metadata=option("optimality tolerance of the fixed-input solve",
+                                                            above=0.0))
+    max_iterations: int = field(default=3000, metadata=option("solver iterations per program", minimum=1))
     #: the issue's bar for both errors
-    target_error: float = 1e-3
-    contrast_R_u: float = 1e-4
-    contrast: bool = True
+    target_error: float = field(default=1e-3, metadata=option(
+        "largest error of M and z the checks accept", above=0.0))
+    contrast_R_u: float = field(default=1e-4, metadata=option("input weight of the free-input contrast run",
+                                                              minimum=0.0))
+    contrast: bool = field(default=True, metadata=option("run the free-input contrast"))
     #: the free-input problem is nearly degenerate (that is the point), so it gets a
     #: coarser grid and SNOPT's default-sized tolerance; ~15 s
-    contrast_num_knots: int = 201
-    contrast_tolerance: float = 1e-6
+    contrast_knots: int = field(default=201, metadata=option("knots of the free-input contrast run", minimum=3))
+    contrast_tolerance: float = field(default=1e-6, metadata=option(
+        "optimality tolerance of the free-input contrast run", above=0.0))
 
     @classmethod
     def quick(cls) -> "Ex31Config":
         """401 knots (trapezoid error ~3e-4, still under the bar), no contrast run."""
-        return cls(num_knots=401, contrast=False)
+        return cls(knots=401, contrast=False)
+
+    def check(self) -> None:
+        for name in ("x0", "scale", "shift"):
+            if len(getattr(self, name)) != 2:
+                raise InputError(f"--{name} must be two numbers, got {len(getattr(self, name))}")
+        if 0.0 in self.scale:
+            raise InputError(f"--scale must be non-zero (M_true must be invertible), got {_numbers(self.scale)}")
+
+
+def _numbers(values) -> str:
+    return " ".join(f"{v:g}" for v in values)
 
 
 def true_map(config: Ex31Config):
@@ -100,7 +122,7 @@ def pendulum_output(config: Ex31Config, times: np.ndarray) -> np.ndarray:
     sol = solve_ivp(lambda t, x: pendulum.f(x, u, t), (0.0, times[-1]), np.asarray(config.x0, float),
                     t_eval=times, rtol=1e-11, atol=1e-12, method="DOP853")
     if not sol.success:
-        raise SolverError(f"ex31: pendulum simulation failed: {sol.message}")
+        raise SolverError(f"pendulum simulation failed: {sol.message}")
     return sol.y.T
 
 
@@ -131,13 +153,19 @@ def _solve(config: Ex31Config, reference: Reference, warp: AffineWarp, fixed_inp
     # tolerance; Drake counts that a success, and the errors below are the real test.
     if not solution.success:
         name = "fixed-input" if fixed_input else "free-input"
-        raise SolverError(f"ex31: the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
+        raise SolverError(f"the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
     return solution
 
 
 def run(config: Ex31Config, out) -> dict:
+    """Recover the map (and run the contrast); write ``summary.json`` and ``ex31_recovery.png`` into ``out``.
+
+    Raises :class:`StudyError` after writing when a check fails (an error above ``target_error``).
+    """
+    validate_config(config)
+    check_output_folder(out)
     M_true, z_true = true_map(config)
-    reference = _reference(config, config.num_knots)
+    reference = _reference(config, config.knots)
     r_bar = reference.values
     y_ode = pendulum_output(config, reference.times)
     warp = AffineWarp(2, alpha=config.alpha, beta=config.beta, gamma=config.gamma)
@@ -152,7 +180,7 @@ def run(config: Ex31Config, out) -> dict:
     }
     contrast = None
     if config.contrast:
-        free = _solve(config, _reference(config, config.contrast_num_knots), warp, fixed_input=False)
+        free = _solve(config, _reference(config, config.contrast_knots), warp, fixed_input=False)
         M_free, z_free = warp.split(free.c)
         contrast = {
             "free_input_max_abs_M_error": float(np.abs(M_free - M_true).max()),
@@ -160,61 +188,49 @@ def run(config: Ex31Config, out) -> dict:
             "free_input_M": M_free, "free_input_z": z_free,
             "free_input_cost_terms": free.cost_terms, "R_u": config.contrast_R_u,
             "free_input_max_abs_u_minus_u0": float(np.abs(free.u - config.u0).max()),
-            "num_knots": config.contrast_num_knots,
+            "num_knots": config.contrast_knots,
         }
     checks = {
         f"max_abs_M_error <= {config.target_error}": errors["max_abs_M_error"] <= config.target_error,
         f"max_abs_z_error <= {config.target_error}": errors["max_abs_z_error"] <= config.target_error,
         "recovered warp is bijective": warp.is_bijective(solution.c),
     }
+    summary = {
+        **errors,
+        "M": M, "z": z, "M_true": M_true, "z_true": z_true,
+        "bijectivity": warp.bijectivity(solution.c).as_dict(),
+        "solution": solution.summary(),
+        "contrast_free_input": contrast,
+        "checks": checks,
+        "config": asdict(config),
+    }
 
     from workbench.plot_warp_studies import plot_recovered_affine  # matplotlib only when writing
 
-    with study_output_dir(out) as tmp:
+    with study_output_dir(out, "ex31") as folder:
         plot_recovered_affine(
-            tmp / "ex31_recovery.png", r_bar, solution.y, M, z, M_true, z_true,
+            folder / "ex31_recovery.png", r_bar, solution.y, M, z, M_true, z_true,
             title=(f"ex31: affine recovery, max |M - M_true| = {errors['max_abs_M_error']:.1e}, "
-                   f"max |z - z_true| = {errors['max_abs_z_error']:.1e} ({config.num_knots} knots)"),
+                   f"max |z - z_true| = {errors['max_abs_z_error']:.1e} ({config.knots} knots)"),
         )
-        summary = {
-            **errors,
-            "M": M, "z": z, "M_true": M_true, "z_true": z_true,
-            "bijectivity": warp.bijectivity(solution.c).as_dict(),
-            "solution": solution.summary(),
-            "contrast_free_input": contrast,
-            "checks": checks,
-            "config": asdict(config),
-        }
-        write_json(tmp / "summary.json", summary)
+        write_json(folder / "summary.json", summary)
     failed = [name for name, ok in checks.items() if not ok]
     if failed:
-        raise StudyError(f"ex31: checks failed: {', '.join(failed)} (see {out}/summary.json)")
+        raise StudyError(f"checks failed: {', '.join(failed)} (see {out}/summary.json)")
     return summary
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="results/ex31")
-    parser.add_argument("--quick", action="store_true", help="a test-sized run (401 knots, no contrast run)")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
-    parser.add_argument("--num-knots", type=int, default=None)
-    args = parser.parse_args(argv)
-    config = Ex31Config.quick() if args.quick else Ex31Config()
-    if args.solver:
-        config.solver = args.solver
-    if args.num_knots:
-        config.num_knots = args.num_knots
-    try:
-        summary = run(config, args.out)
-    except WorkbenchError as error:
-        print(error if str(error).startswith("ex31:") else f"ex31: {error}", file=sys.stderr)
-        raise SystemExit(1) from error
-    for key in ("max_abs_M_error", "max_abs_z_error", "max_abs_y_discretisation_error"):
-        print(f"{key}: {summary[key]:.3g}")
+def report(summary: dict, out) -> str:
+    line = (f"ex31: max |M - M_true| {summary['max_abs_M_error']:.3g}, max |z - z_true| "
+            f"{summary['max_abs_z_error']:.3g}, y discretisation error {summary['max_abs_y_discretisation_error']:.3g}")
     if summary["contrast_free_input"]:
-        print(f"free_input_max_abs_M_error: {summary['contrast_free_input']['free_input_max_abs_M_error']:.3g}")
-    return summary
+        line += f"; free input: max |M - M_true| {summary['contrast_free_input']['free_input_max_abs_M_error']:.3g}"
+    return f"{line} -> {out}"
+
+
+def main(argv=None) -> int:
+    return study_main("studies.ex31", Ex31Config, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

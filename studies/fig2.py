@@ -23,25 +23,25 @@ right) and ``solutions.npz``.
 
 from __future__ import annotations
 
-import argparse
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from workbench.costate import fonc_residual
-from workbench.errors import SolverError, StudyError, WorkbenchError
+from workbench.errors import InputError, SolverError, StudyError
 from workbench.example_systems import DrivenPendulum, VanDerPol
 from workbench.piecewise_affine_warp import PiecewiseAffineWarp
 from workbench.problem import TrackingProblem
 from workbench.reference import Reference
 from workbench.solution import InitialGuess, TrackingSolution
-from workbench.study_output import study_output_dir, write_json
+from workbench.study_cli import option, study_main, validate_config
+from workbench.study_output import check_output_folder, study_output_dir, write_json
 from workbench.time_warps import LinearWarp
 from workbench.transcription import Transcription
 
-__all__ = ["Fig2Config", "run", "main", "van_der_pol_reference", "COMMON_TERMS"]
+__all__ = ["Fig2Config", "run", "main", "report", "van_der_pol_reference", "COMMON_TERMS"]
 
 #: The cost terms every one of the three programs has (the output-warp regulariser is
 #: reported separately; it is 0 for the first two).
@@ -68,34 +68,49 @@ class Fig2Config:
     would put a constant offset into the cost comparison).
     """
 
-    mu: float = 1.0
-    vdp_x0: tuple = (0.5, 0.0)
-    duration: float = 12.0
-    reference_samples: int = 601
-    length: float = 2.4525
-    mass: float = 1.0
-    damping: float = 0.1
-    gravity: float = 9.81
-    Q: float = 1.0
-    R_u: float = 1e-2
-    R_v: float = 1.0
-    v_min: float = 0.2
-    v_max: float = 5.0
-    num_knots: int = 121
-    cells: int = 4
-    margin: float = 0.1
-    spring_weight: float = 5.0
-    solver: str = "snopt"
-    max_iterations: int = 3000
-    tolerance: float = 1e-6
+    mu: float = field(default=1.0, metadata=option("Van der Pol damping parameter mu", minimum=0.0))
+    vdp_x0: tuple[float, ...] = field(default=(0.5, 0.0), metadata=option(
+        "Van der Pol initial state: two numbers x1 x2"))
+    duration: float = field(default=12.0, metadata=option("length of the reference", unit="s", above=0.0))
+    reference_samples: int = field(default=601, metadata=option("samples of the reference", minimum=2))
+    length: float = field(default=2.4525, metadata=option("pendulum length", unit="m", above=0.0))
+    mass: float = field(default=1.0, metadata=option("pendulum mass", unit="kg", above=0.0))
+    damping: float = field(default=0.1, metadata=option("pendulum damping b", unit="1/s", minimum=0.0))
+    gravity: float = field(default=9.81, metadata=option("gravity", unit="m/s^2", minimum=0.0))
+    Q: float = field(default=1.0, metadata=option("weight of the output error", minimum=0.0))
+    R_u: float = field(default=1e-2, metadata=option("weight of the input effort", minimum=0.0))
+    R_v: float = field(default=1.0, metadata=option("weight of the time-warp rate (xi - 1)^2", minimum=0.0))
+    # The no-warp program pins xi = 1, so 1 must lie in [v_min, v_max] (check()).
+    v_min: float = field(default=0.2, metadata=option("lower bound of the time-warp rate xi", above=0.0))
+    v_max: float = field(default=5.0, metadata=option("upper bound of the time-warp rate xi", above=0.0))
+    # TrackingProblem needs at least 3 knots.
+    knots: int = field(default=121, metadata=option("knots of the transcription", minimum=3))
+    cells: int = field(default=4, metadata=option("cells per axis of the output warp's grid", minimum=1))
+    margin: float = field(default=0.1, metadata=option(
+        "growth of the reference's box on each side, as a fraction of its extent", minimum=0.0))
+    spring_weight: float = field(default=5.0, metadata=option("weight of the spring energy (48)", minimum=0.0))
+    solver: str = field(default="snopt", metadata=option("the solver of the three programs",
+                                                         choices=("snopt", "ipopt")))
+    max_iterations: int = field(default=3000, metadata=option("solver iterations per program", minimum=1))
+    tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     #: a cost must drop by at least this (relative) to count as "lowered": well above the
     #: solver's 1e-6 optimality tolerance, so a tie is never read as an improvement.
-    min_relative_decrease: float = 1e-3
+    min_relative_decrease: float = field(default=1e-3, metadata=option(
+        "relative drop of the cost that counts as lowered, in the checks", minimum=0.0, below=1.0))
 
     @classmethod
     def quick(cls) -> "Fig2Config":
         """Fewer knots (a test-sized run, a few seconds)."""
-        return cls(num_knots=61)
+        return cls(knots=61)
+
+    def check(self) -> None:
+        if len(self.vdp_x0) != 2:
+            raise InputError(f"--vdp-x0 must be two numbers (x1 x2), got {len(self.vdp_x0)}")
+        if self.v_min >= self.v_max:
+            raise InputError(f"--v-min ({self.v_min:g}) must be below --v-max ({self.v_max:g})")
+        if not self.v_min <= 1.0 <= self.v_max:
+            raise InputError(f"--v-min ({self.v_min:g}) and --v-max ({self.v_max:g}) must bracket 1: "
+                             "the no-warp program pins xi = 1")
 
 
 def van_der_pol_reference(config: Fig2Config) -> Reference:
@@ -106,13 +121,13 @@ def van_der_pol_reference(config: Fig2Config) -> Reference:
     sol = solve_ivp(lambda t, x: vdp.f(x, zero, t), (0.0, config.duration), np.asarray(config.vdp_x0, float),
                     t_eval=times, rtol=1e-10, atol=1e-12, method="DOP853")
     if not sol.success:
-        raise SolverError(f"fig2: Van der Pol simulation failed: {sol.message}")
+        raise SolverError(f"Van der Pol simulation failed: {sol.message}")
     return Reference(times=times, values=sol.y.T, name=f"Van der Pol (mu = {config.mu})")
 
 
 def _check(name: str, solution: TrackingSolution) -> TrackingSolution:
     if not solution.success:
-        raise SolverError(f"fig2: the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
+        raise SolverError(f"the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
     return solution
 
 
@@ -128,6 +143,13 @@ def _record(solution: TrackingSolution) -> dict:
 
 
 def run(config: Fig2Config, out) -> dict:
+    """Solve the three programs; write ``summary.json``, the figures and ``solutions.npz`` into ``out``.
+
+    Raises :class:`StudyError` after writing when a check fails (a warping that does not lower the
+    cost, a folded output warp).
+    """
+    validate_config(config)
+    check_output_folder(out)
     reference = van_der_pol_reference(config)
     pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping, gravity=config.gravity)
     x0 = reference.values[0].copy()
@@ -135,7 +157,7 @@ def run(config: Fig2Config, out) -> dict:
     def problem(output_warp=None) -> TrackingProblem:
         return TrackingProblem(
             system=pendulum, reference=reference, x0=x0, Q=config.Q, R_u=config.R_u, R_v=config.R_v,
-            time_warp=LinearWarp(), output_warp=output_warp, num_knots=config.num_knots,
+            time_warp=LinearWarp(), output_warp=output_warp, num_knots=config.knots,
             v_min=config.v_min, v_max=config.v_max,
         )
 
@@ -156,7 +178,7 @@ def run(config: Fig2Config, out) -> dict:
     joint_transcription = Transcription(problem(warp))
     joint = _check("time-and-output-warp", joint_transcription.solve(
         InitialGuess(x=time_only.x, u=time_only.u, theta=time_only.theta, c=warp.initial_parameters()), **options))
-    report = warp.bijectivity(joint.c)
+    bijectivity = warp.bijectivity(joint.c)
     joint.fonc_residual = float(fonc_residual(joint_transcription.problem, joint))
 
     costs = {"no_warp": no_warp.cost, "time_warp": time_only.cost, "time_and_output_warp": joint.cost}
@@ -165,68 +187,59 @@ def run(config: Fig2Config, out) -> dict:
         "time warp lowers the cost": costs["time_warp"] <= lowered * costs["no_warp"],
         "output warp lowers the cost further (regulariser included)": costs["time_and_output_warp"]
         <= lowered * costs["time_warp"],
-        "output warp stays bijective": bool(report.bijective),
+        "output warp stays bijective": bool(bijectivity.bijective),
+    }
+    summary = {
+        "cost_no_warp": costs["no_warp"],
+        "cost_time_warp": costs["time_warp"],
+        "cost_time_and_output_warp": costs["time_and_output_warp"],
+        "cost_note": ("each cost is its program's objective, trapezoid quadrature of (34): tracking + effort "
+                      "+ R_v (xi - 1)^2 T + output-warp regulariser (spring energy (48), 0 for the first two "
+                      "programs and at the identity warp); 'cost_without_output_regulariser' drops the last"),
+        "bijective": bool(bijectivity.bijective),
+        "bijectivity": bijectivity.as_dict(),
+        "fonc_residual": joint.fonc_residual,
+        "xi_no_warp": float(no_warp.theta[0]),
+        "xi_time_warp": float(time_only.theta[0]),
+        "xi_time_and_output_warp": float(joint.theta[0]),
+        "solve_seconds": {"no_warp": no_warp.solve_seconds, "time_warp": time_only.solve_seconds,
+                          "time_and_output_warp": joint.solve_seconds},
+        "solutions": {"no_warp": _record(no_warp), "time_warp": _record(time_only),
+                      "time_and_output_warp": _record(joint)},
+        "output_warp": {"cells_per_axis": config.cells, "num_parameters": warp.num_parameters,
+                        "box_lower": warp.triangulation.lower, "box_upper": warp.triangulation.upper,
+                        "max_vertex_displacement": float(np.abs(joint.c - warp.initial_parameters()).max())},
+        "checks": checks,
+        "config": asdict(config),
     }
 
     from workbench.plot_warp_studies import plot_fig2_plane, plot_fig2_signals  # matplotlib only when writing
 
-    with study_output_dir(out) as tmp:
-        plot_fig2_signals(tmp / "fig2_signals.png", reference, no_warp, time_only, joint)
-        plot_fig2_plane(tmp / "fig2_plane.png", warp, joint, no_warp, joint_transcription.r_bar)
+    with study_output_dir(out, "fig2") as folder:
+        plot_fig2_signals(folder / "fig2_signals.png", reference, no_warp, time_only, joint)
+        plot_fig2_plane(folder / "fig2_plane.png", warp, joint, no_warp, joint_transcription.r_bar)
         np.savez_compressed(
-            tmp / "solutions.npz", tau=joint.tau, r_bar=joint_transcription.r_bar,
+            folder / "solutions.npz", tau=joint.tau, r_bar=joint_transcription.r_bar,
             y_no_warp=no_warp.y, y_time_warp=time_only.y, y_time_and_output_warp=joint.y,
             target_time_and_output_warp=joint.target, w_time_warp=time_only.w, w_time_and_output_warp=joint.w,
             u_no_warp=no_warp.u, u_time_warp=time_only.u, u_time_and_output_warp=joint.u, c=joint.c,
         )
-        summary = {
-            "cost_no_warp": costs["no_warp"],
-            "cost_time_warp": costs["time_warp"],
-            "cost_time_and_output_warp": costs["time_and_output_warp"],
-            "cost_note": ("each cost is its program's objective, trapezoid quadrature of (34): tracking + effort "
-                          "+ R_v (xi - 1)^2 T + output-warp regulariser (spring energy (48), 0 for the first two "
-                          "programs and at the identity warp); 'cost_without_output_regulariser' drops the last"),
-            "bijective": bool(report.bijective),
-            "bijectivity": report.as_dict(),
-            "fonc_residual": joint.fonc_residual,
-            "xi_no_warp": float(no_warp.theta[0]),
-            "xi_time_warp": float(time_only.theta[0]),
-            "xi_time_and_output_warp": float(joint.theta[0]),
-            "solve_seconds": {"no_warp": no_warp.solve_seconds, "time_warp": time_only.solve_seconds,
-                              "time_and_output_warp": joint.solve_seconds},
-            "solutions": {"no_warp": _record(no_warp), "time_warp": _record(time_only),
-                          "time_and_output_warp": _record(joint)},
-            "output_warp": {"cells_per_axis": config.cells, "num_parameters": warp.num_parameters,
-                            "box_lower": warp.triangulation.lower, "box_upper": warp.triangulation.upper,
-                            "max_vertex_displacement": float(np.abs(joint.c - warp.initial_parameters()).max())},
-            "checks": checks,
-            "config": asdict(config),
-        }
-        write_json(tmp / "summary.json", summary)
+        write_json(folder / "summary.json", summary)
     failed = [name for name, ok in checks.items() if not ok]
     if failed:
-        raise StudyError(f"fig2: checks failed: {', '.join(failed)} (see {out}/summary.json)")
+        raise StudyError(f"checks failed: {', '.join(failed)} (see {out}/summary.json)")
     return summary
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="results/fig2")
-    parser.add_argument("--quick", action="store_true", help="a test-sized run (fewer knots)")
-    parser.add_argument("--solver", choices=("snopt", "ipopt"), default=None)
-    args = parser.parse_args(argv)
-    config = Fig2Config.quick() if args.quick else Fig2Config()
-    if args.solver:
-        config.solver = args.solver
-    try:
-        summary = run(config, args.out)
-    except WorkbenchError as error:
-        print(error if str(error).startswith("fig2:") else f"fig2: {error}", file=sys.stderr)
-        raise SystemExit(1) from error
-    for key in ("cost_no_warp", "cost_time_warp", "cost_time_and_output_warp", "bijective"):
-        print(f"{key}: {summary[key]}")
-    return summary
+def report(summary: dict, out) -> str:
+    return (f"fig2: cost no warp {summary['cost_no_warp']:.6g}, time warp {summary['cost_time_warp']:.6g}, "
+            f"time and output warp {summary['cost_time_and_output_warp']:.6g}; "
+            f"output warp {'bijective' if summary['bijective'] else 'NOT bijective'} -> {out}")
+
+
+def main(argv=None) -> int:
+    return study_main("studies.fig2", Fig2Config, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

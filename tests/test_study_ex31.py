@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from studies.ex31 import Ex31Config, main, run, true_map
+from workbench.errors import InputError
+from workbench.study_cli import build_parser, config_from_args
 
 #: the issue's bar: "ex31 recovers the map within 1e-3"
 TARGET = 1e-3
@@ -14,7 +16,7 @@ TARGET = 1e-3
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("ex31") / "run"
-    main(["--out", str(out), "--quick"])
+    assert main(["--out", str(out), "--quick"]) == 0
     return out, json.loads((out / "summary.json").read_text())
 
 
@@ -44,19 +46,71 @@ def test_finer_grid_recovers_better(tmp_path, quick_run):
     At 201 knots the error (~1.2e-3) is above the bar, so that run's own check is relaxed.
     """
     _, quick = quick_run
-    coarse = run(Ex31Config(num_knots=201, contrast=False, target_error=1.0), tmp_path / "coarse")
+    coarse = run(Ex31Config(knots=201, contrast=False, target_error=1.0), tmp_path / "coarse")
     assert coarse["max_abs_M_error"] > 3 * quick["max_abs_M_error"]
 
 
-def test_solver_failure_exits_non_zero_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    """One major iteration cannot solve the problem: exit 1 with the solver's message, no folder."""
+def exit_status(argv) -> int:
+    """``main(argv)``'s exit status: argparse's own refusals (type, choice, a missing option) exit from inside."""
+    try:
+        return main(argv)
+    except SystemExit as stop:
+        return stop.code
+
+
+def error_lines(capsys) -> list[str]:
+    return [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO:drake:")]
+
+
+def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """One major iteration cannot solve the problem: exit 2 with the solver's message, no folder."""
     import studies.ex31 as ex31
 
-    monkeypatch.setattr(ex31.Ex31Config, "quick", classmethod(lambda cls: cls(num_knots=51, contrast=False,
+    monkeypatch.setattr(ex31.Ex31Config, "quick", classmethod(lambda cls: cls(knots=51, contrast=False,
                                                                               max_iterations=1)))
     out = tmp_path / "failed"
-    with pytest.raises(SystemExit) as info:
-        main(["--out", str(out), "--quick"])
-    assert info.value.code == 1
-    assert "did not solve" in capsys.readouterr().err
+    assert main(["--out", str(out), "--quick"]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and lines[0].startswith("ex31: error: the fixed-input problem did not solve")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--num-knots", "1"], "--knots"),  # the issue's case (was AttributeError: 'list' object has no attribute 'T')
+    (["--knots", "2"], "--knots"),
+    (["--knots", "0"], "--knots"),
+    (["--num-knots", "abc"], "--knots"),
+    (["--contrast-knots", "2"], "--contrast-knots"),
+    (["--scale", "1", "0"], "--scale"),
+    (["--x0", "1"], "--x0"),
+    (["--shift", "nan", "0"], "--shift"),
+    (["--duration", "-1"], "--duration"),
+    (["--solver", "gurobi"], "--solver"),
+    (["--target-error", "0"], "--target-error"),
+])
+def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
+    out = tmp_path / "never"
+    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and lines[0].startswith("ex31: error:") and named in lines[0]
+    assert not out.exists()
+
+
+def test_num_knots_is_an_alias_of_knots():
+    parser = build_parser(Ex31Config, "ex31")
+    assert config_from_args(Ex31Config, parser.parse_args(["--out", "x", "--num-knots", "51"])).knots == 51
+    assert config_from_args(Ex31Config, parser.parse_args(["--out", "x", "--knots", "51"])).knots == 51
+
+
+def test_three_knots_the_least_a_transcription_takes_runs(tmp_path):
+    """3 knots solve (the map is far off, so the bar is lifted); 2 are refused up front."""
+    summary = run(Ex31Config(knots=3, contrast=False, target_error=1e3), tmp_path / "three")
+    assert summary["solution"]["success"] and summary["config"]["knots"] == 3
+    with pytest.raises(InputError, match="--knots must be >= 3"):
+        run(Ex31Config(knots=2), tmp_path / "two")
+    assert not (tmp_path / "two").exists()
+
+
+def test_out_is_required(capsys):
+    assert exit_status(["--quick"]) == 2
+    assert "--out" in capsys.readouterr().err

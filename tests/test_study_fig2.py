@@ -4,7 +4,8 @@ import json
 
 import pytest
 
-from studies.fig2 import COMMON_TERMS, Fig2Config, main
+from studies.fig2 import COMMON_TERMS, Fig2Config, main, run
+from workbench.errors import InputError
 
 #: "Lowers" means by more than the study's own min_relative_decrease (0.1 %), far above
 #: the solvers' 1e-6 optimality tolerance, so a tie cannot pass as an improvement.
@@ -14,7 +15,7 @@ MIN_DECREASE = Fig2Config.min_relative_decrease
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("fig2") / "run"
-    main(["--out", str(out), "--quick"])
+    assert main(["--out", str(out), "--quick"]) == 0
     return out, json.loads((out / "summary.json").read_text())
 
 
@@ -50,14 +51,56 @@ def test_no_warp_is_the_identity_and_warp_is_bijective(quick_run):
         assert record["success"] and record["max_constraint_violation"] < 1e-5
 
 
-def test_solver_failure_exits_non_zero_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    """An iteration limit of 1 cannot solve the no-warp problem: exit 1 with the message, no folder."""
+def exit_status(argv) -> int:
+    """``main(argv)``'s exit status: argparse's own refusals (type, choice, a missing option) exit from inside."""
+    try:
+        return main(argv)
+    except SystemExit as stop:
+        return stop.code
+
+
+def error_lines(capsys) -> list[str]:
+    return [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO:drake:")]
+
+
+def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """An iteration limit of 1 cannot solve the no-warp problem: exit 2 with the message, no folder."""
     import studies.fig2 as fig2
 
-    monkeypatch.setattr(fig2.Fig2Config, "quick", classmethod(lambda cls: cls(num_knots=21, max_iterations=1)))
+    monkeypatch.setattr(fig2.Fig2Config, "quick", classmethod(lambda cls: cls(knots=21, max_iterations=1)))
     out = tmp_path / "failed"
-    with pytest.raises(SystemExit) as info:
-        main(["--out", str(out), "--quick"])
-    assert info.value.code == 1
-    assert "did not solve" in capsys.readouterr().err
+    assert main(["--out", str(out), "--quick"]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and lines[0].startswith("fig2: error: the no-warp problem did not solve")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--knots", "2"], "--knots"),            # a transcription needs 3 knots
+    (["--knots", "many"], "--knots"),
+    (["--v-min", "1.5"], "--v-min"),          # the no-warp program pins xi = 1 inside [v_min, v_max]
+    (["--v-min", "3", "--v-max", "2"], "--v-max"),
+    (["--vdp-x0", "1", "2", "3"], "--vdp-x0"),
+    (["--solver", "gurobi"], "--solver"),
+    (["--tolerance", "nan"], "--tolerance"),
+    (["--R_v", "-1"], "--R-v"),
+    (["--duration", "0"], "--duration"),
+    (["--min-relative-decrease", "1"], "--min-relative-decrease"),
+])
+def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
+    out = tmp_path / "never"
+    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    lines = error_lines(capsys)
+    assert len(lines) == 1 and lines[0].startswith("fig2: error:") and named in lines[0]
+    assert not out.exists()
+
+
+def test_out_is_required(capsys):
+    assert exit_status(["--quick"]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_run_checks_a_config_built_in_python(tmp_path):
+    with pytest.raises(InputError, match="--knots must be >= 3"):
+        run(Fig2Config(knots=1), tmp_path / "never")
+    assert not (tmp_path / "never").exists()

@@ -114,4 +114,4 @@ def load_clip(
         acknowledgement = CMU_ACKNOWLEDGEMENT if cmu else None
     trajectory = project_motion(motion, projection, acknowledgement=acknowledgement)
     return MocapClip(trajectory.times, trajectory.points, trajectory.source, trajectory.acknowledgement,
-                     asf=None if asf is None else str(Path(asf).absolute()))
+                     asf=None if asf is None else str(Path(asf).resolve()))
