@@ -1,11 +1,11 @@
 """Sweep a study over every combination of parameters, each combination one Dask task.
 
-``python -m studies.sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N]``
+``python -m studies.sweep SPEC.yaml --out DIR [--scheduler ADDRESS] [--workers N] [--debug]``
 
 A spec (YAML)::
 
     study: compare            # a name in studies.registry (compare, ex24, puppet, probe)
-    fixed: {num_knots: 30}    # parameters every task gets (optional)
+    fixed: {knots: 30}        # parameters every task gets (optional)
     vary:                     # every combination of these lists is one task
       stretch: [1.2, 1.6]
       seed: [0, 1]
@@ -13,38 +13,92 @@ A spec (YAML)::
         - [clip.bvh, null]
         - [clip.amc, clip.asf]
 
-Everything is checked (study name, every parameter name, lists non-empty) before any
-task runs.  ``DIR/tasks/<id>.json`` holds one finished task (its parameters, status
+Everything is checked before any task runs: the study name, every ``vary`` list non-empty,
+and every task's parameters -- their names, and their types and ranges by the rules of
+the study's config dataclass (``studies.registry``, :func:`workbench.study_cli.validate_config`),
+so ``samples: "sixty"`` is one line naming the parameter and the spec, exit status 2,
+not one raw error per task.  (``1e-3`` is read as a number, as YAML 1.2 does.)
+
+``DIR`` is created with a ``manifest.json`` (``workbench.study_output``, study
+``sweep``) before anything else is written into it; an existing ``DIR`` is used only
+when it is empty or that manifest marks it as an earlier sweep's folder (to resume), so
+``--out`` never writes into, nor deletes, a folder the sweep did not make.
+``DIR/tasks/<id>.json`` holds one finished task (its parameters, status
 ``ok``/``failed``, result or error, seconds), written atomically (temporary file,
 then ``os.replace``) by this process as the task's result arrives; ``<id>`` is a hash of
 the task's parameters.  Re-running the same command skips every task whose file says
 ``ok`` (so an interrupted sweep resumes) and runs the failed and missing ones again.
 At the end ``DIR/results.csv`` (one row per task, spec order) and ``DIR/results.png``
 are written atomically too.  A task that raises is recorded failed with its error; a
-worker that dies mid-task is retried by the scheduler, then recorded failed.
+worker that dies mid-task is retried by the scheduler, then recorded failed.  The exit
+status is 0 when every task is ``ok``, 2 (one line: the counts) when one failed, or for a
+refused spec or ``--out`` (``workbench.study_cli.study_main``'s error path; ``--debug``
+for the traceback).
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import hashlib
 import io
 import itertools
 import json
 import os
+import re
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Optional
 
 from studies.registry import get_study
 from workbench.cluster import connect, run_tasks
-from workbench.errors import InputError, WorkbenchError
+from workbench.errors import InputError, OutputFolderError, StudyError
+from workbench.study_cli import Interrupted, option, study_main, validate_config
+from workbench.study_output import MANIFEST, check_output_folder, is_study_result, write_manifest
 
-__all__ = ["SweepSpec", "load_spec", "expand", "varied_names", "task_id", "run_sweep", "main"]
+__all__ = ["SweepConfig", "SweepSpec", "load_spec", "expand", "varied_names", "task_id", "check_tasks",
+           "check_sweep_folder", "open_sweep_folder", "run_sweep", "run", "report", "main"]
+
+#: the ``study`` of a sweep folder's manifest
+SWEEP = "sweep"
+
+
+@dataclass
+class SweepConfig:
+    """The sweep's command line: the spec, and where its tasks run."""
+
+    spec: str = field(default="", metadata=option("the sweep spec (YAML)", positional=True))
+    scheduler: Optional[str] = field(default=None, metadata=option(
+        "address of a running Dask scheduler, e.g. tcp://host:8786 (default: a LocalCluster of --workers)"))
+    workers: int = field(default=2, metadata=option("LocalCluster worker processes (without --scheduler)",
+                                                    minimum=1))
+
+    def check(self) -> None:
+        if not self.spec.strip():
+            raise InputError("SPEC is empty: name a sweep spec (YAML)")
+
+
+def _yaml_loader():
+    """PyYAML's safe loader, but reading ``1e-3`` as a number (YAML 1.2) instead of the string '1e-3'."""
+    import yaml
+
+    class SpecLoader(yaml.SafeLoader):
+        pass
+
+    SpecLoader.yaml_implicit_resolvers = {key: [r for r in resolvers if r[0] != "tag:yaml.org,2002:float"]
+                                          for key, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    SpecLoader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                    |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                    |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                    |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
+                    |[-+]?\.(?:inf|Inf|INF)
+                    |\.(?:nan|NaN|NAN))$""", re.X),
+        list("-+0123456789."))
+    return SpecLoader
 
 
 @dataclass
@@ -65,7 +119,7 @@ def load_spec(path) -> SweepSpec:
     if not path.is_file():
         raise InputError(f"sweep spec {path} does not exist")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_yaml_loader())
     except yaml.YAMLError as error:
         raise InputError(f"sweep spec {path}: not valid YAML: {error}") from None
     if not isinstance(data, dict):
@@ -90,12 +144,36 @@ def load_spec(path) -> SweepSpec:
     if both:
         raise InputError(f"sweep spec {path}: {both} both fixed and varied")
     spec = SweepSpec(study=str(data["study"]), fixed=dict(fixed), vary=dict(vary), source=str(path))
-    study = get_study(spec.study)
-    try:
-        study.check(expand(spec)[0])
-    except InputError as error:
-        raise InputError(f"sweep spec {path}: {error}") from None
+    check_tasks(spec)
     return spec
+
+
+def check_tasks(spec: SweepSpec) -> list:
+    """Every task's config (``studies.registry.Study.config``), or one :class:`InputError` naming the spec and
+    the parameter (``fixed.X``/``vary.X``) of the first task refused."""
+    study = get_study(spec.study)
+    tasks = expand(spec)
+    try:
+        study.check(tasks[0])  # unknown names: one message for the whole spec
+    except InputError as error:
+        raise InputError(f"sweep spec {spec.source}: {error}") from None
+    varied = {n: key for key in spec.vary for n in _names(key)}
+    configs = []
+    for number, params in enumerate(tasks, 1):
+        try:
+            configs.append(study.config(params))
+        except InputError as error:
+            message = str(error)
+            name = study.failed_parameter(message, params)
+            if name is not None and name not in varied:
+                where = f"fixed.{message}"
+            elif name is not None:
+                where = f"vary.{varied[name]}: {message}" if varied[name] != name else f"vary.{message}"
+            else:  # a rule across parameters: name the task
+                where = (f"task {number} of {len(tasks)} "
+                         f"({', '.join(f'{n}={params[n]!r}' for n in varied) or 'fixed parameters'}): {message}")
+            raise InputError(f"sweep spec {spec.source}: {where}") from None
+    return configs
 
 
 def _names(key: str) -> list:
@@ -179,18 +257,46 @@ def _sweep_task(argument):
     """Runs on a worker: ``(study name, params) -> result dict``."""
     name, params = argument
     study = get_study(name)
-    return study.run(study.check(params))
+    return study.run(study.config(params))
+
+
+def check_sweep_folder(out, option: str = "--out") -> Path:
+    """The absolute sweep folder ``out``: absent, empty, or an earlier sweep's (its manifest); else
+    :class:`OutputFolderError` (one line, nothing touched)."""
+    path = check_output_folder(out, option)
+    if path.is_dir() and any(path.iterdir()):
+        try:
+            study = json.loads((path / MANIFEST).read_text()).get("study")
+        except (OSError, ValueError, AttributeError):
+            study = None
+        if study != SWEEP:
+            raise OutputFolderError(f"{option} {os.fspath(out)!r} holds the results of the study {study!r}, "
+                                    "not of a sweep: a sweep writes only into its own folder; name a new folder")
+    return path
+
+
+def open_sweep_folder(out, spec: Optional[SweepSpec] = None) -> Path:
+    """:func:`check_sweep_folder`, then the folder made and marked by its manifest (before anything else)."""
+    path = check_sweep_folder(out)
+    path.mkdir(parents=True, exist_ok=True)
+    if not is_study_result(path):
+        write_manifest(path, SWEEP, spec=None if spec is None else spec.source)
+    return path
 
 
 def run_sweep(spec: SweepSpec, out, scheduler: Optional[str] = None, workers: int = 2, client=None) -> dict:
-    """Run the missing/failed tasks of ``spec`` into ``out``; returns counts and the rows."""
-    out = Path(out)
-    tasks_dir = out / "tasks"
-    tasks_dir.mkdir(parents=True, exist_ok=True)
+    """Run the missing/failed tasks of ``spec`` into ``out``; returns counts and the rows.
+
+    Every task is checked (:func:`check_tasks`) and ``out`` vetted (:func:`open_sweep_folder`) first.
+    """
+    check_tasks(spec)
     combos = expand(spec)
     ids = [task_id(spec.study, params) for params in combos]
     if len(set(ids)) != len(ids):
         raise InputError(f"sweep spec {spec.source}: some combinations repeat (a 'vary' list has duplicates)")
+    out = open_sweep_folder(out, spec)
+    tasks_dir = out / "tasks"
+    tasks_dir.mkdir(exist_ok=True)
     done = {i for i, tid in enumerate(ids) if (_read_task(tasks_dir / f"{tid}.json") or {}).get("status") == "ok"}
     todo = [i for i in range(len(combos)) if i not in done]
     print(f"sweep {spec.study}: {len(combos)} tasks, {len(done)} already done, {len(todo)} to run", file=sys.stderr)
@@ -255,22 +361,40 @@ def write_results(out: Path, spec: SweepSpec, rows: list) -> None:
         print(f"sweep: figure not written: {error}", file=sys.stderr)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("spec", help="the sweep spec (YAML)")
-    parser.add_argument("--out", required=True, help="output folder (tasks/, results.csv, results.png)")
-    parser.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: a LocalCluster)")
-    parser.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
-    args = parser.parse_args(argv)
+def run(config: SweepConfig, out) -> dict:
+    """The sweep of ``config.spec`` into ``out``: the counts; :class:`StudyError` (exit 2) when a task failed."""
+    validate_config(config)
+    check_sweep_folder(out)
+    spec = load_spec(config.spec)
     try:
-        spec = load_spec(args.spec)
-        counts = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers)
-    except WorkbenchError as error:
-        print(f"sweep failed: {error}", file=sys.stderr)
-        return 1
-    print(f"sweep {spec.study}: {counts['total']} tasks, {counts['skipped']} skipped (done before), "
-          f"{counts['ran']} ran ({counts['failed']} failed) in {counts['seconds']:.1f} s -> {args.out}/results.csv")
-    return 0 if counts["failed"] == 0 else 2
+        counts = run_sweep(spec, out, scheduler=config.scheduler, workers=config.workers)
+    except Interrupted:
+        tasks = Path(out) / "tasks"
+        kept = len(list(tasks.glob("*.json"))) if tasks.is_dir() else 0
+        print(f"sweep: {kept} finished task(s) kept in {tasks}; the same command resumes", file=sys.stderr,
+              flush=True)
+        raise
+    summary = {"study": spec.study, "spec": spec.source, **{k: v for k, v in counts.items() if k != "rows"}}
+    if counts["failed"]:
+        raise StudyError(f"{counts['failed']} of {counts['total']} tasks failed ({_counts(summary)}); "
+                         f"see {Path(out) / 'results.csv'}")
+    return summary
+
+
+def _counts(summary: dict) -> str:
+    return (f"{summary['study']}: {summary['total']} tasks, {summary['skipped']} skipped (done before), "
+            f"{summary['ran']} ran ({summary['failed']} failed) in {summary['seconds']:.1f} s")
+
+
+def report(summary: dict, out) -> str:
+    return f"sweep {_counts(summary)} -> {Path(out) / 'results.csv'}"
+
+
+def main(argv=None) -> int:
+    return study_main("studies.sweep", SweepConfig, run, argv, report=report, description=__doc__,
+                      out_help="the sweep's folder (tasks/, results.csv): created, or resumed if an earlier sweep "
+                               "made it (its manifest.json); anything else is refused",
+                      interrupted="the finished tasks are kept and the same command resumes")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 study: compare
 fixed:
   samples: 60
-  num_knots: 30
+  knots: 30
 vary:
   stretch: [1.0, 1.2, 1.4, 1.7]
   R_v: [0.001, 0.01]

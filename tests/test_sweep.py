@@ -121,3 +121,139 @@ def test_malformed_scheduler_address_is_a_cluster_error():
     with pytest.raises(ClusterError, match="bad Dask scheduler address 'garbage://x'"):
         with connect("garbage://x", timeout=2):
             pass
+
+
+# ------------------------------------------------------------------ the study contract (issues 12, 13)
+from studies import sweep  # noqa: E402
+from studies.registry import get_study  # noqa: E402
+from workbench.errors import OutputFolderError  # noqa: E402
+from workbench.study_cli import config_options  # noqa: E402
+
+
+def exit_code(argv):
+    """``sweep.main(argv)``'s exit status, a usage error (argparse's SystemExit) included."""
+    try:
+        return sweep.main(argv)
+    except SystemExit as stop:
+        return stop.code
+
+
+def one_error_line(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sweep: error: "), err
+    return err[0]
+
+
+@pytest.mark.parametrize("text, named", [
+    # issue 12: a parameter of the wrong type, refused before any task, not a raw error per task
+    ('study: compare\nfixed: {samples: "sixty"}\nvary: {stretch: [1.0, 1.2]}\n',
+     "fixed.samples must be an integer (got 'sixty')"),
+    ("study: compare\nvary: {stretch: [1.0, 1.2, -1.4]}\n", "vary.stretch must be > 0 (got -1.4)"),
+    ("study: compare\nfixed: {num_knots: 2}\n", "fixed.num_knots must be >= 3 (got 2)"),
+    ("study: compare\nvary: {affine: [false, 1]}\n", "vary.affine must be true or false (got 1)"),
+    ("study: probe\nvary:\n  value+seconds: [[1, 0.0], [2, -1]]\n", "vary.value+seconds: seconds must be >= 0 s"),
+    ("study: ex24\nvary: {K: [4, 1]}\n", "vary.K must be >= 2 (got 1)"),
+    ("study: ex24\nfixed: {solver: cplex}\n", "fixed.solver must be one of snopt, ipopt, gauss_newton"),
+    ("study: puppet\nfixed: {knots: 5}\n", "fixed.knots must be >= 10 (got 5)"),
+    ("study: puppet\nvary: {weights.Q: [1.0, -1.0]}\n", "vary.weights.Q must be > 0"),
+    ("study: puppet\nvary:\n  reference+asf: [[a.bvh, null], [null, b.asf]]\n",
+     "vary.reference+asf: asf given without reference"),
+    ("study: compare\nfixed: {knots: 30, num_knots: 30}\n", "'knots' and 'num_knots' are the same"),
+])
+def test_a_bad_parameter_is_one_line_naming_it_and_the_spec_before_any_task(tmp_path, capsys, text, named):
+    spec = write(tmp_path, text)
+    with pytest.raises(InputError, match="sweep spec .*spec.yaml: ") as error:
+        load_spec(spec)
+    assert named in str(error.value) and "\n" not in str(error.value)
+    out = tmp_path / "out"
+    assert exit_code([str(spec), "--out", str(out)]) == 2
+    line = one_error_line(capsys)
+    assert named in line and str(spec) in line
+    assert not out.exists()
+
+
+def test_every_task_is_checked_and_built_from_the_study_config(tmp_path):
+    spec = load_spec(write(tmp_path, "study: compare\nfixed: {num_knots: 20, tolerance: 1e-3}\n"
+                                     "vary: {stretch: [1, 1.5]}\n"))
+    configs = sweep.check_tasks(spec)
+    assert [c.stretch for c in configs] == [1, 1.5]
+    # num_knots is the old spelling of knots; 1e-3 is a number (PyYAML alone reads it as a string)
+    assert all(c.knots == 20 and c.tolerance == 1e-3 for c in configs)
+    assert spec.fixed == {"num_knots": 20, "tolerance": 1e-3}  # the task ids hash the spec's own names
+
+
+def test_the_registry_takes_its_parameters_from_the_config_dataclasses():
+    from studies.ex24 import Ex24Config
+    from studies.puppet import PuppetConfig
+
+    puppet = get_study("puppet")
+    assert puppet.config_type is PuppetConfig
+    assert set(puppet.parameters) == {".".join(s.path) for s in config_options(PuppetConfig)}
+    quick = PuppetConfig.quick()
+    assert puppet.parameters["knots"] == quick.knots and puppet.parameters["workers"] == 1
+    assert puppet.parameters["weights.Q"] == quick.weights.Q
+    assert puppet.config({"offset": 1.0}).start_offset == 1.0  # an option's alias names it too
+    ex24 = get_study("ex24").parameters
+    quick = Ex24Config.quick()
+    assert ex24["K"] == 8 and ex24["knots"] == getattr(quick, "knots", getattr(quick, "num_knots", None))
+    assert all(ex24[f] == getattr(quick, f) for f in ("duration", "solver", "tolerance", "max_iterations"))
+    with pytest.raises(InputError, match=r"v_max must be > 0.05 \(got 0.01\)"):  # Ex24Config's own rule
+        get_study("ex24").config({"v_max": 0.01})
+    assert get_study("compare").parameters["knots"] == 30
+    with pytest.raises(InputError, match=r"samples must be an integer \(got '60'\)"):
+        get_study("compare").config({"samples": "60"})
+
+
+def test_out_is_refused_unless_absent_empty_or_an_earlier_sweep(tmp_path, capsys):
+    spec = write(tmp_path, "study: probe\nvary: {value: [1, 2]}\n")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert exit_code([str(spec), "--out", str(mine)]) == 2
+    assert "--out" in one_error_line(capsys)
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    # An earlier study's results (a manifest, but not a sweep's) are not a sweep folder either.
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "manifest.json").write_text(json.dumps({"written_by": "warping-workbench", "study": "puppet"}))
+    (other / "summary.json").write_text("{}")
+    with pytest.raises(OutputFolderError, match="study 'puppet', not of a sweep"):
+        run_sweep(load_spec(spec), other, workers=1)
+    assert exit_code([str(spec), "--out", str(other)]) == 2
+    assert "not of a sweep" in one_error_line(capsys)
+    assert sorted(p.name for p in other.iterdir()) == ["manifest.json", "summary.json"]
+    assert exit_code([str(spec), "--out", str(ROOT)]) == 2  # the repository: a git work tree
+    assert "--out" in one_error_line(capsys)
+
+
+def test_main_marks_its_folder_resumes_it_and_exits_2_when_a_task_failed(tmp_path, capsys):
+    spec = write(tmp_path, "study: probe\nvary: {fail: [false, true]}\n")
+    out = tmp_path / "empty"
+    out.mkdir()  # an empty folder is taken
+    assert exit_code([str(spec), "--out", str(out), "--workers", "1"]) == 2
+    captured = capsys.readouterr()
+    err = [line for line in captured.err.splitlines() if line.startswith("sweep: error")]
+    assert len(err) == 1 and err[0].startswith("sweep: error: 1 of 2 tasks failed (probe: 2 tasks, 0 skipped")
+    assert err[0].endswith(f"see {out / 'results.csv'}")
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["study"] == "sweep" and manifest["written_by"] == "warping-workbench"
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "results.csv", "results.png", "tasks"]
+    # the same folder again: the ok task is skipped, the failed one runs again
+    fixed = write(tmp_path, "study: probe\nvary: {fail: [false]}\n", name="ok.yaml")
+    assert exit_code([str(fixed), "--out", str(out), "--workers", "1"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("sweep probe: 1 tasks, 1 skipped") and line.endswith(str(out / "results.csv"))
+    assert json.loads((out / "manifest.json").read_text()) == manifest  # kept, not rewritten
+
+
+def test_bad_options_and_debug(tmp_path, capsys):
+    spec = write(tmp_path, "study: probe\nvary: {value: [1]}\n")
+    assert exit_code([str(spec), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert "--workers must be >= 1 (got 0)" in one_error_line(capsys)
+    assert exit_code([str(spec), "--out", str(tmp_path / "o"), "--workers", "two"]) == 2
+    assert "--workers" in one_error_line(capsys)
+    assert exit_code([str(tmp_path / "nosuch.yaml"), "--out", str(tmp_path / "o")]) == 2
+    assert "nosuch.yaml does not exist" in one_error_line(capsys)
+    with pytest.raises(InputError, match="does not exist"):
+        sweep.main([str(tmp_path / "nosuch.yaml"), "--out", str(tmp_path / "o"), "--debug"])
+    assert not (tmp_path / "o").exists()

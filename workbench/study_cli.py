@@ -227,7 +227,12 @@ def _shown(value: Any) -> str:
     return str(value)
 
 
-def build_parser(config_type: type, prog: str, description: str = "", *, out_required: bool = True) -> argparse.ArgumentParser:
+OUT_HELP = ("results folder: created, or replaced only if an earlier study wrote it (its manifest.json); "
+            "anything else is refused")
+
+
+def build_parser(config_type: type, prog: str, description: str = "", *, out_required: bool = True,
+                 out_help: str = OUT_HELP) -> argparse.ArgumentParser:
     """The command line of a study: ``--out``, ``--quick`` (when the config has ``quick()``), ``--debug``, every field."""
     parser = StudyArgumentParser(prog=prog, description=description,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -237,8 +242,7 @@ def build_parser(config_type: type, prog: str, description: str = "", *, out_req
     for spec in positionals:
         parser.add_argument(spec.dest, metavar=spec.name.upper(), help=spec.rules["help"])
     parser.add_argument("--out", required=out_required, default=None, metavar="DIR",
-                        help="results folder: created, or replaced only if an earlier study wrote it "
-                             "(its manifest.json); anything else is refused" + ("" if out_required else " (optional)"))
+                        help=out_help + ("" if out_required else " (optional)"))
     if quick is not None:
         parser.add_argument("--quick", action="store_true", help="the reduced settings of the tests (see each option)")
     parser.add_argument("--debug", action="store_true",
@@ -330,9 +334,14 @@ def _debug(args: argparse.Namespace) -> bool:
 
 def study_main(name: str, config_type: type, run: Callable[[Any, Path], dict], argv: Optional[Sequence[str]] = None,
                *, report: Optional[Callable[[dict, Path], str]] = None, description: str = "",
-               out_required: bool = True) -> int:
-    """Parse, validate, vet ``--out``, run under the signal handlers, print ``report(summary, out)``; the exit status."""
-    parser = build_parser(config_type, f"python -m {name}", description, out_required=out_required)
+               out_required: bool = True, out_help: str = OUT_HELP, interrupted: str = "nothing written") -> int:
+    """Parse, validate, vet ``--out``, run under the signal handlers, print ``report(summary, out)``; the exit status.
+
+    ``out_help`` and ``interrupted`` (what an interruption leaves) are for a study that writes its
+    folder bit by bit, such as a resumable sweep.
+    """
+    parser = build_parser(config_type, f"python -m {name}", description, out_required=out_required,
+                          out_help=out_help)
     try:
         args = parser.parse_args(argv)
     except SystemExit as done:  # --help, or a malformed option (already printed as one line)
@@ -346,7 +355,7 @@ def study_main(name: str, config_type: type, run: Callable[[Any, Path], dict], a
             summary = run(config, out)
     except Interrupted as interruption:
         kept = f"; the earlier results in {args.out} are untouched" if out is not None and is_study_result(out) else ""
-        print(f"{label}: interrupted by {signal.Signals(interruption.signum).name}: nothing written{kept}",
+        print(f"{label}: interrupted by {signal.Signals(interruption.signum).name}: {interrupted}{kept}",
               file=sys.stderr)
         return 128 + interruption.signum
     except WorkbenchError as error:

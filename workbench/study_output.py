@@ -33,7 +33,7 @@ import numpy as np
 from workbench.errors import OutputFolderError
 
 __all__ = ["study_output_dir", "write_json", "to_jsonable", "check_output_folder", "is_study_result",
-           "MANIFEST", "WRITER"]
+           "write_manifest", "MANIFEST", "WRITER"]
 
 MANIFEST = "manifest.json"
 WRITER = "warping-workbench"
@@ -138,10 +138,16 @@ def check_output_folder(out: str | os.PathLike | None, option: str = "--out") ->
     return path
 
 
-def _manifest(study: str) -> dict:
-    return {"written_by": WRITER, "study": study,
-            "written_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "command": [os.path.basename(sys.executable), *sys.argv]}
+def write_manifest(folder: str | os.PathLike, study: str, **extra: Any) -> Path:
+    """Mark ``folder`` as the results of ``study`` (:data:`MANIFEST`: writer, study, time, command, ``extra``).
+
+    :func:`study_output_dir` calls it; a study that fills its folder bit by bit (a resumable sweep)
+    calls it itself when it makes the folder.
+    """
+    return write_json(Path(folder) / MANIFEST, {
+        "written_by": WRITER, "study": study,
+        "written_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "command": [os.path.basename(sys.executable), *sys.argv], **extra})
 
 
 @contextmanager
@@ -174,7 +180,7 @@ def study_output_dir(out: str | os.PathLike, study: str) -> Iterator[Path]:
     os.chmod(tmp, 0o755)  # mkdtemp creates 0700; the renamed results folder is for everyone to read
     try:
         yield tmp
-        write_json(tmp / MANIFEST, _manifest(study))
+        write_manifest(tmp, study)
         check_output_folder(out)
         old = None
         if out.exists():
