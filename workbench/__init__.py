@@ -147,6 +147,7 @@ _LOCATION = {
     "to_jsonable": "study_output",
     "check_output_folder": "study_output",
     "is_study_result": "study_output",
+    "write_manifest": "study_output",
     "MANIFEST": "study_output",
     "WRITER": "study_output",
     "ControlSystem": "systems",

@@ -57,6 +57,7 @@ import numpy as np
 from workbench.errors import DimensionError, InputError, SolverError
 from workbench.problem import TrackingProblem
 from workbench.solution import InitialGuess
+from workbench.systems import format_vector
 from workbench.time_warps import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
 
 __all__ = [
@@ -380,7 +381,13 @@ def _jacobians(system, x, u, t, n, m):
         f, f_x, f_u, f_t = system.f_jacobians(x, u, t)
     except (np.linalg.LinAlgError, FloatingPointError) as error:
         raise SolverError(f"forward pass of {system.name}: {error}") from error
-    return (np.asarray(f, float).reshape(n), np.asarray(f_x, float).reshape(n, n),
+    f = np.asarray(f, float).reshape(n)
+    if not np.all(np.isfinite(f)):
+        # Said here, with the point: the Newton step would report only "non-finite state" a knot later.
+        kind = "NaN" if np.any(np.isnan(f)) else "inf"
+        raise SolverError(f"forward pass of {system.name}: f returned {kind} at t = {t:.6g} s, "
+                          f"x = {format_vector(x)}, u = {format_vector(u)}")
+    return (f, np.asarray(f_x, float).reshape(n, n),
             np.asarray(f_u, float).reshape(n, m), np.asarray(f_t, float).reshape(n))
 
 
@@ -398,7 +405,8 @@ def initial_point(problem: TrackingProblem, guess: Optional[InitialGuess] = None
     u = np.zeros((N, m)) if guess.u is None else np.asarray(guess.u, float).reshape(N, m)
     c = None
     if problem.output_warp is not None:
-        c = problem.output_warp.initial_parameters() if guess.c is None else np.asarray(guess.c, float)
+        warp = problem.output_warp
+        c = warp.initial_parameters() if guess.c is None else warp.check_initial_parameters(guess.c)
     return Point(u, theta, c)
 
 

@@ -109,6 +109,9 @@ def load_marionette_plant(path=DEFAULT_MARIONETTE_SDF, plant=None):
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"{path}: marionette SDF not found")
+    # Before Drake parses: it replaces an invalid inertia (a negative mass) by a default one of 1 kg with
+    # only a log warning, and the file would then be judged on a mass it does not contain.
+    _read_masses(path)
     if plant is None:
         plant = MultibodyPlant(time_step=0.0)
     try:
@@ -123,6 +126,35 @@ def load_marionette_plant(path=DEFAULT_MARIONETTE_SDF, plant=None):
 
 def _refuse(path, reason):
     raise ModelError(f"{path}: not a planar marionette (a tree of point masses m1..m10 with four strings): {reason}")
+
+
+def _read_masses(path: Path) -> dict:
+    """The ``<mass>`` of every link's ``<inertial>`` as written in the file: {link name: kg}.
+
+    Refuses, naming the file, the link and the value, a mass that is not a finite number >= 0.
+    Read from the XML because Drake does not keep an invalid value: it loads such a link with a
+    default inertia of 1 kg and only logs a warning.  A link without ``<mass>`` is absent (SDF's
+    default, 1 kg, is what Drake loads for it).
+    """
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ModelError(f"{path}: malformed XML: {exc}") from exc
+    masses = {}
+    for link in root.iter("link"):
+        element = link.find("inertial/mass")
+        if element is None:
+            continue
+        name = link.get("name")
+        text = (element.text or "").strip()
+        try:
+            mass = float(text)
+        except ValueError:
+            raise ModelError(f"{path}: link {name!r} has <mass> {text!r}, not a number") from None
+        if not (np.isfinite(mass) and mass >= 0):
+            raise ModelError(f"{path}: link {name!r} has mass {text} kg; a mass must be finite and >= 0")
+        masses[name] = mass
+    return masses
 
 
 def _read_strings(path: Path):
@@ -153,6 +185,7 @@ def load_marionette_parameters(path=DEFAULT_MARIONETTE_SDF, plant=None) -> Mario
     path = Path(path)
     if plant is None:
         plant, _ = load_marionette_plant(path)
+    file_masses = _read_masses(path)
     if plant.num_positions() != 11 or plant.num_velocities() != 11:
         _refuse(path, f"needs 11 positions and velocities, has {plant.num_positions()} and {plant.num_velocities()}")
     context = plant.CreateDefaultContext()
@@ -177,7 +210,17 @@ def load_marionette_parameters(path=DEFAULT_MARIONETTE_SDF, plant=None) -> Mario
     def world_com(b):
         return plant.EvalBodyPoseInWorld(context, b).multiply(b.default_com())
 
+    def loaded_mass(b):
+        # Drake's mass, or a refusal when it is not the file's: Drake replaced an inertia it found invalid.
+        mass = b.default_mass()
+        written = file_masses.get(b.name())
+        if written is not None and abs(mass - written) > _GEOM_TOL * max(1.0, abs(written)):
+            _refuse(path, f"link {b.name()!r} has mass {written:g} kg in the file but Drake loaded {mass:g} kg "
+                          "(it replaces an inertia it finds invalid)")
+        return mass
+
     def check_point_mass(b):
+        loaded_mass(b)
         M = b.default_spatial_inertia()
         inertia = M.Shift(M.get_com()).CalcRotationalInertia().CopyToFullMatrix3()
         if np.max(np.abs(inertia)) > _GEOM_TOL:
@@ -200,8 +243,8 @@ def load_marionette_parameters(path=DEFAULT_MARIONETTE_SDF, plant=None) -> Mario
     if b.index() != world.index():
         _refuse(path, "the pelvis must hang on two prismatic joints from the world")
     slider = chain[0].parent_body()
-    if abs(slider.default_mass()) > 0.0:
-        _refuse(path, f"the intermediate slider link {slider.name()!r} must be massless, has {slider.default_mass():g} kg")
+    if abs(loaded_mass(slider)) > 0.0:
+        _refuse(path, f"the intermediate slider link {slider.name()!r} must be massless, has {loaded_mass(slider):g} kg")
     drake_q_index = np.zeros(11, dtype=int)
     dampings = []
     for k, (name, axis) in enumerate(_PELVIS_JOINTS):

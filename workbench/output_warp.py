@@ -156,6 +156,31 @@ class OutputWarp(ABC):
             )
         return array
 
+    def check_initial_parameters(self, c, field: str = "InitialGuess.c") -> np.ndarray:
+        """An initial ``c`` (given as ``field``) checked like :meth:`check_parameters`, and also invertible.
+
+        A warp that has collapsed (a singular ``M``, a flat simplex) is no homeomorphism (36), its
+        conditioning term (37) is infinite, and a solver started there either ignores it (SNOPT with
+        a zero conditioning weight) or fails with no word of the reason (Gauss-Newton's cost 1e20):
+        so it is refused here, naming ``field``, before any solve.  A reflection (``det M < 0``) or
+        flipped simplices are accepted: a warm start may legitimately carry them.
+        """
+        try:
+            c = self.check_parameters(c)
+        except InputError as error:
+            raise type(error)(f"{field}: {error}") from None
+        report = self.bijectivity(c)
+        if report.num_collapsed:
+            what = (f"the affine map M is singular (det M = {report.min_volume_ratio:.3g})"
+                    if report.num_simplices == 1
+                    else f"{report.num_collapsed} of its {report.num_simplices} simplices have collapsed")
+            raise InputError(f"{field}: the initial output warp is not invertible: {what}")
+        try:
+            self.regularizer(c)
+        except InputError as error:
+            raise InputError(f"{field}: the output-warp regulariser is undefined at the initial c: {error}") from None
+        return c
+
     def check_tracking_arguments(self, c, r_bar, y, Q, weights):
         """Validated ``(c, r_bar (N, p), y (N, p), Q (p, p), weights (N,))``."""
         p = self.output_dimension

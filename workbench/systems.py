@@ -26,7 +26,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from workbench.errors import DimensionError, InputError
+from workbench.errors import DimensionError, InputError, WorkbenchError
 
 __all__ = [
     "ControlSystem",
@@ -43,6 +43,39 @@ def check_finite(name: str, value: np.ndarray) -> np.ndarray:
         bad = np.argwhere(~np.isfinite(array))
         raise InputError(f"{name} has non-finite entries (first at index {tuple(bad[0])})")
     return array
+
+
+def format_vector(value, precision: int = 4) -> str:
+    """A vector on one line (at most 8 entries shown), for error messages; internal, not in ``__all__``."""
+    return np.array2string(np.asarray(value, dtype=float).ravel(), separator=", ", threshold=8, edgeitems=3,
+                           max_line_width=10**6, formatter={"float_kind": lambda v: f"{v:.{precision}g}"})
+
+
+def _conforms(array: np.ndarray, shape: tuple) -> bool:
+    """``array`` has ``shape`` up to axes of length 1 (a (n, 1) f_u for m = 1, a (1,) y as a scalar).
+
+    The workbench has always reshaped such values silently; anything else is a wrong shape.
+    """
+    if array.shape == tuple(shape):
+        return True
+    if array.size != int(np.prod(shape)):
+        return False
+    return array.size == 0 or np.squeeze(array).shape == tuple(d for d in shape if d != 1)
+
+
+def _shaped(system: str, function: str, value, shape: tuple) -> np.ndarray:
+    """``value`` as a float array of ``shape``, or a :class:`DimensionError` naming ``function``.
+
+    Without it a wrong shape surfaces as a numpy broadcast or reshape error far from its cause.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise DimensionError(f"{system}: {function} returned {type(value).__name__} that is not a numeric array "
+                             f"of shape {tuple(shape)}: {error}") from error
+    if not _conforms(array, shape):
+        raise DimensionError(f"{system}: {function} returned shape {array.shape}, expected {tuple(shape)}")
+    return array.reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -175,6 +208,48 @@ class ControlSystem:
             uses_time=self.time_varying,
         )
 
+    def check_evaluation(self, x, u, t: float = 0.0, where: str = "") -> None:
+        """Evaluate ``f``, its Jacobians, ``h`` and ``h_x`` once at ``(x, u, t)``; check shapes and finiteness.
+
+        :class:`~workbench.problem.TrackingProblem` calls it at ``(x0, u = 0, t = 0)``, so that a
+        system whose functions return the wrong shape or NaN is refused in one line naming the
+        function, before any solve: otherwise it surfaces as a numpy broadcast error inside a
+        constraint callback, or as an integrator's "Required step size ..." with no word of NaN.
+        ``where`` names the point in the messages (default: its coordinates).
+        """
+        n, m, p = self.num_states, self.num_inputs, self.num_outputs
+        x = np.asarray(x, dtype=float).reshape(n)
+        u = np.asarray(u, dtype=float).reshape(m)
+        where = where or f"x = {format_vector(x)}, u = {format_vector(u)}, t = {t:g}"
+        try:
+            values = self.f_jacobians(x, u, t)
+        except WorkbenchError:
+            raise
+        except Exception as error:  # a user's function: say which call failed, and where
+            detail = str(error).splitlines()[0] if str(error) else ""
+            raise InputError(f"{self.name}: evaluating f and its Jacobians at {where} failed: "
+                             f"{type(error).__name__}: {detail}") from error
+        if not isinstance(values, (tuple, list)) or len(values) != 4:
+            raise DimensionError(f"{self.name}: f_jacobians must return (f, f_x, f_u, f_t), got {type(values).__name__}")
+        checked = [("f", values[0], (n,)), ("f_x", values[1], (n, n)), ("f_u", values[2], (n, m)),
+                   ("f_t", values[3], (n,))]
+        try:
+            values = self.h_jacobian(x)
+        except WorkbenchError:
+            raise
+        except Exception as error:
+            detail = str(error).splitlines()[0] if str(error) else ""
+            raise InputError(f"{self.name}: evaluating h and h_x at {where} failed: "
+                             f"{type(error).__name__}: {detail}") from error
+        if not isinstance(values, (tuple, list)) or len(values) != 2:
+            raise DimensionError(f"{self.name}: h_jacobian must return (y, h_x), got {type(values).__name__}")
+        checked += [("h", values[0], (p,)), ("h_x", values[1], (p, n))]
+        for function, value, shape in checked:
+            array = _shaped(self.name, function, value, shape)
+            if not np.all(np.isfinite(array)):
+                kind = "NaN" if np.any(np.isnan(array)) else "inf"
+                raise InputError(f"{self.name}: {function} returned {kind} at {where}")
+
     def check_dimensions(self) -> None:
         for attr in ("num_states", "num_inputs", "num_outputs"):
             value = getattr(self, attr, None)
@@ -223,15 +298,21 @@ class FunctionSystem(ControlSystem):
         self.check_dimensions()
 
     def f(self, x, u, t):
-        return np.asarray(self.f_fn(np.asarray(x, float), np.asarray(u, float).reshape(self.num_inputs), t), float)
+        value = self.f_fn(np.asarray(x, float), np.asarray(u, float).reshape(self.num_inputs), t)
+        return _shaped(self.name, "f_fn", value, (self.num_states,))
 
     def f_jacobians(self, x, u, t):
         x = np.asarray(x, float)
         u = np.asarray(u, float).reshape(self.num_inputs)
         f = self.f(x, u, t)
         if self.f_jac is not None:
-            f_x, f_u, f_t = self.f_jac(x, u, t)
-            return f, np.asarray(f_x, float), np.asarray(f_u, float).reshape(self.num_states, self.num_inputs), np.asarray(f_t, float)
+            n, m = self.num_states, self.num_inputs
+            jacobians = self.f_jac(x, u, t)
+            if not isinstance(jacobians, (tuple, list)) or len(jacobians) != 3:
+                raise DimensionError(f"{self.name}: f_jac must return (f_x, f_u, f_t), got {type(jacobians).__name__}")
+            f_x, f_u, f_t = jacobians
+            return (f, _shaped(self.name, "f_jac's f_x", f_x, (n, n)), _shaped(self.name, "f_jac's f_u", f_u, (n, m)),
+                    _shaped(self.name, "f_jac's f_t", f_t, (n,)))
         e = self.fd_step
         f_x = np.empty((self.num_states, self.num_states))
         for i in range(self.num_states):
@@ -250,13 +331,15 @@ class FunctionSystem(ControlSystem):
         if self.output_matrix is not None:
             return super().h_jacobian(x)
         x = np.asarray(x, float)
-        y = np.asarray(self.h_fn(x), float).reshape(self.num_outputs)
+        p = self.num_outputs
+        y = _shaped(self.name, "h_fn", self.h_fn(x), (p,))
         if self.h_jac is not None:
-            return y, np.asarray(self.h_jac(x), float).reshape(self.num_outputs, self.num_states)
+            return y, _shaped(self.name, "h_jac", self.h_jac(x), (p, self.num_states))
         e = self.fd_step
-        h_x = np.empty((self.num_outputs, self.num_states))
+        h_x = np.empty((p, self.num_states))
         for i in range(self.num_states):
             d = np.zeros_like(x)
             d[i] = e
-            h_x[:, i] = (np.asarray(self.h_fn(x + d)) - np.asarray(self.h_fn(x - d))) / (2 * e)
+            h_x[:, i] = (_shaped(self.name, "h_fn", self.h_fn(x + d), (p,))
+                         - _shaped(self.name, "h_fn", self.h_fn(x - d), (p,))) / (2 * e)
         return y, h_x

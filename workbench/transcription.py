@@ -460,16 +460,19 @@ class Transcription:
             raise InputError(f"initial guess: v = w' falls to {v.min():.4g} < v_min = {pb.v_min}")
         u = np.zeros((N, m)) if guess.u is None else np.asarray(guess.u, float).reshape(N, m)
         t = np.concatenate([[0.0], np.cumsum(self.D @ theta)])
+        if pb.output_warp is not None:
+            # A given c is checked before the rollout and any solve: a singular initial M is refused
+            # (README), not solved on.
+            c = (pb.output_warp.initial_parameters() if guess.c is None
+                 else pb.output_warp.check_initial_parameters(guess.c))
+        else:
+            c = None
         if guess.x is not None:
             x = np.asarray(guess.x, float).reshape(N, system.num_states)
         else:
             x = (self._discrete_rollout(u, theta) if self.rollout == "discrete"
                  else simulate_on_knots(system, pb.x0, tau, u, v)[0])
         F = np.array([self._auxiliary(x[k], u[k], t[k]) for k in range(N)])
-        if pb.output_warp is not None:
-            c = pb.output_warp.initial_parameters() if guess.c is None else np.asarray(guess.c, float)
-        else:
-            c = None
         z = np.zeros(self.prog.num_vars())
         L = self.layout
         z[L.x], z[L.u], z[L.F], z[L.t], z[L.theta] = x, u, F, t, theta
