@@ -215,7 +215,7 @@ class StudyArgumentParser(argparse.ArgumentParser):
                                                    re.IGNORECASE)
 
     def error(self, message: str) -> typing.NoReturn:
-        label = self.prog.rsplit(".", 1)[-1]
+        label = _label(self.prog.rsplit(" ", 1)[-1])
         self.exit(2, f"{label}: error: {message} (see --help)\n")
 
 
@@ -328,6 +328,12 @@ def terminate_on_signals() -> Iterator[None]:
             signal.signal(s, h)
 
 
+def _label(module: str) -> str:
+    """What a message starts with: ``puppet`` for ``studies.puppet``, ``bench-core`` for ``benchmarks.core``."""
+    package, _, name = module.rpartition(".")
+    return f"bench-{name}" if package == "benchmarks" else name
+
+
 def _debug(args: argparse.Namespace) -> bool:
     return bool(getattr(args, "debug", False)) or os.environ.get("WORKBENCH_DEBUG", "").strip() not in ("", "0")
 
@@ -346,7 +352,7 @@ def study_main(name: str, config_type: type, run: Callable[[Any, Path], dict], a
         args = parser.parse_args(argv)
     except SystemExit as done:  # --help, or a malformed option (already printed as one line)
         return int(done.code or 0)
-    label = name.rsplit(".", 1)[-1]
+    label = _label(name)
     out: Path | None = None
     try:
         with terminate_on_signals():
