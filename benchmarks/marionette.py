@@ -3,7 +3,7 @@
 ``python -m benchmarks.marionette`` (``make bench-marionette``) evaluates, on the same random
 hanging states, in one run:
 
-* closed form (:class:`workbench.marionette.Marionette`): ``f`` alone; the implicit
+* closed form (:class:`workbench.marionette.system.Marionette`): ``f`` alone; the implicit
   residual ``R`` with ``R_x``, ``R_F = M`` (what the transcription calls at every knot); and
   the explicit ``f_jacobians`` (``f_x`` by the implicit function theorem);
 * Drake: the same ``f`` from ``MultibodyPlant.EvalTimeDerivatives`` with the string forces
@@ -23,11 +23,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from workbench.body_plan import STRINGS
-from workbench.marionette import Marionette
-from workbench.marionette_model import load_marionette_plant, marionette_body_name
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
+from workbench.marionette.body_plan import STRINGS
+from workbench.marionette.model import load_marionette_plant, marionette_body_name
+from workbench.marionette.system import Marionette
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
 
 
 def _states(system, count, seed):
@@ -124,25 +124,49 @@ def measure(count=20, repeats=20, seed=0):
         f_ad, f_x_ad = drake_ad.f(x, u)
         assert np.allclose(drake.f(x, u), f_mine, rtol=1e-8, atol=1e-8), "f differs from Drake"
         assert np.allclose(f_ad, f_mine, rtol=1e-8, atol=1e-8)
-        assert np.allclose(f_x_ad, f_x_mine, rtol=1e-7, atol=1e-7 * np.abs(f_x_ad).max()), "f_x differs from Drake AutoDiff"
+        assert np.allclose(f_x_ad, f_x_mine, rtol=1e-7, atol=1e-7 * np.abs(f_x_ad).max()), (
+            "f_x differs from Drake AutoDiff"
+        )
 
     slow_repeats = max(2, repeats // 10)
     numpy_ref = Marionette(parameters=system.parameters, compiled=False)
     drake_ad_us = _per_call_us(lambda x: drake_ad.f(x, u), states, slow_repeats)  # one measurement, used for both rows
     rows = [
-        ("f alone", _per_call_us(lambda x: system.f(x, u), states, repeats),
-         _per_call_us(lambda x: drake.f(x, u), states, repeats), "closed-form f vs MBP EvalTimeDerivatives (double)"),
-        ("f + Jacobian (implicit R, R_x, M)", _per_call_us(lambda x: system.residual(x, None, 0.0, zero_a), states, repeats),
-         drake_ad_us, "closed-form residual vs MBP AutoDiffXd f, f_x"),
-        ("f + Jacobian (explicit f_jacobians)", _per_call_us(lambda x: system.f_jacobians(x, u), states, repeats),
-         drake_ad_us, "closed-form f_x (IFT) vs MBP AutoDiffXd f, f_x"),
+        (
+            "f alone",
+            _per_call_us(lambda x: system.f(x, u), states, repeats),
+            _per_call_us(lambda x: drake.f(x, u), states, repeats),
+            "closed-form f vs MBP EvalTimeDerivatives (double)",
+        ),
+        (
+            "f + Jacobian (implicit R, R_x, M)",
+            _per_call_us(lambda x: system.residual(x, None, 0.0, zero_a), states, repeats),
+            drake_ad_us,
+            "closed-form residual vs MBP AutoDiffXd f, f_x",
+        ),
+        (
+            "f + Jacobian (explicit f_jacobians)",
+            _per_call_us(lambda x: system.f_jacobians(x, u), states, repeats),
+            drake_ad_us,
+            "closed-form f_x (IFT) vs MBP AutoDiffXd f, f_x",
+        ),
     ]
     if system.compiled:  # the same formulas in plain numpy (the fallback without numba)
         drake_f_x = rows[1][2]
         rows += [
             ("  numpy reference: f alone", _per_call_us(lambda x: numpy_ref.f(x, u), states, repeats), rows[0][2], ""),
-            ("  numpy reference: R, R_x, M", _per_call_us(lambda x: numpy_ref.residual(x, None, 0.0, zero_a), states, repeats), drake_f_x, ""),
-            ("  numpy reference: f_jacobians", _per_call_us(lambda x: numpy_ref.f_jacobians(x, u), states, repeats), drake_f_x, ""),
+            (
+                "  numpy reference: R, R_x, M",
+                _per_call_us(lambda x: numpy_ref.residual(x, None, 0.0, zero_a), states, repeats),
+                drake_f_x,
+                "",
+            ),
+            (
+                "  numpy reference: f_jacobians",
+                _per_call_us(lambda x: numpy_ref.f_jacobians(x, u), states, repeats),
+                drake_f_x,
+                "",
+            ),
         ]
     return rows
 
@@ -166,7 +190,7 @@ class MarionetteBenchConfig:
     seed: int = field(default=0, metadata=option("seed of the states", minimum=0))
 
     @classmethod
-    def quick(cls) -> "MarionetteBenchConfig":
+    def quick(cls) -> MarionetteBenchConfig:
         return cls(states=3, repeats=3)
 
 
@@ -175,14 +199,20 @@ def run(config: MarionetteBenchConfig, out) -> dict:
     validate_config(config)
     check_output_folder(out)
     rows = measure(config.states, config.repeats, config.seed)
-    print(f"machine: {_cpu_name()}, {os.cpu_count()} cores, python {platform.python_version()}; "
-          f"compiled kernels: {Marionette().compiled}")
+    print(
+        f"machine: {_cpu_name()}, {os.cpu_count()} cores, python {platform.python_version()}; "
+        f"compiled kernels: {Marionette().compiled}"
+    )
     print(f"{'evaluation per knot':38s} {'closed form us':>15s} {'Drake us':>10s} {'ratio':>8s}")
     for name, mine, theirs, _ in rows:
         print(f"{name:38s} {mine:15.1f} {theirs:10.1f} {theirs / mine:8.1f}x")
     summary = {
-        "machine": _cpu_name(), "cores": os.cpu_count(), "compiled": Marionette().compiled,
-        "rows": [{"evaluation": n, "closed_form_us": a, "drake_us": b, "ratio": b / a, "what": w} for n, a, b, w in rows],
+        "machine": _cpu_name(),
+        "cores": os.cpu_count(),
+        "compiled": Marionette().compiled,
+        "rows": [
+            {"evaluation": n, "closed_form_us": a, "drake_us": b, "ratio": b / a, "what": w} for n, a, b, w in rows
+        ],
         "settings": asdict(config),
     }
     with study_output_dir(out, "bench-marionette") as folder:
@@ -191,8 +221,14 @@ def run(config: MarionetteBenchConfig, out) -> dict:
 
 
 def main(argv=None) -> int:
-    return study_main("benchmarks.marionette", MarionetteBenchConfig, run, argv, description=__doc__,
-                      report=lambda summary, out: f"bench-marionette: -> {out}/summary.json")
+    return study_main(
+        "benchmarks.marionette",
+        MarionetteBenchConfig,
+        run,
+        argv,
+        description=__doc__,
+        report=lambda summary, out: f"bench-marionette: -> {out}/summary.json",
+    )
 
 
 if __name__ == "__main__":

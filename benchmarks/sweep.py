@@ -15,28 +15,33 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from studies.sweep import SweepSpec, run_sweep
-from workbench.cluster import connect
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.cluster import connect
+from workbench.study.output import check_output_folder, study_output_dir, write_json
 
 
 @dataclass
 class SweepBenchConfig:
     """The sweep timed: ``stretches`` x ``seeds`` tasks of study ``compare`` at ``samples`` samples, ``knots`` knots."""
 
-    stretches: tuple[float, ...] = field(default=(1.1, 1.3, 1.5, 1.7), metadata=option(
-        "time stretches of the copies compared", above=0.0))
+    stretches: tuple[float, ...] = field(
+        default=(1.1, 1.3, 1.5, 1.7), metadata=option("time stretches of the copies compared", above=0.0)
+    )
     seeds: tuple[int, ...] = field(default=(0, 1, 2, 3), metadata=option("noise seeds", minimum=0))
     samples: int = field(default=60, metadata=option("samples per signal", minimum=4))
     knots: int = field(default=30, metadata=option("knots of each warped comparison", minimum=3))
 
     @classmethod
-    def quick(cls) -> "SweepBenchConfig":
+    def quick(cls) -> SweepBenchConfig:
         return cls(stretches=(1.1, 1.5), seeds=(0, 1))
 
     def spec(self) -> SweepSpec:
-        return SweepSpec(study="compare", fixed={"samples": self.samples, "knots": self.knots},
-                         vary={"stretch": list(self.stretches), "seed": list(self.seeds)}, source="benchmarks/sweep.py")
+        return SweepSpec(
+            study="compare",
+            fixed={"samples": self.samples, "knots": self.knots},
+            vary={"stretch": list(self.stretches), "seed": list(self.seeds)},
+            source="benchmarks/sweep.py",
+        )
 
 
 def measure(spec: SweepSpec, workers: int) -> dict:
@@ -46,8 +51,13 @@ def measure(spec: SweepSpec, workers: int) -> dict:
         counts = run_sweep(spec, Path(folder) / "out", client=client)
         wall = time.perf_counter() - start
     task_seconds = sum(r.get("seconds") or 0.0 for r in counts["rows"])
-    return {"workers": workers, "wall_seconds": wall, "tasks": counts["ran"], "failed": counts["failed"],
-            "sum_task_seconds": task_seconds}
+    return {
+        "workers": workers,
+        "wall_seconds": wall,
+        "tasks": counts["ran"],
+        "failed": counts["failed"],
+        "sum_task_seconds": task_seconds,
+    }
 
 
 def run(config: SweepBenchConfig, out) -> dict:
@@ -58,8 +68,10 @@ def run(config: SweepBenchConfig, out) -> dict:
     one, two = measure(spec, 1), measure(spec, 2)
     ratio = one["wall_seconds"] / two["wall_seconds"]
     for m in (one, two):
-        print(f"{m['workers']} worker(s): {m['tasks']} tasks ({m['failed']} failed) in {m['wall_seconds']:.1f} s wall, "
-              f"{m['sum_task_seconds']:.1f} s summed over tasks")
+        print(
+            f"{m['workers']} worker(s): {m['tasks']} tasks ({m['failed']} failed) in {m['wall_seconds']:.1f} s wall, "
+            f"{m['sum_task_seconds']:.1f} s summed over tasks"
+        )
     print(f"speed-up 1 -> 2 workers: {ratio:.2f}x")
     summary = {"one_worker": one, "two_workers": two, "speedup": ratio, "settings": asdict(config)}
     with study_output_dir(out, "bench-sweep") as folder:
@@ -68,8 +80,14 @@ def run(config: SweepBenchConfig, out) -> dict:
 
 
 def main(argv=None) -> int:
-    return study_main("benchmarks.sweep", SweepBenchConfig, run, argv, description=__doc__,
-                      report=lambda summary, out: f"bench-sweep: -> {out}/summary.json")
+    return study_main(
+        "benchmarks.sweep",
+        SweepBenchConfig,
+        run,
+        argv,
+        description=__doc__,
+        report=lambda summary, out: f"bench-sweep: -> {out}/summary.json",
+    )
 
 
 if __name__ == "__main__":

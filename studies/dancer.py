@@ -11,14 +11,13 @@ from __future__ import annotations
 import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from workbench.errors import InputError
-from workbench.marker_trajectory import MarkerTrajectory
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
+from workbench.mocap.marker_trajectory import MarkerTrajectory
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
 
 __all__ = ["DancerConfig", "run", "main", "report", "figure_height_m"]
 
@@ -27,21 +26,29 @@ __all__ = ["DancerConfig", "run", "main", "report", "figure_height_m"]
 class DancerConfig:
     """Configuration: the clip (None = built-in dancer), its ASF, frame rate override, projection."""
 
-    reference: Optional[str] = field(default=None, metadata=option(
-        "a BVH file, or an AMC file with --asf (default: the built-in dancer)"))
-    asf: Optional[str] = field(default=None, metadata=option("the ASF skeleton of an AMC --reference"))
-    fps: Optional[float] = field(default=None, metadata=option(
-        "frame rate of the clip (AMC default 120; overrides a BVH's Frame Time)", unit="Hz", above=0.0))
-    heading: str = field(default="follow", metadata=option(
-        "coronal plane of a clip: follow the pelvis's heading, or fixed at the clip's mean heading",
-        choices=("follow", "fixed")))
-    remove_travel: bool = field(default=True, metadata=option(
-        "subtract a clip's smoothed pelvis travel across the floor (--no-remove-travel keeps it)"))
-    html_max_frames: int = field(default=180, metadata=option("at most this many frames in dancer.html",
-                                                              minimum=1))
+    reference: str | None = field(
+        default=None, metadata=option("a BVH file, or an AMC file with --asf (default: the built-in dancer)")
+    )
+    asf: str | None = field(default=None, metadata=option("the ASF skeleton of an AMC --reference"))
+    fps: float | None = field(
+        default=None,
+        metadata=option("frame rate of the clip (AMC default 120; overrides a BVH's Frame Time)", unit="Hz", above=0.0),
+    )
+    heading: str = field(
+        default="follow",
+        metadata=option(
+            "coronal plane of a clip: follow the pelvis's heading, or fixed at the clip's mean heading",
+            choices=("follow", "fixed"),
+        ),
+    )
+    remove_travel: bool = field(
+        default=True,
+        metadata=option("subtract a clip's smoothed pelvis travel across the floor (--no-remove-travel keeps it)"),
+    )
+    html_max_frames: int = field(default=180, metadata=option("at most this many frames in dancer.html", minimum=1))
 
     @classmethod
-    def quick(cls) -> "DancerConfig":
+    def quick(cls) -> DancerConfig:
         """The defaults: the study is test-sized already (about a second on the built-in dancer)."""
         return cls()
 
@@ -54,11 +61,13 @@ class DancerConfig:
             # The built-in dancer is drawn in her own plane (fixed heading, travel kept): the projection
             # options are for a clip, and are refused rather than ignored.
             if self.heading != "follow":
-                raise InputError(f"--heading {self.heading} given without --reference: the built-in dancer "
-                                 "has her own fixed plane")
+                raise InputError(
+                    f"--heading {self.heading} given without --reference: the built-in dancer has her own fixed plane"
+                )
             if not self.remove_travel:
-                raise InputError("--no-remove-travel given without --reference: the built-in dancer has her "
-                                 "own fixed plane")
+                raise InputError(
+                    "--no-remove-travel given without --reference: the built-in dancer has her own fixed plane"
+                )
             return
         suffix = Path(self.reference).suffix.lower()
         if suffix == ".amc" and self.asf is None:
@@ -78,9 +87,9 @@ def run(config: DancerConfig, out: str | Path) -> dict:
     """Read the clip; write ``strip.png``, ``dancer.html`` and ``summary.json`` into ``out``."""
     validate_config(config)
     check_output_folder(out)
-    from workbench.builtin_dancer import builtin_dancer, builtin_dancer_motion
-    from workbench.coronal import CoronalProjection
-    from workbench.dancer_reference import load_clip, load_motion
+    from workbench.mocap.builtin import builtin_dancer, builtin_dancer_motion
+    from workbench.mocap.coronal import CoronalProjection
+    from workbench.mocap.dancer_reference import load_clip, load_motion
 
     if config.reference is None:
         motion, trajectory = builtin_dancer_motion(), builtin_dancer()
@@ -89,8 +98,8 @@ def run(config: DancerConfig, out: str | Path) -> dict:
         projection = CoronalProjection(heading=config.heading, remove_travel=config.remove_travel)
         trajectory = load_clip(config.reference, asf=config.asf, fps=config.fps, projection=projection)
     # plotting and meshcat are imported here so the maths modules never pull them in
-    from workbench.dancer_meshcat import write_meshcat_html
-    from workbench.dancer_plot import plot_strip
+    from workbench.plots.dancer import plot_strip
+    from workbench.plots.meshcat_dancer import write_meshcat_html
 
     summary = {
         "source": trajectory.source,
@@ -113,8 +122,10 @@ def run(config: DancerConfig, out: str | Path) -> dict:
 
 def report(summary: dict, out) -> str:
     skeleton = f" (skeleton {summary['asf']})" if summary["asf"] else ""
-    return (f"dancer: {summary['frames']} frames at {summary['fps']:.4g} fps, {summary['duration_seconds']:.2f} s, "
-            f"figure height {summary['figure_height_m']:.3f} m{skeleton} -> {out}")
+    return (
+        f"dancer: {summary['frames']} frames at {summary['fps']:.4g} fps, {summary['duration_seconds']:.2f} s, "
+        f"figure height {summary['figure_height_m']:.3f} m{skeleton} -> {out}"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

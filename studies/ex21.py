@@ -21,16 +21,16 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from workbench.costate import fonc_residual
 from workbench.errors import StudyError
-from workbench.example_systems import SignalGenerator
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.solution import InitialGuess
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
-from workbench.time_warps import NonparametricWarp, PolynomialWarp
-from workbench.transcription import Transcription
+from workbench.optim.costate import fonc_residual
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess
+from workbench.optim.transcription import Transcription
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.systems.examples import SignalGenerator
+from workbench.warps.time import NonparametricWarp, PolynomialWarp
 
 
 @dataclass
@@ -42,13 +42,19 @@ class Ex21Config:
     R_v: float = field(default=1e-6, metadata=option("time-warp weight R_v of (5)", minimum=0.0))
     # w*'(0) = 0, so the bound must sit close to 0
     v_min: float = field(default=1e-4, metadata=option("lower bound of the warp rate v = w'", above=0.0))
-    tolerance: float = field(default=1e-10, metadata=option(
-        "optimality tolerance of both solves (IPOPT, then SNOPT; the polynomial warp: SNOPT)", above=0.0))
-    reference_samples: int = field(default=2001, metadata=option(
-        "samples of the reference r(tau) on [0, 2 pi] s (linearly interpolated between)", minimum=2))
+    tolerance: float = field(
+        default=1e-10,
+        metadata=option(
+            "optimality tolerance of both solves (IPOPT, then SNOPT; the polynomial warp: SNOPT)", above=0.0
+        ),
+    )
+    reference_samples: int = field(
+        default=2001,
+        metadata=option("samples of the reference r(tau) on [0, 2 pi] s (linearly interpolated between)", minimum=2),
+    )
 
     @classmethod
-    def quick(cls) -> "Ex21Config":
+    def quick(cls) -> Ex21Config:
         return cls(knots=121, tolerance=1e-9)
 
 
@@ -58,10 +64,19 @@ def w_star(tau: np.ndarray) -> np.ndarray:
 
 def build_problem(config: Ex21Config, warp) -> TrackingProblem:
     generator = SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t), name="y(t) = sin t")
-    reference = Reference.from_function(lambda tau: np.sin(w_star(tau)), 2 * np.pi, config.reference_samples,
-                                        name="r(tau) = sin(tau^2/2pi)")
-    return TrackingProblem(generator, reference, x0=generator.initial_state, Q=1.0, R_v=config.R_v,
-                           time_warp=warp, num_knots=config.knots, v_min=config.v_min)
+    reference = Reference.from_function(
+        lambda tau: np.sin(w_star(tau)), 2 * np.pi, config.reference_samples, name="r(tau) = sin(tau^2/2pi)"
+    )
+    return TrackingProblem(
+        generator,
+        reference,
+        x0=generator.initial_state,
+        Q=1.0,
+        R_v=config.R_v,
+        time_warp=warp,
+        num_knots=config.knots,
+        v_min=config.v_min,
+    )
 
 
 def solve_nonparametric(config: Ex21Config):
@@ -112,7 +127,9 @@ def run(config: Ex21Config, out) -> dict:
     problem, solution, solve_seconds = solve_nonparametric(config)
     if not solution.success:
         raise StudyError(f"the nonparametric solve failed: {solution.status}: {solution.message}")
-    polynomial = Transcription(build_problem(config, PolynomialWarp(2))).solve(solver="snopt", tolerance=config.tolerance)
+    polynomial = Transcription(build_problem(config, PolynomialWarp(2))).solve(
+        solver="snopt", tolerance=config.tolerance
+    )
     if not polynomial.success:
         raise StudyError(f"the polynomial solve failed: {polynomial.status}: {polynomial.message}")
     tau = solution.tau
@@ -142,8 +159,10 @@ def run(config: Ex21Config, out) -> dict:
 
 
 def report(summary: dict, out) -> str:
-    return (f"ex21: max |w - w*| = {summary['max_abs_warp_error']:.2e}, cost {summary['cost']:.3e}, "
-            f"solve {summary['solve_seconds']:.1f} s -> {out}")
+    return (
+        f"ex21: max |w - w*| = {summary['max_abs_warp_error']:.2e}, cost {summary['cost']:.3e}, "
+        f"solve {summary['solve_seconds']:.1f} s -> {out}"
+    )
 
 
 def main(argv=None) -> int:

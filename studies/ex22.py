@@ -39,21 +39,21 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Optional, Sequence
 
 import numpy as np
 
 from workbench.errors import InputError, StudyError
-from workbench.example_systems import DampedOscillator
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.costate import fonc_residual
-from workbench.solution import InitialGuess
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
-from workbench.time_warps import LinearWarp
-from workbench.transcription import SOLVERS, Transcription
+from workbench.optim.costate import fonc_residual
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess
+from workbench.optim.transcription import SOLVERS, Transcription
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.systems.examples import DampedOscillator
+from workbench.warps.time import LinearWarp
 
 __all__ = [
     "Ex22Config",
@@ -102,30 +102,44 @@ def steady_state_cost(xi: float, zeta: float, omega0: float, omega_r: float, Q: 
 class Ex22Config:
     """Settings of the sweep (each field's help, unit and range: ``python -m studies.ex22 --help``)."""
 
-    zetas: tuple[float, ...] = field(default=(0.1, 0.3, 0.5), metadata=option(
-        "damping ratios of the sweep, 0 <= zeta < 1/sqrt 2 (where |h| has a peak: the closed form)", minimum=0.0, below=_ZETA_BELOW))
-    omega_rs: tuple[float, ...] = field(default=(0.5, 1.0, 2.0), metadata=option(
-        "reference frequencies of the sweep", unit="rad/s", above=0.0))
-    omega0: float = field(default=1.0, metadata=option("natural frequency of the oscillator", unit="rad/s",
-                                                       above=0.0))
+    zetas: tuple[float, ...] = field(
+        default=(0.1, 0.3, 0.5),
+        metadata=option(
+            "damping ratios of the sweep, 0 <= zeta < 1/sqrt 2 (where |h| has a peak: the closed form)",
+            minimum=0.0,
+            below=_ZETA_BELOW,
+        ),
+    )
+    omega_rs: tuple[float, ...] = field(
+        default=(0.5, 1.0, 2.0), metadata=option("reference frequencies of the sweep", unit="rad/s", above=0.0)
+    )
+    omega0: float = field(default=1.0, metadata=option("natural frequency of the oscillator", unit="rad/s", above=0.0))
     periods: int = field(default=20, metadata=option("horizon T in reference periods 2 pi / omega_r", minimum=1))
     # h = 2 pi / (omega_r * this); the trapezoid correction tan(omega_r h / 2) needs omega_r h / 2 < pi / 2.
-    knots_per_period: int = field(default=20, metadata=option(
-        "knot intervals per reference period (the knot spacing h = 2 pi / (omega_r * this))", minimum=3))
+    knots_per_period: int = field(
+        default=20,
+        metadata=option(
+            "knot intervals per reference period (the knot spacing h = 2 pi / (omega_r * this))", minimum=3
+        ),
+    )
     Q: float = field(default=1.0, metadata=option("tracking weight of (7)", above=0.0))
     R_u: float = field(default=1.0, metadata=option("effort weight of (7)", above=0.0))
-    x0: tuple[float, ...] = field(default=(1.0, 0.0), metadata=option(
-        "initial state: position [m] and velocity [m/s]"))
+    x0: tuple[float, ...] = field(default=(1.0, 0.0), metadata=option("initial state: position [m] and velocity [m/s]"))
     solver: str = field(default="snopt", metadata=option("the solver of every solve", choices=SOLVERS))
     tolerance: float = field(default=1e-8, metadata=option("optimality tolerance of the solver", above=0.0))
     max_iterations: int = field(default=500, metadata=option("solver iterations per solve", minimum=1))
     # None: no horizon-convergence check (the tuple options take one value at least).
-    horizon_periods: Optional[tuple[int, ...]] = field(default=(10, 20, 40), metadata=option(
-        "horizons (in periods) of the horizon-convergence check at the largest zeta and the first omega_r "
-        "(None: no check)", minimum=1))
+    horizon_periods: tuple[int, ...] | None = field(
+        default=(10, 20, 40),
+        metadata=option(
+            "horizons (in periods) of the horizon-convergence check at the largest zeta and the first omega_r "
+            "(None: no check)",
+            minimum=1,
+        ),
+    )
 
     @classmethod
-    def quick(cls) -> "Ex22Config":
+    def quick(cls) -> Ex22Config:
         """One zeta (0.3) and two frequencies, a short coarse horizon: a few seconds."""
         return cls(zetas=(0.3,), omega_rs=(1.0, 2.0), periods=10, knots_per_period=20, horizon_periods=None)
 
@@ -134,7 +148,7 @@ class Ex22Config:
             raise InputError(f"--x0 must be 2 numbers, position and velocity (got {len(self.x0)})")
 
 
-def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional[int] = None) -> dict:
+def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: int | None = None) -> dict:
     """Solve (7) for one ``(zeta, omega_r)``; raise :class:`StudyError` if the solver fails."""
     periods = config.periods if periods is None else int(periods)
     T = periods * 2.0 * math.pi / omega_r
@@ -142,17 +156,27 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: Optional
     # The reference is sampled 8x finer than the knots so that its linear interpolation is exact to ~1e-4.
     reference = Reference.from_function(lambda tau: np.cos(omega_r * tau), T, 8 * (N - 1) + 1, name="cos(omega_r tau)")
     problem = TrackingProblem(
-        system=DampedOscillator(omega0=config.omega0, zeta=zeta), reference=reference, x0=np.asarray(config.x0, float),
-        Q=config.Q, R_u=config.R_u, time_warp=LinearWarp(), num_knots=N, effort="system_time_average",
+        system=DampedOscillator(omega0=config.omega0, zeta=zeta),
+        reference=reference,
+        x0=np.asarray(config.x0, float),
+        Q=config.Q,
+        R_u=config.R_u,
+        time_warp=LinearWarp(),
+        num_knots=N,
+        effort="system_time_average",
     )
     transcription = Transcription(problem)
     solution = transcription.solve(
-        InitialGuess(theta=np.array([omega_r / config.omega0])), solver=config.solver,
-        tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False,
+        InitialGuess(theta=np.array([omega_r / config.omega0])),
+        solver=config.solver,
+        tolerance=config.tolerance,
+        max_iterations=config.max_iterations,
+        record_history=False,
     )
     if not solution.success:
-        raise StudyError(f"{config.solver} failed for zeta={zeta}, omega_r={omega_r}: "
-                         f"{solution.status}: {solution.message}")
+        raise StudyError(
+            f"{config.solver} failed for zeta={zeta}, omega_r={omega_r}: {solution.status}: {solution.message}"
+        )
     xi = float(solution.theta[0])
     h = T / (N - 1)
     solution.fonc_residual = float(fonc_residual(problem, solution))
@@ -191,17 +215,21 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
                 row[f"relative_error_{key}"] = row["xi"] / row[f"xi_closed_form_{key}"] - 1.0
             rows.append(row)
             if progress:
-                progress(f"zeta={zeta:.2f} omega_r={omega_r:.2f}: xi={row['xi']:.5f} derived={row['xi_closed_form_derived']:.5f} "
-                         f"(h-corrected {row['xi_closed_form_trapezoid']:.5f}) paper={row['xi_closed_form_paper']:.5f} "
-                         f"[{row['solve_seconds']:.1f} s, {row['iterations']} it]")
+                progress(
+                    f"zeta={zeta:.2f} omega_r={omega_r:.2f}: xi={row['xi']:.5f} derived={row['xi_closed_form_derived']:.5f} "
+                    f"(h-corrected {row['xi_closed_form_trapezoid']:.5f}) paper={row['xi_closed_form_paper']:.5f} "
+                    f"[{row['solve_seconds']:.1f} s, {row['iterations']} it]"
+                )
     horizon_rows = []
     for periods in config.horizon_periods or ():
         row = solve_one(config, float(max(config.zetas)), float(config.omega_rs[0]), periods)
         row["relative_error_trapezoid"] = row["xi"] / row["xi_closed_form_trapezoid"] - 1.0
         horizon_rows.append(row)
         if progress:
-            progress(f"horizon {periods} periods: xi={row['xi']:.5f}, relative error vs h-corrected "
-                     f"{row['relative_error_trapezoid']:.2e}")
+            progress(
+                f"horizon {periods} periods: xi={row['xi']:.5f}, relative error vs h-corrected "
+                f"{row['relative_error_trapezoid']:.2e}"
+            )
     worst = {key: max(abs(r[f"relative_error_{key}"]) for r in rows) for key in ("paper", "derived", "trapezoid")}
     summary = {
         # no horizon check is written as an empty list of horizons, as before the config took None for it
@@ -217,7 +245,7 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
         "solve_seconds": sum(r["solve_seconds"] for r in rows),
         "wall_seconds": time.perf_counter() - start,
     }
-    from workbench.plot_core import plot_ex22
+    from workbench.plots.examples import plot_ex22
 
     with study_output_dir(out, "ex22") as folder:
         plot_ex22(summary["rows"], folder / "ex22_xi.png")
@@ -226,12 +254,14 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
 
 
 def report(summary: dict, out) -> str:
-    return (f"ex22: numbers match the {summary['matches']} closed form; max relative error derived "
-            f"{summary['max_relative_error_derived']:.2e} (h-corrected {summary['max_relative_error_trapezoid']:.2e}), "
-            f"paper {summary['max_relative_error_paper']:.2e} -> {out}")
+    return (
+        f"ex22: numbers match the {summary['matches']} closed form; max relative error derived "
+        f"{summary['max_relative_error_derived']:.2e} (h-corrected {summary['max_relative_error_trapezoid']:.2e}), "
+        f"paper {summary['max_relative_error_paper']:.2e} -> {out}"
+    )
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     return study_main("studies.ex22", Ex22Config, run, argv, report=report, description=__doc__)
 
 

@@ -38,50 +38,64 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Optional, Sequence
 
 import numpy as np
 from dtaidistance import dtw
 
 from workbench.errors import InputError, StudyError
-from workbench.example_systems import SignalGenerator
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
-from workbench.transcription import SOLVERS, Transcription
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.transcription import SOLVERS, Transcription
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.systems.examples import SignalGenerator
 
-__all__ = ["Ex23Config", "make_signals", "dtw_alignment", "dtw_integral_cost", "alignment_disagreement", "run", "report",
-           "main"]
+__all__ = [
+    "Ex23Config",
+    "make_signals",
+    "dtw_alignment",
+    "dtw_integral_cost",
+    "alignment_disagreement",
+    "run",
+    "report",
+    "main",
+]
 
 
 @dataclass
 class Ex23Config:
     """Settings (each field's help, unit and range: ``python -m studies.ex23 --help``)."""
 
-    samples: int = field(default=200, metadata=option(
-        "N samples of each signal (one knot per reference sample)", minimum=10))
+    samples: int = field(
+        default=200, metadata=option("N samples of each signal (one knot per reference sample)", minimum=10)
+    )
     duration: float = field(default=4 * math.pi, metadata=option("length T of both signals", unit="s", above=0.0))
     a2: float = field(default=0.4, metadata=option("amplitude of y's second harmonic", minimum=0.0))
-    omega2: float = field(default=2.7, metadata=option("frequency of y's second harmonic", unit="rad/s",
-                                                       minimum=0.0))
-    beta: float = field(default=0.4, metadata=option(
-        "distortion depth of phi, 0 <= beta < 1 (phi then increasing)", minimum=0.0, below=1.0))
-    noise: float = field(default=0.02, metadata=option(
-        "standard deviation of the noise added to r (signal units)", minimum=0.0))
+    omega2: float = field(default=2.7, metadata=option("frequency of y's second harmonic", unit="rad/s", minimum=0.0))
+    beta: float = field(
+        default=0.4,
+        metadata=option("distortion depth of phi, 0 <= beta < 1 (phi then increasing)", minimum=0.0, below=1.0),
+    )
+    noise: float = field(
+        default=0.02, metadata=option("standard deviation of the noise added to r (signal units)", minimum=0.0)
+    )
     seed: int = field(default=0, metadata=option("numpy seed of the noise", minimum=0))
-    R_v: float = field(default=1e-3, metadata=option(
-        "time-warp weight of (5), small so that the warp is nearly free (DTW-like)", minimum=0.0))
-    v_min: float = field(default=0.05, metadata=option(
-        "lower bound of v = w' (DTW allows flat steps; the warp must stay increasing)", above=0.0))
-    solver: str = field(default="ipopt", metadata=option("the solver of the signal-generator problem",
-                                                         choices=SOLVERS))
+    R_v: float = field(
+        default=1e-3,
+        metadata=option("time-warp weight of (5), small so that the warp is nearly free (DTW-like)", minimum=0.0),
+    )
+    v_min: float = field(
+        default=0.05,
+        metadata=option("lower bound of v = w' (DTW allows flat steps; the warp must stay increasing)", above=0.0),
+    )
+    solver: str = field(default="ipopt", metadata=option("the solver of the signal-generator problem", choices=SOLVERS))
     tolerance: float = field(default=1e-8, metadata=option("optimality tolerance of the solver", above=0.0))
     max_iterations: int = field(default=1000, metadata=option("solver iterations", minimum=1))
 
     @classmethod
-    def quick(cls) -> "Ex23Config":
+    def quick(cls) -> Ex23Config:
         return cls(samples=100)
 
 
@@ -134,15 +148,22 @@ def run(config: Ex23Config, out) -> dict:
     dt = float(t[1] - t[0])
     generator = SignalGenerator.from_samples(t, y, name="y (samples)")
     problem = TrackingProblem(
-        system=generator, reference=Reference(t, r, name="r (distorted, noisy)"), x0=generator.initial_state,
-        Q=1.0, R_v=config.R_v, num_knots=t.size, v_min=config.v_min,
+        system=generator,
+        reference=Reference(t, r, name="r (distorted, noisy)"),
+        x0=generator.initial_state,
+        Q=1.0,
+        R_v=config.R_v,
+        num_knots=t.size,
+        v_min=config.v_min,
     )
     transcription = Transcription(problem)
-    solution = transcription.solve(solver=config.solver, tolerance=config.tolerance,
-                                   max_iterations=config.max_iterations, record_history=False)
+    solution = transcription.solve(
+        solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False
+    )
     if not solution.success:
-        raise StudyError(f"{config.solver} failed on the signal-generator problem: "
-                         f"{solution.status}: {solution.message}")
+        raise StudyError(
+            f"{config.solver} failed on the signal-generator problem: {solution.status}: {solution.message}"
+        )
     start = time.perf_counter()
     path, distance = dtw_alignment(y, r)
     dtw_seconds = time.perf_counter() - start
@@ -178,7 +199,7 @@ def run(config: Ex23Config, out) -> dict:
         "dtw_seconds": dtw_seconds,
     }
     cost_matrix = (y[:, None] - r[None, :]) ** 2
-    from workbench.plot_core import plot_ex23
+    from workbench.plots.examples import plot_ex23
 
     with study_output_dir(out, "ex23") as folder:
         plot_ex23(cost_matrix, path, warp_indices, folder / "ex23_alignment.png", truth_indices=truth_indices)
@@ -187,13 +208,15 @@ def run(config: Ex23Config, out) -> dict:
 
 
 def report(summary: dict, out) -> str:
-    return (f"ex23: warped tracking cost {summary['warp_tracking_cost']:.4g}, DTW (same scale) "
-            f"{summary['dtw_cost_integral']:.4g}; max alignment disagreement "
-            f"{summary['max_alignment_disagreement_samples']:.2f} samples; solve {summary['solve_seconds']:.1f} s "
-            f"-> {out}")
+    return (
+        f"ex23: warped tracking cost {summary['warp_tracking_cost']:.4g}, DTW (same scale) "
+        f"{summary['dtw_cost_integral']:.4g}; max alignment disagreement "
+        f"{summary['max_alignment_disagreement_samples']:.2f} samples; solve {summary['solve_seconds']:.1f} s "
+        f"-> {out}"
+    )
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     return study_main("studies.ex23", Ex23Config, run, argv, report=report, description=__doc__)
 
 

@@ -21,19 +21,19 @@ iteration grows more slowly with N than SNOPT's, see ``benchmarks/core.py``).
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Optional, Sequence
 
 import numpy as np
 
 from workbench.errors import InputError, StudyError
-from workbench.example_systems import DampedOscillator
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
-from workbench.time_warps import BSplineWarp, NonparametricWarp, TimeWarp
-from workbench.transcription import SOLVERS, Transcription
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.transcription import SOLVERS, Transcription
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.systems.examples import DampedOscillator
+from workbench.warps.time import BSplineWarp, NonparametricWarp, TimeWarp
 
 __all__ = ["Ex24Config", "make_problem", "run", "report", "main"]
 
@@ -45,48 +45,61 @@ class Ex24Config:
     """Settings (each field's help, unit and range: ``python -m studies.ex24 --help``)."""
 
     Ks: tuple[int, ...] = field(default=(4, 8, 16, 32), metadata=option("b-spline sample counts K", minimum=2))
-    knots: int = field(default=201, metadata=option("N collocation knots on [0, T]", minimum=3,
-                                                    aliases=("--num-knots",)))
+    knots: int = field(
+        default=201, metadata=option("N collocation knots on [0, T]", minimum=3, aliases=("--num-knots",))
+    )
     duration: float = field(default=20.0, metadata=option("horizon T of the chirp", unit="s", above=0.0))
     omega_a: float = field(default=0.6, metadata=option("start frequency of the chirp", unit="rad/s", above=0.0))
     omega_b: float = field(default=2.0, metadata=option("end frequency of the chirp", unit="rad/s", above=0.0))
-    omega0: float = field(default=1.0, metadata=option("natural frequency of the oscillator (6)", unit="rad/s",
-                                                       above=0.0))
+    omega0: float = field(
+        default=1.0, metadata=option("natural frequency of the oscillator (6)", unit="rad/s", above=0.0)
+    )
     zeta: float = field(default=0.3, metadata=option("damping ratio of the oscillator (6)", minimum=0.0))
     Q: float = field(default=1.0, metadata=option("tracking weight of (5)", minimum=0.0))
     R_u: float = field(default=0.1, metadata=option("effort weight of (5)", minimum=0.0))
     R_v: float = field(default=0.5, metadata=option("time-warp weight of (5)", minimum=0.0))
     u_bound: float = field(default=1.0, metadata=option("input bound |u| <= u_bound", unit="N", above=0.0))
-    v_max: float = field(default=3.0, metadata=option(
-        f"upper bound of v = w' (above the problem's v_min = {_V_MIN:g})", above=_V_MIN))
+    v_max: float = field(
+        default=3.0, metadata=option(f"upper bound of v = w' (above the problem's v_min = {_V_MIN:g})", above=_V_MIN)
+    )
     solver: str = field(default="ipopt", metadata=option("the solver of every solve", choices=SOLVERS))
     tolerance: float = field(default=1e-7, metadata=option("optimality tolerance of the solver", above=0.0))
     max_iterations: int = field(default=1000, metadata=option("solver iterations per solve", minimum=1))
 
     @classmethod
-    def quick(cls) -> "Ex24Config":
+    def quick(cls) -> Ex24Config:
         return cls(knots=101)
 
 
-def make_problem(config: Ex24Config, time_warp: TimeWarp, num_knots: Optional[int] = None) -> TrackingProblem:
+def make_problem(config: Ex24Config, time_warp: TimeWarp, num_knots: int | None = None) -> TrackingProblem:
     """Example 2.4's tracking problem with ``time_warp`` on ``num_knots`` knots (default ``config.knots``)."""
     if not (config.duration > 0 and config.omega_a > 0 and config.omega_b > 0):
         raise InputError("ex24: duration, omega_a and omega_b must be > 0")
     T, a, b = config.duration, config.omega_a, config.omega_b
     # The reference is sampled at 10 points per chirp period at its highest frequency, or finer.
     samples = max(2001, int(10 * b * T))
-    reference = Reference.from_function(lambda tau: np.sin(a * tau + (b - a) * tau**2 / (2 * T)), T, samples, name="chirp")
+    reference = Reference.from_function(
+        lambda tau: np.sin(a * tau + (b - a) * tau**2 / (2 * T)), T, samples, name="chirp"
+    )
     return TrackingProblem(
-        system=DampedOscillator(omega0=config.omega0, zeta=config.zeta), reference=reference, x0=np.zeros(2),
-        Q=config.Q, R_u=config.R_u, R_v=config.R_v, time_warp=time_warp,
+        system=DampedOscillator(omega0=config.omega0, zeta=config.zeta),
+        reference=reference,
+        x0=np.zeros(2),
+        Q=config.Q,
+        R_u=config.R_u,
+        R_v=config.R_v,
+        time_warp=time_warp,
         num_knots=config.knots if num_knots is None else num_knots,
-        u_min=-config.u_bound, u_max=config.u_bound, v_max=config.v_max,
+        u_min=-config.u_bound,
+        u_max=config.u_bound,
+        v_max=config.v_max,
     )
 
 
 def _solve(config: Ex24Config, warp: TimeWarp, label: str):
     solution = Transcription(make_problem(config, warp)).solve(
-        solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False)
+        solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False
+    )
     if not solution.success:
         raise StudyError(f"{config.solver} failed for the {label} warp: {solution.status}: {solution.message}")
     return solution
@@ -103,11 +116,17 @@ def run(config: Ex24Config, out, *, progress=print) -> dict:
     rows = []
     for K in config.Ks:
         solution = _solve(config, BSplineWarp(int(K)), f"b-spline K={K}")
-        rows.append({
-            "K": int(K), "cost": solution.cost, "solve_seconds": solution.solve_seconds,
-            "iterations": solution.iterations, "cost_terms": solution.cost_terms,
-            "v_min": float(solution.v.min()), "v_max": float(solution.v.max()),
-        })
+        rows.append(
+            {
+                "K": int(K),
+                "cost": solution.cost,
+                "solve_seconds": solution.solve_seconds,
+                "iterations": solution.iterations,
+                "cost_terms": solution.cost_terms,
+                "v_min": float(solution.v.min()),
+                "v_max": float(solution.v.max()),
+            }
+        )
         if progress:
             progress(f"K={K}: cost {solution.cost:.6f} [{solution.solve_seconds:.1f} s]")
     summary = {
@@ -120,7 +139,7 @@ def run(config: Ex24Config, out, *, progress=print) -> dict:
         "identity_warp_cost": nonparametric.initial_cost,
         "solve_seconds": nonparametric.solve_seconds + sum(r["solve_seconds"] for r in rows),
     }
-    from workbench.plot_core import plot_ex24
+    from workbench.plots.examples import plot_ex24
 
     with study_output_dir(out, "ex24") as folder:
         plot_ex24(summary["rows"], summary["nonparametric_cost"], folder / "ex24_cost.png")
@@ -130,11 +149,13 @@ def run(config: Ex24Config, out, *, progress=print) -> dict:
 
 def report(summary: dict, out) -> str:
     costs = ", ".join(f"{r['K']}: {r['cost']:.4f}" for r in summary["rows"])
-    return (f"ex24: cost by K ({costs}), nonparametric {summary['nonparametric_cost']:.4f}; "
-            f"solve {summary['solve_seconds']:.1f} s -> {out}")
+    return (
+        f"ex24: cost by K ({costs}), nonparametric {summary['nonparametric_cost']:.4f}; "
+        f"solve {summary['solve_seconds']:.1f} s -> {out}"
+    )
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     return study_main("studies.ex24", Ex24Config, run, argv, report=report, description=__doc__)
 
 

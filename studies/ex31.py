@@ -30,16 +30,16 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from workbench.affine_warp import AffineWarp
 from workbench.errors import InputError, SolverError, StudyError
-from workbench.example_systems import DrivenPendulum
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.solution import InitialGuess, TrackingSolution
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
-from workbench.time_warps import LinearWarp
-from workbench.transcription import Transcription
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess, TrackingSolution
+from workbench.optim.transcription import Transcription
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.systems.examples import DrivenPendulum
+from workbench.warps.affine import AffineWarp
+from workbench.warps.time import LinearWarp
 
 __all__ = ["Ex31Config", "run", "main", "report", "true_map", "pendulum_output"]
 
@@ -63,36 +63,39 @@ class Ex31Config:
     mass: float = field(default=1.0, metadata=option("pendulum mass", unit="kg", above=0.0))
     damping: float = field(default=0.2, metadata=option("pendulum damping", unit="1/s", minimum=0.0))
     u0: float = field(default=0.5, metadata=option("the known constant torque", unit="N m"))
-    x0: tuple[float, ...] = field(default=(1.0, 0.0), metadata=option(
-        "pendulum initial state: two numbers, angle [rad] and rate [rad/s]"))
+    x0: tuple[float, ...] = field(
+        default=(1.0, 0.0), metadata=option("pendulum initial state: two numbers, angle [rad] and rate [rad/s]")
+    )
     duration: float = field(default=6.0, metadata=option("length of the run", unit="s", above=0.0))
     angle: float = field(default=0.4, metadata=option("rotation of the true map M_true", unit="rad"))
-    scale: tuple[float, ...] = field(default=(1.3, 0.8), metadata=option(
-        "axis scales of the true map M_true: two non-zero numbers"))
+    scale: tuple[float, ...] = field(
+        default=(1.3, 0.8), metadata=option("axis scales of the true map M_true: two non-zero numbers")
+    )
     shift: tuple[float, ...] = field(default=(0.3, -0.5), metadata=option("shift z_true of the true map: two numbers"))
     alpha: float = field(default=1e-8, metadata=option("weight alpha of the regulariser (37)", minimum=0.0))
     beta: float = field(default=1e-8, metadata=option("weight beta of the regulariser (37)", minimum=0.0))
     gamma: float = field(default=1e-8, metadata=option("weight gamma of the regulariser (37)", minimum=0.0))
-    knots: int = field(default=801, metadata=option("knots of the fixed-input transcription", minimum=3,
-                                                    aliases=("--num-knots",)))
+    knots: int = field(
+        default=801, metadata=option("knots of the fixed-input transcription", minimum=3, aliases=("--num-knots",))
+    )
     solver: str = field(default="snopt", metadata=option("the solver of both programs", choices=("snopt", "ipopt")))
-    tolerance: float = field(default=1e-10, metadata=option("optimality tolerance of the fixed-input solve",
-                                                            above=0.0))
+    tolerance: float = field(default=1e-10, metadata=option("optimality tolerance of the fixed-input solve", above=0.0))
     max_iterations: int = field(default=3000, metadata=option("solver iterations per program", minimum=1))
     #: the issue's bar for both errors
-    target_error: float = field(default=1e-3, metadata=option(
-        "largest error of M and z the checks accept", above=0.0))
-    contrast_R_u: float = field(default=1e-4, metadata=option("input weight of the free-input contrast run",
-                                                              minimum=0.0))
+    target_error: float = field(default=1e-3, metadata=option("largest error of M and z the checks accept", above=0.0))
+    contrast_R_u: float = field(
+        default=1e-4, metadata=option("input weight of the free-input contrast run", minimum=0.0)
+    )
     contrast: bool = field(default=True, metadata=option("run the free-input contrast"))
     #: the free-input problem is nearly degenerate (that is the point), so it gets a
     #: coarser grid and SNOPT's default-sized tolerance; ~15 s
     contrast_knots: int = field(default=201, metadata=option("knots of the free-input contrast run", minimum=3))
-    contrast_tolerance: float = field(default=1e-6, metadata=option(
-        "optimality tolerance of the free-input contrast run", above=0.0))
+    contrast_tolerance: float = field(
+        default=1e-6, metadata=option("optimality tolerance of the free-input contrast run", above=0.0)
+    )
 
     @classmethod
-    def quick(cls) -> "Ex31Config":
+    def quick(cls) -> Ex31Config:
         """401 knots (trapezoid error ~3e-4, still under the bar), no contrast run."""
         return cls(knots=401, contrast=False)
 
@@ -119,8 +122,15 @@ def pendulum_output(config: Ex31Config, times: np.ndarray) -> np.ndarray:
     """(N, 2) ``y = (theta, theta')`` of the pendulum under ``u0``, accurate to ~1e-10."""
     pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping)
     u = np.array([config.u0])
-    sol = solve_ivp(lambda t, x: pendulum.f(x, u, t), (0.0, times[-1]), np.asarray(config.x0, float),
-                    t_eval=times, rtol=1e-11, atol=1e-12, method="DOP853")
+    sol = solve_ivp(
+        lambda t, x: pendulum.f(x, u, t),
+        (0.0, times[-1]),
+        np.asarray(config.x0, float),
+        t_eval=times,
+        rtol=1e-11,
+        atol=1e-12,
+        method="DOP853",
+    )
     if not sol.success:
         raise SolverError(f"pendulum simulation failed: {sol.message}")
     return sol.y.T
@@ -138,17 +148,27 @@ def _solve(config: Ex31Config, reference: Reference, warp: AffineWarp, fixed_inp
     pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping)
     u0 = np.array([config.u0])
     problem = TrackingProblem(
-        system=pendulum, reference=reference, x0=np.asarray(config.x0, float), Q=1.0,
-        R_u=0.0 if fixed_input else config.contrast_R_u, R_v=0.0, time_warp=LinearWarp(), output_warp=warp,
-        num_knots=reference.times.size, v_min=0.5, v_max=2.0,
-        u_min=u0 if fixed_input else None, u_max=u0 if fixed_input else None,
+        system=pendulum,
+        reference=reference,
+        x0=np.asarray(config.x0, float),
+        Q=1.0,
+        R_u=0.0 if fixed_input else config.contrast_R_u,
+        R_v=0.0,
+        time_warp=LinearWarp(),
+        output_warp=warp,
+        num_knots=reference.times.size,
+        v_min=0.5,
+        v_max=2.0,
+        u_min=u0 if fixed_input else None,
+        u_max=u0 if fixed_input else None,
     )
     transcription = Transcription(problem)
     transcription.prog.AddBoundingBoxConstraint(1.0, 1.0, transcription.theta)  # w(tau) = tau
     guess = InitialGuess(u=np.full((reference.times.size, 1), config.u0))
     tolerance = config.tolerance if fixed_input else config.contrast_tolerance
-    solution = transcription.solve(guess, solver=config.solver, tolerance=tolerance,
-                                   max_iterations=config.max_iterations)
+    solution = transcription.solve(
+        guess, solver=config.solver, tolerance=tolerance, max_iterations=config.max_iterations
+    )
     # SNOPT may stop at "requested accuracy could not be achieved" (info 3) at a 1e-10
     # tolerance; Drake counts that a success, and the errors below are the real test.
     if not solution.success:
@@ -185,8 +205,10 @@ def run(config: Ex31Config, out) -> dict:
         contrast = {
             "free_input_max_abs_M_error": float(np.abs(M_free - M_true).max()),
             "free_input_max_abs_z_error": float(np.abs(z_free - z_true).max()),
-            "free_input_M": M_free, "free_input_z": z_free,
-            "free_input_cost_terms": free.cost_terms, "R_u": config.contrast_R_u,
+            "free_input_M": M_free,
+            "free_input_z": z_free,
+            "free_input_cost_terms": free.cost_terms,
+            "R_u": config.contrast_R_u,
             "free_input_max_abs_u_minus_u0": float(np.abs(free.u - config.u0).max()),
             "num_knots": config.contrast_knots,
         }
@@ -197,7 +219,10 @@ def run(config: Ex31Config, out) -> dict:
     }
     summary = {
         **errors,
-        "M": M, "z": z, "M_true": M_true, "z_true": z_true,
+        "M": M,
+        "z": z,
+        "M_true": M_true,
+        "z_true": z_true,
         "bijectivity": warp.bijectivity(solution.c).as_dict(),
         "solution": solution.summary(),
         "contrast_free_input": contrast,
@@ -205,13 +230,21 @@ def run(config: Ex31Config, out) -> dict:
         "config": asdict(config),
     }
 
-    from workbench.plot_warp_studies import plot_recovered_affine  # matplotlib only when writing
+    from workbench.plots.output_warp_studies import plot_recovered_affine  # matplotlib only when writing
 
     with study_output_dir(out, "ex31") as folder:
         plot_recovered_affine(
-            folder / "ex31_recovery.png", r_bar, solution.y, M, z, M_true, z_true,
-            title=(f"ex31: affine recovery, max |M - M_true| = {errors['max_abs_M_error']:.1e}, "
-                   f"max |z - z_true| = {errors['max_abs_z_error']:.1e} ({config.knots} knots)"),
+            folder / "ex31_recovery.png",
+            r_bar,
+            solution.y,
+            M,
+            z,
+            M_true,
+            z_true,
+            title=(
+                f"ex31: affine recovery, max |M - M_true| = {errors['max_abs_M_error']:.1e}, "
+                f"max |z - z_true| = {errors['max_abs_z_error']:.1e} ({config.knots} knots)"
+            ),
         )
         write_json(folder / "summary.json", summary)
     failed = [name for name, ok in checks.items() if not ok]
@@ -221,8 +254,10 @@ def run(config: Ex31Config, out) -> dict:
 
 
 def report(summary: dict, out) -> str:
-    line = (f"ex31: max |M - M_true| {summary['max_abs_M_error']:.3g}, max |z - z_true| "
-            f"{summary['max_abs_z_error']:.3g}, y discretisation error {summary['max_abs_y_discretisation_error']:.3g}")
+    line = (
+        f"ex31: max |M - M_true| {summary['max_abs_M_error']:.3g}, max |z - z_true| "
+        f"{summary['max_abs_z_error']:.3g}, y discretisation error {summary['max_abs_y_discretisation_error']:.3g}"
+    )
     if summary["contrast_free_input"]:
         line += f"; free input: max |M - M_true| {summary['contrast_free_input']['free_input_max_abs_M_error']:.3g}"
     return f"{line} -> {out}"

@@ -1,7 +1,7 @@
 """Study: the paper's Fig. 2, a Van der Pol oscillator's output tracked by a driven pendulum (section 3.2).
 
 ``python -m studies.fig2 --out results/fig2`` solves three warped tracking problems,
-each one Drake ``MathematicalProgram`` (:class:`~workbench.transcription.Transcription`):
+each one Drake ``MathematicalProgram`` (:class:`~workbench.optim.transcription.Transcription`):
 
 1. **no warp**: linear time warp pinned to the identity by the equality constraint
    ``xi = 1`` added to the program, no output warp;
@@ -29,17 +29,17 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from workbench.costate import fonc_residual
 from workbench.errors import InputError, SolverError, StudyError
-from workbench.example_systems import DrivenPendulum, VanDerPol
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.solution import InitialGuess, TrackingSolution
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
-from workbench.time_warps import LinearWarp
-from workbench.transcription import Transcription
+from workbench.optim.costate import fonc_residual
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess, TrackingSolution
+from workbench.optim.transcription import Transcription
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.systems.examples import DrivenPendulum, VanDerPol
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp
+from workbench.warps.time import LinearWarp
 
 __all__ = ["Fig2Config", "run", "main", "report", "van_der_pol_reference", "COMMON_TERMS"]
 
@@ -69,8 +69,9 @@ class Fig2Config:
     """
 
     mu: float = field(default=1.0, metadata=option("Van der Pol damping parameter mu", minimum=0.0))
-    vdp_x0: tuple[float, ...] = field(default=(0.5, 0.0), metadata=option(
-        "Van der Pol initial state: two numbers x1 x2"))
+    vdp_x0: tuple[float, ...] = field(
+        default=(0.5, 0.0), metadata=option("Van der Pol initial state: two numbers x1 x2")
+    )
     duration: float = field(default=12.0, metadata=option("length of the reference", unit="s", above=0.0))
     reference_samples: int = field(default=601, metadata=option("samples of the reference", minimum=2))
     length: float = field(default=2.4525, metadata=option("pendulum length", unit="m", above=0.0))
@@ -86,20 +87,25 @@ class Fig2Config:
     # TrackingProblem needs at least 3 knots.
     knots: int = field(default=121, metadata=option("knots of the transcription", minimum=3))
     cells: int = field(default=4, metadata=option("cells per axis of the output warp's grid", minimum=1))
-    margin: float = field(default=0.1, metadata=option(
-        "growth of the reference's box on each side, as a fraction of its extent", minimum=0.0))
+    margin: float = field(
+        default=0.1,
+        metadata=option("growth of the reference's box on each side, as a fraction of its extent", minimum=0.0),
+    )
     spring_weight: float = field(default=5.0, metadata=option("weight of the spring energy (48)", minimum=0.0))
-    solver: str = field(default="snopt", metadata=option("the solver of the three programs",
-                                                         choices=("snopt", "ipopt")))
+    solver: str = field(
+        default="snopt", metadata=option("the solver of the three programs", choices=("snopt", "ipopt"))
+    )
     max_iterations: int = field(default=3000, metadata=option("solver iterations per program", minimum=1))
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     #: a cost must drop by at least this (relative) to count as "lowered": well above the
     #: solver's 1e-6 optimality tolerance, so a tie is never read as an improvement.
-    min_relative_decrease: float = field(default=1e-3, metadata=option(
-        "relative drop of the cost that counts as lowered, in the checks", minimum=0.0, below=1.0))
+    min_relative_decrease: float = field(
+        default=1e-3,
+        metadata=option("relative drop of the cost that counts as lowered, in the checks", minimum=0.0, below=1.0),
+    )
 
     @classmethod
-    def quick(cls) -> "Fig2Config":
+    def quick(cls) -> Fig2Config:
         """Fewer knots (a test-sized run, a few seconds)."""
         return cls(knots=61)
 
@@ -109,8 +115,9 @@ class Fig2Config:
         if self.v_min >= self.v_max:
             raise InputError(f"--v-min ({self.v_min:g}) must be below --v-max ({self.v_max:g})")
         if not self.v_min <= 1.0 <= self.v_max:
-            raise InputError(f"--v-min ({self.v_min:g}) and --v-max ({self.v_max:g}) must bracket 1: "
-                             "the no-warp program pins xi = 1")
+            raise InputError(
+                f"--v-min ({self.v_min:g}) and --v-max ({self.v_max:g}) must bracket 1: the no-warp program pins xi = 1"
+            )
 
 
 def van_der_pol_reference(config: Fig2Config) -> Reference:
@@ -118,8 +125,15 @@ def van_der_pol_reference(config: Fig2Config) -> Reference:
     vdp = VanDerPol(mu=config.mu)
     times = np.linspace(0.0, config.duration, config.reference_samples)
     zero = np.zeros(1)
-    sol = solve_ivp(lambda t, x: vdp.f(x, zero, t), (0.0, config.duration), np.asarray(config.vdp_x0, float),
-                    t_eval=times, rtol=1e-10, atol=1e-12, method="DOP853")
+    sol = solve_ivp(
+        lambda t, x: vdp.f(x, zero, t),
+        (0.0, config.duration),
+        np.asarray(config.vdp_x0, float),
+        t_eval=times,
+        rtol=1e-10,
+        atol=1e-12,
+        method="DOP853",
+    )
     if not sol.success:
         raise SolverError(f"Van der Pol simulation failed: {sol.message}")
     return Reference(times=times, values=sol.y.T, name=f"Van der Pol (mu = {config.mu})")
@@ -156,9 +170,17 @@ def run(config: Fig2Config, out) -> dict:
 
     def problem(output_warp=None) -> TrackingProblem:
         return TrackingProblem(
-            system=pendulum, reference=reference, x0=x0, Q=config.Q, R_u=config.R_u, R_v=config.R_v,
-            time_warp=LinearWarp(), output_warp=output_warp, num_knots=config.knots,
-            v_min=config.v_min, v_max=config.v_max,
+            system=pendulum,
+            reference=reference,
+            x0=x0,
+            Q=config.Q,
+            R_u=config.R_u,
+            R_v=config.R_v,
+            time_warp=LinearWarp(),
+            output_warp=output_warp,
+            num_knots=config.knots,
+            v_min=config.v_min,
+            v_max=config.v_max,
         )
 
     options = dict(solver=config.solver, max_iterations=config.max_iterations, tolerance=config.tolerance)
@@ -169,15 +191,22 @@ def run(config: Fig2Config, out) -> dict:
     no_warp = _check("no-warp", fixed.solve(**options))
 
     # 2. Time warp only, warm-started at the no-warp solution.
-    time_only = _check("time-warp", Transcription(problem()).solve(
-        InitialGuess(x=no_warp.x, u=no_warp.u, theta=no_warp.theta), **options))
+    time_only = _check(
+        "time-warp",
+        Transcription(problem()).solve(InitialGuess(x=no_warp.x, u=no_warp.u, theta=no_warp.theta), **options),
+    )
 
     # 3. Time and output warp, jointly, warm-started at the time-warp solution and the identity warp.
-    warp = PiecewiseAffineWarp.covering(reference.values, config.cells, config.margin,
-                                        spring_weight=config.spring_weight)
+    warp = PiecewiseAffineWarp.covering(
+        reference.values, config.cells, config.margin, spring_weight=config.spring_weight
+    )
     joint_transcription = Transcription(problem(warp))
-    joint = _check("time-and-output-warp", joint_transcription.solve(
-        InitialGuess(x=time_only.x, u=time_only.u, theta=time_only.theta, c=warp.initial_parameters()), **options))
+    joint = _check(
+        "time-and-output-warp",
+        joint_transcription.solve(
+            InitialGuess(x=time_only.x, u=time_only.u, theta=time_only.theta, c=warp.initial_parameters()), **options
+        ),
+    )
     bijectivity = warp.bijectivity(joint.c)
     joint.fonc_residual = float(fonc_residual(joint_transcription.problem, joint))
 
@@ -193,36 +222,57 @@ def run(config: Fig2Config, out) -> dict:
         "cost_no_warp": costs["no_warp"],
         "cost_time_warp": costs["time_warp"],
         "cost_time_and_output_warp": costs["time_and_output_warp"],
-        "cost_note": ("each cost is its program's objective, trapezoid quadrature of (34): tracking + effort "
-                      "+ R_v (xi - 1)^2 T + output-warp regulariser (spring energy (48), 0 for the first two "
-                      "programs and at the identity warp); 'cost_without_output_regulariser' drops the last"),
+        "cost_note": (
+            "each cost is its program's objective, trapezoid quadrature of (34): tracking + effort "
+            "+ R_v (xi - 1)^2 T + output-warp regulariser (spring energy (48), 0 for the first two "
+            "programs and at the identity warp); 'cost_without_output_regulariser' drops the last"
+        ),
         "bijective": bool(bijectivity.bijective),
         "bijectivity": bijectivity.as_dict(),
         "fonc_residual": joint.fonc_residual,
         "xi_no_warp": float(no_warp.theta[0]),
         "xi_time_warp": float(time_only.theta[0]),
         "xi_time_and_output_warp": float(joint.theta[0]),
-        "solve_seconds": {"no_warp": no_warp.solve_seconds, "time_warp": time_only.solve_seconds,
-                          "time_and_output_warp": joint.solve_seconds},
-        "solutions": {"no_warp": _record(no_warp), "time_warp": _record(time_only),
-                      "time_and_output_warp": _record(joint)},
-        "output_warp": {"cells_per_axis": config.cells, "num_parameters": warp.num_parameters,
-                        "box_lower": warp.triangulation.lower, "box_upper": warp.triangulation.upper,
-                        "max_vertex_displacement": float(np.abs(joint.c - warp.initial_parameters()).max())},
+        "solve_seconds": {
+            "no_warp": no_warp.solve_seconds,
+            "time_warp": time_only.solve_seconds,
+            "time_and_output_warp": joint.solve_seconds,
+        },
+        "solutions": {
+            "no_warp": _record(no_warp),
+            "time_warp": _record(time_only),
+            "time_and_output_warp": _record(joint),
+        },
+        "output_warp": {
+            "cells_per_axis": config.cells,
+            "num_parameters": warp.num_parameters,
+            "box_lower": warp.triangulation.lower,
+            "box_upper": warp.triangulation.upper,
+            "max_vertex_displacement": float(np.abs(joint.c - warp.initial_parameters()).max()),
+        },
         "checks": checks,
         "config": asdict(config),
     }
 
-    from workbench.plot_warp_studies import plot_fig2_plane, plot_fig2_signals  # matplotlib only when writing
+    from workbench.plots.output_warp_studies import plot_fig2_plane, plot_fig2_signals  # matplotlib only when writing
 
     with study_output_dir(out, "fig2") as folder:
         plot_fig2_signals(folder / "fig2_signals.png", reference, no_warp, time_only, joint)
         plot_fig2_plane(folder / "fig2_plane.png", warp, joint, no_warp, joint_transcription.r_bar)
         np.savez_compressed(
-            folder / "solutions.npz", tau=joint.tau, r_bar=joint_transcription.r_bar,
-            y_no_warp=no_warp.y, y_time_warp=time_only.y, y_time_and_output_warp=joint.y,
-            target_time_and_output_warp=joint.target, w_time_warp=time_only.w, w_time_and_output_warp=joint.w,
-            u_no_warp=no_warp.u, u_time_warp=time_only.u, u_time_and_output_warp=joint.u, c=joint.c,
+            folder / "solutions.npz",
+            tau=joint.tau,
+            r_bar=joint_transcription.r_bar,
+            y_no_warp=no_warp.y,
+            y_time_warp=time_only.y,
+            y_time_and_output_warp=joint.y,
+            target_time_and_output_warp=joint.target,
+            w_time_warp=time_only.w,
+            w_time_and_output_warp=joint.w,
+            u_no_warp=no_warp.u,
+            u_time_warp=time_only.u,
+            u_time_and_output_warp=joint.u,
+            c=joint.c,
         )
         write_json(folder / "summary.json", summary)
     failed = [name for name, ok in checks.items() if not ok]
@@ -232,9 +282,11 @@ def run(config: Fig2Config, out) -> dict:
 
 
 def report(summary: dict, out) -> str:
-    return (f"fig2: cost no warp {summary['cost_no_warp']:.6g}, time warp {summary['cost_time_warp']:.6g}, "
-            f"time and output warp {summary['cost_time_and_output_warp']:.6g}; "
-            f"output warp {'bijective' if summary['bijective'] else 'NOT bijective'} -> {out}")
+    return (
+        f"fig2: cost no warp {summary['cost_no_warp']:.6g}, time warp {summary['cost_time_warp']:.6g}, "
+        f"time and output warp {summary['cost_time_and_output_warp']:.6g}; "
+        f"output warp {'bijective' if summary['bijective'] else 'NOT bijective'} -> {out}"
+    )
 
 
 def main(argv=None) -> int:

@@ -19,16 +19,23 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from workbench.errors import InputError, StudyError
-from workbench.marionette import NUM_P, Marionette
-from workbench.marionette_model import DEFAULT_MARIONETTE_SDF
-from workbench.marionette_plot import plot_marionette_strip
-from workbench.marionette_sim import handle_path, hanging_equilibrium, simulate_marionette, simulate_marionette_ivp
-from workbench.meshcat_render import record_marionette_html
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
+from workbench.marionette.model import DEFAULT_MARIONETTE_SDF
+from workbench.marionette.simulation import (
+    handle_path,
+    hanging_equilibrium,
+    simulate_marionette,
+    simulate_marionette_ivp,
+)
+from workbench.marionette.system import NUM_P, Marionette
+from workbench.plots.marionette import plot_marionette_strip
+from workbench.plots.meshcat_marionette import record_marionette_html
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
 
-CAPTION = ("Marionette after Kingston & Egerstedt, 'Time and Output Warping of Control Systems', section 3.3: "
-           "ten point masses, nine rods, four exponentially stiffening strings.")
+CAPTION = (
+    "Marionette after Kingston & Egerstedt, 'Time and Output Warping of Control Systems', section 3.3: "
+    "ten point masses, nine rods, four exponentially stiffening strings."
+)
 
 
 @dataclass
@@ -41,35 +48,47 @@ class MarionetteSimConfig:
     """
 
     sdf: str = field(default=str(DEFAULT_MARIONETTE_SDF), metadata=option("the marionette's SDF model file"))
-    p0: tuple[float, ...] = field(default=(0.18, 0.55, -0.18, 0.55, 0.10, 0.22, -0.10, 0.22), metadata=option(
-        "string ends the puppet first hangs from: 8 numbers p1x p1z ... p4x p4z", unit="m"))
-    amplitude: tuple[float, ...] = field(default=(0.03, 0.04, 0.03, 0.04, 0.03, 0.05, 0.03, 0.05), metadata=option(
-        "amplitudes of the handles' sinusoids: 8 numbers (or one for all)", unit="m"))
-    phase: tuple[float, ...] = field(default=(0.0, 0.0, 0.0, np.pi, 0.0, np.pi / 2, 0.0, 3 * np.pi / 2),
-                                     metadata=option("phases of the handles' sinusoids: 8 numbers (or one for all)",
-                                                     unit="rad"))
+    p0: tuple[float, ...] = field(
+        default=(0.18, 0.55, -0.18, 0.55, 0.10, 0.22, -0.10, 0.22),
+        metadata=option("string ends the puppet first hangs from: 8 numbers p1x p1z ... p4x p4z", unit="m"),
+    )
+    amplitude: tuple[float, ...] = field(
+        default=(0.03, 0.04, 0.03, 0.04, 0.03, 0.05, 0.03, 0.05),
+        metadata=option("amplitudes of the handles' sinusoids: 8 numbers (or one for all)", unit="m"),
+    )
+    phase: tuple[float, ...] = field(
+        default=(0.0, 0.0, 0.0, np.pi, 0.0, np.pi / 2, 0.0, 3 * np.pi / 2),
+        metadata=option("phases of the handles' sinusoids: 8 numbers (or one for all)", unit="rad"),
+    )
     # below the ~0.7 Hz sideways pendulum mode, which would flip the puppet over
-    frequency: float = field(default=0.5, metadata=option("frequency of the handles' sinusoids", unit="Hz",
-                                                          above=0.0))
-    hold_seconds: float = field(default=1.0, metadata=option("time the puppet hangs still before the handles move",
-                                                             unit="s", above=0.0))
-    duration: float = field(default=6.0, metadata=option("length of the run, hold included (> --hold-seconds)",
-                                                         unit="s", above=0.0))
+    frequency: float = field(default=0.5, metadata=option("frequency of the handles' sinusoids", unit="Hz", above=0.0))
+    hold_seconds: float = field(
+        default=1.0, metadata=option("time the puppet hangs still before the handles move", unit="s", above=0.0)
+    )
+    duration: float = field(
+        default=6.0, metadata=option("length of the run, hold included (> --hold-seconds)", unit="s", above=0.0)
+    )
     frame_dt: float = field(default=1.0 / 30.0, metadata=option("time between frames", unit="s", above=0.0))
     accuracy: float = field(default=1e-8, metadata=option("Drake integrator target accuracy", above=0.0, below=1.0))
-    energy_seconds: float = field(default=2.0, metadata=option("length of the passive, undamped energy run",
-                                                               unit="s", above=0.0))
-    energy_kick: float = field(default=0.5, metadata=option(
-        "standard deviation of the passive run's initial velocities", unit="rad/s, m/s", minimum=0.0))
+    energy_seconds: float = field(
+        default=2.0, metadata=option("length of the passive, undamped energy run", unit="s", above=0.0)
+    )
+    energy_kick: float = field(
+        default=0.5,
+        metadata=option("standard deviation of the passive run's initial velocities", unit="rad/s, m/s", minimum=0.0),
+    )
     seed: int = field(default=4, metadata=option("seed of the passive run's initial velocities", minimum=0))
-    equilibrium_tol: float = field(default=1e-8, metadata=option(
-        "largest generalized force accepted at the hanging equilibrium", unit="N, N m", above=0.0))
-    energy_tol: float = field(default=1e-4, metadata=option("largest relative energy drift the check accepts",
-                                                            above=0.0))
+    equilibrium_tol: float = field(
+        default=1e-8,
+        metadata=option("largest generalized force accepted at the hanging equilibrium", unit="N, N m", above=0.0),
+    )
+    energy_tol: float = field(
+        default=1e-4, metadata=option("largest relative energy drift the check accepts", above=0.0)
+    )
     strip_frames: int = field(default=8, metadata=option("frames in marionette_frames.png", minimum=1))
 
     @classmethod
-    def quick(cls) -> "MarionetteSimConfig":
+    def quick(cls) -> MarionetteSimConfig:
         """1 s: half a second hanging, half a second swinging; a 0.5 s energy run (the slow part: DOP853)."""
         return cls(duration=1.0, hold_seconds=0.5, energy_seconds=0.5)
 
@@ -80,12 +99,16 @@ class MarionetteSimConfig:
             if len(getattr(self, name)) not in (1, NUM_P):
                 raise InputError(f"--{name} must be {NUM_P} numbers or one, got {len(getattr(self, name))}")
         if not self.duration > self.hold_seconds:
-            raise InputError(f"--duration ({self.duration:g} s) must exceed --hold-seconds ({self.hold_seconds:g} s): "
-                             "the handles move only after the hold")
+            raise InputError(
+                f"--duration ({self.duration:g} s) must exceed --hold-seconds ({self.hold_seconds:g} s): "
+                "the handles move only after the hold"
+            )
         for name in ("duration", "energy_seconds"):
             if self.frame_dt > getattr(self, name):
-                raise InputError(f"--frame-dt ({self.frame_dt:g} s) must not exceed --{name.replace('_', '-')} "
-                                 f"({getattr(self, name):g} s)")
+                raise InputError(
+                    f"--frame-dt ({self.frame_dt:g} s) must not exceed --{name.replace('_', '-')} "
+                    f"({getattr(self, name):g} s)"
+                )
 
 
 def _paths(config: MarionetteSimConfig):
@@ -160,8 +183,14 @@ def run(config: MarionetteSimConfig, out) -> dict:
     }
     with study_output_dir(out, "marionette_sim") as folder:
         record_marionette_html(folder / "marionette.html", show.times, show.q, show.p, caption=CAPTION, system=system)
-        plot_marionette_strip(folder / "marionette_frames.png", show.times, points, show.p.reshape(-1, 4, 2),
-                              num_frames=config.strip_frames, title="marionette_sim: hanging, then the handles move")
+        plot_marionette_strip(
+            folder / "marionette_frames.png",
+            show.times,
+            points,
+            show.p.reshape(-1, 4, 2),
+            num_frames=config.strip_frames,
+            title="marionette_sim: hanging, then the handles move",
+        )
         np.savez_compressed(folder / "trajectory.npz", times=show.times, states=show.states)
         write_json(folder / "summary.json", summary)
     failed = [name for name, ok in summary["checks"].items() if not ok]
@@ -171,14 +200,15 @@ def run(config: MarionetteSimConfig, out) -> dict:
 
 
 def report(summary: dict, out) -> str:
-    return (f"marionette_sim: equilibrium residual {summary['equilibrium_residual']:.3g}, energy drift "
-            f"{summary['energy_drift']:.3g}, pelvis sway {summary['pelvis_sway_m']:.3g} m, "
-            f"{summary['sim_seconds_per_second']:.3g} sim s per s -> {out}")
+    return (
+        f"marionette_sim: equilibrium residual {summary['equilibrium_residual']:.3g}, energy drift "
+        f"{summary['energy_drift']:.3g}, pelvis sway {summary['pelvis_sway_m']:.3g} m, "
+        f"{summary['sim_seconds_per_second']:.3g} sim s per s -> {out}"
+    )
 
 
 def main(argv=None) -> int:
-    return study_main("studies.marionette_sim", MarionetteSimConfig, run, argv, report=report,
-                      description=__doc__)
+    return study_main("studies.marionette_sim", MarionetteSimConfig, run, argv, report=report, description=__doc__)
 
 
 if __name__ == "__main__":

@@ -12,55 +12,61 @@ import os
 import sys
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Optional
 
 import numpy as np
 
 from workbench.errors import InputError, WorkbenchError
-from workbench.marionette import NUM_P, NUM_Q
-from workbench.process_pool import process_pool
-from workbench.puppet import PuppetWeights
-from workbench.study_cli import option, study_main, validate_config
-from workbench.study_output import check_output_folder, study_output_dir, write_json
+from workbench.marionette.system import NUM_P, NUM_Q
+from workbench.puppet.problem import PuppetWeights
+from workbench.study.cli import option, study_main, validate_config
+from workbench.study.output import check_output_folder, study_output_dir, write_json
+from workbench.study.workers import process_pool
 
 
 @dataclass
 class PuppetConfig:
     """Settings of the study; the defaults are the README's run (``make study``)."""
 
-    reference: Optional[str] = field(default=None, metadata=option(
-        "a BVH file, or an AMC file with --asf (default: the built-in dancer)"))
-    asf: Optional[str] = field(default=None, metadata=option("the ASF skeleton of an AMC --reference"))
-    fps: Optional[float] = field(default=None, metadata=option(
-        "frame rate of the clip (AMC default 120; overrides a BVH's Frame Time)", unit="Hz", above=0.0))
+    reference: str | None = field(
+        default=None, metadata=option("a BVH file, or an AMC file with --asf (default: the built-in dancer)")
+    )
+    asf: str | None = field(default=None, metadata=option("the ASF skeleton of an AMC --reference"))
+    fps: float | None = field(
+        default=None,
+        metadata=option("frame rate of the clip (AMC default 120; overrides a BVH's Frame Time)", unit="Hz", above=0.0),
+    )
     seconds: float = field(default=6.0, metadata=option("length of the dance imitated", unit="s", above=0.0))
     knots: int = field(default=201, metadata=option("knots of the transcription", minimum=10))
     starts: int = field(default=4, metadata=option("random sinusoid starts (one DTW start is added)", minimum=1))
     seed: int = field(default=0, metadata=option("seed of the random starts", minimum=0))
-    # The workbench's Gauss-Newton SQP on the transcription (workbench.gauss_newton), not SNOPT or IPOPT:
+    # The workbench's Gauss-Newton SQP on the transcription (workbench.optim.gauss_newton), not SNOPT or IPOPT:
     # at 201 knots (10k variables, 8.4k nonlinear constraints) SNOPT's cold-start QP alone takes minutes
     # and IPOPT's quasi-Newton iterations 1.5-3 s each, where one Gauss-Newton step takes ~0.14 s in a
     # worker and ten of them go further than either in a minute (README).
-    solver: str = field(default="gauss_newton", metadata=option(
-        "the solver of every start", choices=("gauss_newton", "snopt", "ipopt")))
+    solver: str = field(
+        default="gauss_newton", metadata=option("the solver of every start", choices=("gauss_newton", "snopt", "ipopt"))
+    )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     # The issue asks that no start take over 60 s.
-    time_limit: float = field(default=55.0, metadata=option("wall time per start, warm-up included", unit="s",
-                                                            above=0.0))
+    time_limit: float = field(
+        default=55.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+    )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
-    descent_steps: int = field(default=0, metadata=option(
-        "steps of the paper's steepest descent before the solver (0: none)", minimum=0))
+    descent_steps: int = field(
+        default=0, metadata=option("steps of the paper's steepest descent before the solver (0: none)", minimum=0)
+    )
     max_iterations: int = field(default=120, metadata=option("solver iterations per start", minimum=1))
-    start_offset: float = field(default=0.0, metadata=option("start of the span in the clip", unit="s",
-                                                             minimum=0.0, aliases=("--offset",)))
+    start_offset: float = field(
+        default=0.0, metadata=option("start of the span in the clip", unit="s", minimum=0.0, aliases=("--offset",))
+    )
     v_min: float = field(default=0.2, metadata=option("lower bound of the time-warp rate w'", above=0.0))
     v_max: float = field(default=5.0, metadata=option("upper bound of the time-warp rate w'", above=0.0))
     workers: int = field(default=0, metadata=option("worker processes (0: one per core)", minimum=0))
     weights: PuppetWeights = field(default_factory=PuppetWeights)
 
     @classmethod
-    def quick(cls) -> "PuppetConfig":
+    def quick(cls) -> PuppetConfig:
         # The iteration count, not the time limit, ends the quick solves, and Gauss-Newton is deterministic
         # (QDLDL: one thread, a fixed order), so a seed gives the same numbers; IPOPT is not (SPRAL).
         return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60)
@@ -75,20 +81,27 @@ class PuppetConfig:
 
 def load_dancer(config: PuppetConfig):
     if config.reference is None:
-        from workbench.builtin_dancer import builtin_dancer
+        from workbench.mocap.builtin import builtin_dancer
 
         return builtin_dancer()
-    from workbench.dancer_reference import load_clip
+    from workbench.mocap.dancer_reference import load_clip
 
     return load_clip(config.reference, asf=config.asf, fps=config.fps)
 
 
 def build_setup(config: PuppetConfig):
     """The puppet problem of ``config`` (clip, span, weights and bounds validated here, before any solve)."""
-    from workbench.puppet import build_puppet_problem
+    from workbench.puppet.problem import build_puppet_problem
 
-    return build_puppet_problem(load_dancer(config), config.seconds, config.knots, config.weights,
-                                v_min=config.v_min, v_max=config.v_max, start_offset=config.start_offset)
+    return build_puppet_problem(
+        load_dancer(config),
+        config.seconds,
+        config.knots,
+        config.weights,
+        v_min=config.v_min,
+        v_max=config.v_max,
+        start_offset=config.start_offset,
+    )
 
 
 def solver_options(solver: str) -> dict:
@@ -100,8 +113,14 @@ def solver_options(solver: str) -> dict:
         return {}
     # From a warm (descent) start, a small initial barrier parameter and bound push keep IPOPT where it
     # starts instead of re-centring the iterate first.
-    return {"theta_max_fact": 0.01, "mu_init": 1e-6, "warm_start_init_point": "yes",
-            "bound_push": 1e-9, "bound_frac": 1e-9, "mu_strategy": "monotone"}
+    return {
+        "theta_max_fact": 0.01,
+        "mu_init": 1e-6,
+        "warm_start_init_point": "yes",
+        "bound_push": 1e-9,
+        "bound_frac": 1e-9,
+        "mu_strategy": "monotone",
+    }
 
 
 def compile_kernels() -> float:
@@ -110,8 +129,8 @@ def compile_kernels() -> float:
     Called once in the parent before the workers start, so that the workers load the cache instead of
     each compiling the same kernels, and once in each worker before its start's clock starts.
     """
-    from workbench.marionette import Marionette
-    from workbench.puppet import DEFAULT_HANDLES
+    from workbench.marionette.system import Marionette
+    from workbench.puppet.problem import DEFAULT_HANDLES
 
     started = time.perf_counter()
     system = Marionette()
@@ -123,9 +142,9 @@ def compile_kernels() -> float:
 
 def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     """One start, in a worker process: build, guess, solve; returns plain data."""
-    from workbench.puppet import dtw_start, random_start
-    from workbench.solution import InitialGuess
-    from workbench.transcription import Transcription
+    from workbench.optim.solution import InitialGuess
+    from workbench.optim.transcription import Transcription
+    from workbench.puppet.problem import dtw_start, random_start
 
     compile_kernels()  # loads numba's on-disk cache: kept out of the start's time
     setup = build_setup(config)
@@ -143,8 +162,8 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     descent_history, descent_times = [], []
     warm = None
     if config.descent_steps > 0:
-        from workbench.descent import descend
         from workbench.errors import SolverError
+        from workbench.optim.descent import descend
 
         last = [0.0]
 
@@ -154,42 +173,82 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
                 print(f"  {label}: descent step {step}, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
 
         try:
-            warm = descend(setup.problem, guess, max_iterations=config.descent_steps, tolerance=1e-8,
-                           progress=descent_progress)
+            warm = descend(
+                setup.problem, guess, max_iterations=config.descent_steps, tolerance=1e-8, progress=descent_progress
+            )
         except SolverError as error:  # the forward pass of a stiff start can fail: go on without warm-up
             print(f"  {label}: descent warm-up skipped: {error}", flush=True)
         if warm is not None:
             descent_history, descent_times = list(warm.cost_history), list(warm.time_history)
-            print(f"  {label}: descent warm-up {warm.initial_cost:.3f} -> {warm.cost:.4f} in "
-                  f"{descent_times[-1]:.1f} s ({warm.iterations} steps)", flush=True)
+            print(
+                f"  {label}: descent warm-up {warm.initial_cost:.3f} -> {warm.cost:.4f} in "
+                f"{descent_times[-1]:.1f} s ({warm.iterations} steps)",
+                flush=True,
+            )
             guess = InitialGuess(x=warm.x, u=warm.u, theta=warm.theta, c=warm.c)
     remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
-    solution = transcription.solve(guess, solver=config.solver, tolerance=config.tolerance,
-                                   max_iterations=config.max_iterations, time_limit=remaining,
-                                   progress=progress, progress_seconds=10.0,
-                                   solver_options=solver_options(config.solver))
+    solution = transcription.solve(
+        guess,
+        solver=config.solver,
+        tolerance=config.tolerance,
+        max_iterations=config.max_iterations,
+        time_limit=remaining,
+        progress=progress,
+        progress_seconds=10.0,
+        solver_options=solver_options(config.solver),
+    )
     seconds = time.perf_counter() - started
-    print(f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
-          f"in {seconds:.1f} s", flush=True)
+    print(
+        f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
+        f"in {seconds:.1f} s",
+        flush=True,
+    )
     record = {
-        "index": index, "kind": kind, "initial_cost": initial_cost,
-        "descent_cost_history": descent_history, "descent_seconds": descent_times[-1] if descent_times else 0.0,
-        "transcription_initial_cost": solution.initial_cost, "transcription_final_cost": solution.cost,
-        "iterations": solution.iterations, "seconds": seconds,
-        "solve_seconds": solution.solve_seconds, "status": solution.status, "success": solution.success,
-        "message": solution.message, "max_constraint_violation": solution.max_constraint_violation,
+        "index": index,
+        "kind": kind,
+        "initial_cost": initial_cost,
+        "descent_cost_history": descent_history,
+        "descent_seconds": descent_times[-1] if descent_times else 0.0,
+        "transcription_initial_cost": solution.initial_cost,
+        "transcription_final_cost": solution.cost,
+        "iterations": solution.iterations,
+        "seconds": seconds,
+        "solve_seconds": solution.solve_seconds,
+        "status": solution.status,
+        "success": solution.success,
+        "message": solution.message,
+        "max_constraint_violation": solution.max_constraint_violation,
         "cost_history": solution.cost_history,
     }
     # The start's answer is the better of the two stages, and the summary says which: a time-limited
     # interior-point solve can end above the feasible point it started from.
     if warm is not None and warm.cost < solution.cost:
         target = setup.problem.output_warp.apply(warm.c, transcription.r_bar)
-        record.update(final_source="descent warm-up", final_cost=warm.cost, cost_terms=warm.cost_terms,
-                      x=warm.x, u=warm.u, v=warm.v, w=warm.t, theta=warm.theta, c=warm.c, target=target)
+        record.update(
+            final_source="descent warm-up",
+            final_cost=warm.cost,
+            cost_terms=warm.cost_terms,
+            x=warm.x,
+            u=warm.u,
+            v=warm.v,
+            w=warm.t,
+            theta=warm.theta,
+            c=warm.c,
+            target=target,
+        )
     else:
-        record.update(final_source="transcription", final_cost=solution.cost, cost_terms=solution.cost_terms,
-                      x=solution.x, u=solution.u, v=solution.v, w=solution.w, theta=solution.theta,
-                      c=solution.c, target=solution.target)
+        record.update(
+            final_source="transcription",
+            final_cost=solution.cost,
+            cost_terms=solution.cost_terms,
+            x=solution.x,
+            u=solution.u,
+            v=solution.v,
+            w=solution.w,
+            theta=solution.theta,
+            c=solution.c,
+            target=solution.target,
+        )
     record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
     record["tau"] = setup.problem.tau
     return record
@@ -199,32 +258,38 @@ def check_answer(config: PuppetConfig, setup, best: dict):
     """``(fonc_residual or None, tracking_error)`` of the best start's answer; prints the reach report."""
     from types import SimpleNamespace
 
-    from workbench.costate import fonc_residual
     from workbench.errors import SolverError
-    from workbench.puppet import REACH_TOLERANCE, dtw_start, figure_height, random_start, tracking_error
+    from workbench.optim.costate import fonc_residual
+    from workbench.puppet.problem import REACH_TOLERANCE, dtw_start, figure_height, random_start, tracking_error
 
     # The paper's first-order conditions at the answer, relative to the start's own initial guess: the
     # identity guess (zero input, the puppet hanging still) has a near-zero gradient, which made the ratio
     # meaningless (9800 on the default run).
     guess = dtw_start(setup) if best["kind"] == "dtw" else random_start(setup, config.seed * 1000 + best["index"])
     try:
-        fonc = float(fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"]),
-                                   initial=guess))
+        fonc = float(
+            fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"]), initial=guess)
+        )
     except SolverError as failure:  # its forward pass re-simulates the answer's inputs, which can be too stiff
         print(f"puppet: fonc_residual not computed: {failure}", flush=True)
         fonc = None
     puppet_points = np.array([setup.system.points(xk[:NUM_Q]) for xk in best["x"]]).reshape(-1, 10, 2)
     height = figure_height(np.asarray(setup.system.points(setup.x0[:NUM_Q])).reshape(1, 10, 2))
     error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
-    print(f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
-          f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
-          f"({error['worst_point']} at {error['worst_time']:.2f} s)", flush=True)
+    print(
+        f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
+        f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
+        f"({error['worst_point']} at {error['worst_time']:.2f} s)",
+        flush=True,
+    )
     if not error["reachable"]:
-        print(f"puppet: warning: the puppet does not reach the dancer: even after the output warp her points are "
-              f"{error['rms']:.3f} m RMS ({error['relative_rms']:.0%} of the puppet's height, beyond the "
-              f"{REACH_TOLERANCE:.0%} it should manage) from the puppet's, at worst {error['max']:.3f} m "
-              f"({error['worst_point']} at {error['worst_time']:.2f} s); the best start ended '{best['status']}'",
-              flush=True)
+        print(
+            f"puppet: warning: the puppet does not reach the dancer: even after the output warp her points are "
+            f"{error['rms']:.3f} m RMS ({error['relative_rms']:.0%} of the puppet's height, beyond the "
+            f"{REACH_TOLERANCE:.0%} it should manage) from the puppet's, at worst {error['max']:.3f} m "
+            f"({error['worst_point']} at {error['worst_time']:.2f} s); the best start ended '{best['status']}'",
+            flush=True,
+        )
     return fonc, error
 
 
@@ -237,8 +302,11 @@ def run(config: PuppetConfig, out) -> dict:
     compile_seconds = compile_kernels()
     jobs = [(i, "random") for i in range(config.starts)] + [(config.starts, "dtw")]
     workers = config.workers or min(len(jobs), os.cpu_count() or 1)
-    print(f"puppet: {len(jobs)} starts ({config.starts} random + 1 DTW) on {workers} processes, "
-          f"{config.knots} knots over {config.seconds} s of {setup.source}", flush=True)
+    print(
+        f"puppet: {len(jobs)} starts ({config.starts} random + 1 DTW) on {workers} processes, "
+        f"{config.knots} knots over {config.seconds} s of {setup.source}",
+        flush=True,
+    )
     results = []
     # One thread per worker process: the starts already fill the cores, and IPOPT's linear solver (SPRAL)
     # sums in a thread-dependent order, so a seed gives the same numbers only single-threaded.
@@ -249,8 +317,15 @@ def run(config: PuppetConfig, out) -> dict:
             try:
                 results.append(future.result())
             except Exception as error:  # noqa: BLE001 - a failed start is reported; the others go on
-                results.append({"index": len(results), "status": f"failed: {type(error).__name__}",
-                                "message": str(error), "final_cost": float("inf"), "success": False})
+                results.append(
+                    {
+                        "index": len(results),
+                        "status": f"failed: {type(error).__name__}",
+                        "message": str(error),
+                        "final_cost": float("inf"),
+                        "success": False,
+                    }
+                )
     usable = [r for r in results if np.isfinite(r.get("final_cost", np.inf)) and "x" in r]
     if not usable:
         raise WorkbenchError("every start failed: " + "; ".join(r["message"] for r in results))
@@ -259,9 +334,25 @@ def run(config: PuppetConfig, out) -> dict:
 
     fonc, error = check_answer(config, setup, best)
 
-    keys = ("index", "kind", "initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status",
-            "success", "message", "M", "z", "max_constraint_violation", "descent_seconds",
-            "transcription_initial_cost", "transcription_final_cost", "final_source")
+    keys = (
+        "index",
+        "kind",
+        "initial_cost",
+        "final_cost",
+        "cost_terms",
+        "iterations",
+        "seconds",
+        "status",
+        "success",
+        "message",
+        "M",
+        "z",
+        "max_constraint_violation",
+        "descent_seconds",
+        "transcription_initial_cost",
+        "transcription_final_cost",
+        "final_source",
+    )
     summary = {
         "starts": [{k: r.get(k) for k in keys} for r in results],
         "best_start": best["index"],
@@ -274,25 +365,36 @@ def run(config: PuppetConfig, out) -> dict:
         "reference": setup.source,
         "asf": setup.asf,
         "acknowledgement": setup.acknowledgement,
-        "settings": {**{k: v for k, v in asdict(config).items() if k != "weights"}, "weights": asdict(config.weights),
-                     "dancer_scale": setup.scale, "dancer_shift": setup.shift},
+        "settings": {
+            **{k: v for k, v in asdict(config).items() if k != "weights"},
+            "weights": asdict(config.weights),
+            "dancer_scale": setup.scale,
+            "dancer_shift": setup.shift,
+        },
     }
     summary["kernel_compile_seconds"] = compile_seconds
     with study_output_dir(out, "puppet") as folder:
-        from workbench import puppet_plot
+        from workbench.plots import puppet as puppet_plot
 
         puppet_plot.plot_cost_histories(folder / "fig6.png", results)
         puppet_plot.plot_best_frames(folder / "fig7.png", setup, best)
         puppet_plot.plot_affine_frames_figure(folder / "fig8.png", usable, best)
-        from workbench.meshcat_render import record_marionette_html
+        from workbench.plots.meshcat_marionette import record_marionette_html
 
         target_points = best["target"].reshape(-1, 10, 2)
         caption = "Puppet (solid) imitating the output-warped dancer (translucent), in reference time."
         if setup.acknowledgement:
             caption += " " + setup.acknowledgement
-        record_marionette_html(folder / "puppet.html", best["tau"], best["x"][:, :NUM_Q], best["x"][:, 2 * NUM_Q:2 * NUM_Q + NUM_P],
-                               reference_points=target_points, caption=caption, system=setup.system,
-                               reference_offset=(0.6, 0.0))
+        record_marionette_html(
+            folder / "puppet.html",
+            best["tau"],
+            best["x"][:, :NUM_Q],
+            best["x"][:, 2 * NUM_Q : 2 * NUM_Q + NUM_P],
+            reference_points=target_points,
+            caption=caption,
+            system=setup.system,
+            reference_offset=(0.6, 0.0),
+        )
         summary["total_seconds"] = time.perf_counter() - started
         write_json(folder / "summary.json", summary)
     return summary
@@ -300,8 +402,10 @@ def run(config: PuppetConfig, out) -> dict:
 
 def report(summary: dict, out) -> str:
     best = summary["starts"][summary["best_start"]]
-    return (f"puppet: best start {summary['best_start']}: cost {best['initial_cost']:.3f} -> {best['final_cost']:.4f}; "
-            f"total {summary['total_seconds']:.0f} s -> {out}")
+    return (
+        f"puppet: best start {summary['best_start']}: cost {best['initial_cost']:.3f} -> {best['final_cost']:.4f}; "
+        f"total {summary['total_seconds']:.0f} s -> {out}"
+    )
 
 
 def main(argv=None) -> int:

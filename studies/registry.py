@@ -10,7 +10,7 @@ probe      diagnostic: sleeps ``seconds``, returns ``value**2``; ``fail`` raises
 =========  ===========================================================================
 
 A study's parameters are the fields of its config dataclass, with their
-:func:`workbench.study_cli.option` rules (type, range, choices; the same ones as the
+:func:`workbench.study.cli.option` rules (type, range, choices; the same ones as the
 study's command line): ``compare`` :class:`CompareTask`, ``ex24`` ``studies.ex24.Ex24Config``
 (its ``quick()`` settings) with one ``K`` for its ``Ks`` (:func:`ex24_task_type`), ``puppet``
 ``studies.puppet.PuppetConfig`` (its ``--quick`` settings, one worker process;
@@ -20,7 +20,7 @@ aliases (``num_knots`` for ``knots``).
 
 ``get_study(name)`` returns a :class:`Study`; ``Study.config(params)`` is the task's
 config, every parameter checked (unknown names, then
-:func:`~workbench.study_cli.validate_config`), one-line :class:`InputError` naming
+:func:`~workbench.study.cli.validate_config`), one-line :class:`InputError` naming
 the parameter otherwise.
 
 >>> get_study("probe").config({"value": 2.0, "seconds": -1})
@@ -39,13 +39,14 @@ import re
 import tempfile
 import time
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Dict, Optional
+from typing import Any
 
 import numpy as np
 
 from workbench.errors import InputError, StudyError
-from workbench.study_cli import OptionSpec, config_options, option, validate_config
+from workbench.study.cli import OptionSpec, config_options, option, validate_config
 
 _OPTION_KEY = next(iter(option("")))  # the key of option()'s field metadata
 
@@ -63,15 +64,15 @@ class Study:
     name: str
     run: Callable[[Any], dict]
     config_type: type
-    base: Optional[Callable[[], Any]] = None
+    base: Callable[[], Any] | None = None
     description: str = ""
 
     def _base(self) -> Any:
         return self.config_type() if self.base is None else self.base()
 
-    def options(self) -> Dict[str, OptionSpec]:
+    def options(self) -> dict[str, OptionSpec]:
         """Every parameter by its name (``a.b`` for a nested field) and by each alias of its option."""
-        names: Dict[str, OptionSpec] = {}
+        names: dict[str, OptionSpec] = {}
         for spec in config_options(self.config_type):
             names[".".join(spec.path)] = spec
             for alias in spec.rules.get("aliases", ()):
@@ -79,7 +80,7 @@ class Study:
         return names
 
     @property
-    def parameters(self) -> Dict[str, object]:
+    def parameters(self) -> dict[str, object]:
         """``{name: default}`` of every parameter (aliases left out)."""
         base = self._base()
         return {".".join(spec.path): _get(base, spec.path) for spec in config_options(self.config_type)}
@@ -89,14 +90,17 @@ class Study:
         options = self.options()
         unknown = sorted(set(params) - set(options))
         if unknown:
-            raise InputError(f"study {self.name!r} has no parameter(s) {unknown}; "
-                             f"its parameters are {sorted(self.parameters)}")
-        given: Dict[tuple, str] = {}
+            raise InputError(
+                f"study {self.name!r} has no parameter(s) {unknown}; its parameters are {sorted(self.parameters)}"
+            )
+        given: dict[tuple, str] = {}
         for name in params:
             path = options[name].path
             if path in given:
-                raise InputError(f"study {self.name!r}: parameters {given[path]!r} and {name!r} are the same "
-                                 "(one is an alias of the other): give one")
+                raise InputError(
+                    f"study {self.name!r}: parameters {given[path]!r} and {name!r} are the same "
+                    "(one is an alias of the other): give one"
+                )
             given[path] = name
         return {name: options[name] for name in params}
 
@@ -117,7 +121,7 @@ class Study:
     def in_parameter_names(self, message: str, params: dict = ()) -> str:
         """``message`` of :func:`validate_config` with every option flag (``--knots``) as the parameter's name
         (the alias when ``params`` names it so)."""
-        names: Dict[str, str] = {}
+        names: dict[str, str] = {}
         for spec in config_options(self.config_type):
             for flag in (spec.flag, *spec.rules.get("aliases", ())):
                 names[flag] = ".".join(spec.path)
@@ -128,7 +132,7 @@ class Study:
                     names[flag] = name
         return re.sub(r"--[A-Za-z][\w-]*", lambda m: names.get(m.group(0), m.group(0)), message)
 
-    def failed_parameter(self, message: str, params: dict) -> Optional[str]:
+    def failed_parameter(self, message: str, params: dict) -> str | None:
         """The name in ``params`` that a message of :meth:`config` starts with, if any."""
         for name in sorted(params, key=len, reverse=True):
             if message.startswith(name + " "):
@@ -157,10 +161,12 @@ class CompareTask:
     stretch: float = field(default=1.4, metadata=option("b(t) = a(t ** stretch)", above=0.0))
     noise: float = field(default=0.02, metadata=option("standard deviation of b's noise", minimum=0.0))
     seed: int = field(default=0, metadata=option("seed of b's noise", minimum=0))
-    R_v: float = field(default=1e-2, metadata=option("warp-rate weight of the warped distance", unit="1/s",
-                                                     minimum=0.0))
-    knots: int = field(default=30, metadata=option("knots of the warped distance's transcription", minimum=3,
-                                                   aliases=("--num-knots",)))
+    R_v: float = field(
+        default=1e-2, metadata=option("warp-rate weight of the warped distance", unit="1/s", minimum=0.0)
+    )
+    knots: int = field(
+        default=30, metadata=option("knots of the warped distance's transcription", minimum=3, aliases=("--num-knots",))
+    )
     max_iterations: int = field(default=150, metadata=option("solver iterations", minimum=1))
     tolerance: float = field(default=1e-3, metadata=option("optimality tolerance of the solver", above=0.0))
     affine: bool = field(default=False, metadata=option("add the affine output warp (36)"))
@@ -168,7 +174,7 @@ class CompareTask:
 
 def run_compare(config: CompareTask) -> dict:
     """``a(t) = sin 2 pi t + 0.5 sin 6 pi t`` on [0, 1] s; ``b = a(t^stretch) + noise`` (seeded)."""
-    from workbench.compare import dtw_distance, euclidean_distance, warped_distance
+    from workbench.compare.distances import dtw_distance, euclidean_distance, warped_distance
 
     t = np.linspace(0.0, 1.0, config.samples)
 
@@ -178,11 +184,23 @@ def run_compare(config: CompareTask) -> dict:
     rng = np.random.default_rng(config.seed)
     a = a_of(t)
     b = a_of(t ** float(config.stretch)) + float(config.noise) * rng.standard_normal(t.size)
-    warped = warped_distance(a, b, R_v=float(config.R_v), affine=config.affine, num_knots=config.knots,
-                             max_iterations=config.max_iterations, tolerance=float(config.tolerance))
-    return {"warped": warped.value, "warped_exact": warped.exact, "warped_success": warped.success,
-            "warped_seconds": warped.seconds, "dtw": dtw_distance(a, b).value,
-            "euclidean": euclidean_distance(a, b).value}
+    warped = warped_distance(
+        a,
+        b,
+        R_v=float(config.R_v),
+        affine=config.affine,
+        num_knots=config.knots,
+        max_iterations=config.max_iterations,
+        tolerance=float(config.tolerance),
+    )
+    return {
+        "warped": warped.value,
+        "warped_exact": warped.exact,
+        "warped_success": warped.success,
+        "warped_seconds": warped.seconds,
+        "dtw": dtw_distance(a, b).value,
+        "euclidean": euclidean_distance(a, b).value,
+    }
 
 
 # ------------------------------------------------------------------ ex24
@@ -192,7 +210,7 @@ def _ex24_config_type():
     return Ex24Config
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def ex24_task_type() -> type:
     """``Ex24Task``: ``studies.ex24.Ex24Config``'s fields (their rules; defaults from its ``quick()``), with
     the one b-spline sample count ``K`` (default 8, the rule of ``Ks``) in place of the list ``Ks``."""
@@ -202,24 +220,35 @@ def ex24_task_type() -> type:
     Ks = next(f for f in dataclasses.fields(Ex24Config) if f.name == "Ks")
     k_rules = dict(Ks.metadata[_OPTION_KEY], help="samples K of the b-spline warp", aliases=())
     fields = [("K", int, field(default=8, metadata={_OPTION_KEY: k_rules}))]
-    fields += [(f.name, hints[f.name], field(default=getattr(quick, f.name), metadata=f.metadata))
-               for f in dataclasses.fields(Ex24Config) if f.name != "Ks"]
-    return dataclasses.make_dataclass("Ex24Task", fields, namespace={"__module__": __name__,
-                                                                     "__doc__": ex24_task_type.__doc__})
+    fields += [
+        (f.name, hints[f.name], field(default=getattr(quick, f.name), metadata=f.metadata))
+        for f in dataclasses.fields(Ex24Config)
+        if f.name != "Ks"
+    ]
+    return dataclasses.make_dataclass(
+        "Ex24Task", fields, namespace={"__module__": __name__, "__doc__": ex24_task_type.__doc__}
+    )
 
 
 def run_ex24(config) -> dict:
     """One b-spline-warp solve of Example 2.4 (``studies.ex24.make_problem``) with ``K`` samples."""
     from studies.ex24 import make_problem
-    from workbench.time_warps import BSplineWarp
-    from workbench.transcription import Transcription
+    from workbench.optim.transcription import Transcription
+    from workbench.warps.time import BSplineWarp
 
     values = {f.name: getattr(config, f.name) for f in dataclasses.fields(config) if f.name != "K"}
     study_config = dataclasses.replace(_ex24_config_type().quick(), Ks=(config.K,), **values)
     solution = Transcription(make_problem(study_config, BSplineWarp(config.K))).solve(
-        solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False)
-    return {"cost": solution.cost, "success": solution.success, "iterations": solution.iterations,
-            "solve_seconds": solution.solve_seconds, "v_min": float(solution.v.min()), "v_max": float(solution.v.max())}
+        solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False
+    )
+    return {
+        "cost": solution.cost,
+        "success": solution.success,
+        "iterations": solution.iterations,
+        "solve_seconds": solution.solve_seconds,
+        "v_min": float(solution.v.min()),
+        "v_max": float(solution.v.max()),
+    }
 
 
 # ------------------------------------------------------------------ puppet
@@ -227,8 +256,10 @@ def _import_puppet():
     try:
         from studies.puppet import PuppetConfig, run
     except Exception as error:  # noqa: BLE001 - a missing or broken study is reported when asked for
-        raise StudyError(f"the puppet study cannot be imported ({type(error).__name__}: {error}); "
-                         "it is needed only for specs with 'study: puppet'") from error
+        raise StudyError(
+            f"the puppet study cannot be imported ({type(error).__name__}: {error}); "
+            "it is needed only for specs with 'study: puppet'"
+        ) from error
     return PuppetConfig, run
 
 
@@ -283,8 +314,10 @@ def _load_ex24():
     try:
         return ex24_task_type(), None
     except Exception as error:  # noqa: BLE001 - a missing or broken study is reported when asked for
-        raise StudyError(f"the ex24 study cannot be imported ({type(error).__name__}: {error}); "
-                         "it is needed only for specs with 'study: ex24'") from error
+        raise StudyError(
+            f"the ex24 study cannot be imported ({type(error).__name__}: {error}); "
+            "it is needed only for specs with 'study: ex24'"
+        ) from error
 
 
 def _load_puppet():
@@ -292,7 +325,7 @@ def _load_puppet():
     return PuppetConfig, _puppet_base
 
 
-STUDIES: Dict[str, object] = {
+STUDIES: dict[str, object] = {
     "compare": Study("compare", run_compare, CompareTask, description="motion vs time-stretched copy"),
     "ex24": _Lazy("ex24", run_ex24, _load_ex24, "Example 2.4, one b-spline warp"),
     "puppet": _Lazy("puppet", run_puppet, _load_puppet, "the puppet imitates the dancer"),

@@ -15,11 +15,11 @@ A spec (YAML)::
 
 Everything is checked before any task runs: the study name, every ``vary`` list non-empty,
 and every task's parameters -- their names, and their types and ranges by the rules of
-the study's config dataclass (``studies.registry``, :func:`workbench.study_cli.validate_config`),
+the study's config dataclass (``studies.registry``, :func:`workbench.study.cli.validate_config`),
 so ``samples: "sixty"`` is one line naming the parameter and the spec, exit status 2,
 not one raw error per task.  (``1e-3`` is read as a number, as YAML 1.2 does.)
 
-``DIR`` is created with a ``manifest.json`` (``workbench.study_output``, study
+``DIR`` is created with a ``manifest.json`` (``workbench.study.output``, study
 ``sweep``) before anything else is written into it; an existing ``DIR`` is used only
 when it is empty or that manifest marks it as an earlier sweep's folder (to resume), so
 ``--out`` never writes into, nor deletes, a folder the sweep did not make.
@@ -32,7 +32,7 @@ At the end ``DIR/results.csv`` (one row per task, spec order) and ``DIR/results.
 are written atomically too.  A task that raises is recorded failed with its error; a
 worker that dies mid-task is retried by the scheduler, then recorded failed.  The exit
 status is 0 when every task is ``ok``, 2 (one line: the counts) when one failed, or for a
-refused spec or ``--out`` (``workbench.study_cli.study_main``'s error path; ``--debug``
+refused spec or ``--out`` (``workbench.study.cli.study_main``'s error path; ``--debug``
 for the traceback).
 """
 
@@ -50,16 +50,28 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 from studies.registry import get_study
-from workbench.cluster import connect, run_tasks
 from workbench.errors import InputError, OutputFolderError, StudyError
-from workbench.study_cli import Interrupted, option, study_main, validate_config
-from workbench.study_output import MANIFEST, check_output_folder, is_study_result, write_manifest
+from workbench.study.cli import Interrupted, option, study_main, validate_config
+from workbench.study.cluster import connect, run_tasks
+from workbench.study.output import MANIFEST, check_output_folder, is_study_result, write_manifest
 
-__all__ = ["SweepConfig", "SweepSpec", "load_spec", "expand", "varied_names", "task_id", "check_tasks",
-           "check_sweep_folder", "open_sweep_folder", "run_sweep", "run", "report", "main"]
+__all__ = [
+    "SweepConfig",
+    "SweepSpec",
+    "load_spec",
+    "expand",
+    "varied_names",
+    "task_id",
+    "check_tasks",
+    "check_sweep_folder",
+    "open_sweep_folder",
+    "run_sweep",
+    "run",
+    "report",
+    "main",
+]
 
 #: the ``study`` of a sweep folder's manifest
 SWEEP = "sweep"
@@ -70,10 +82,13 @@ class SweepConfig:
     """The sweep's command line: the spec, and where its tasks run."""
 
     spec: str = field(default="", metadata=option("the sweep spec (YAML)", positional=True))
-    scheduler: Optional[str] = field(default=None, metadata=option(
-        "address of a running Dask scheduler, e.g. tcp://host:8786 (default: a LocalCluster of --workers)"))
-    workers: int = field(default=2, metadata=option("LocalCluster worker processes (without --scheduler)",
-                                                    minimum=1))
+    scheduler: str | None = field(
+        default=None,
+        metadata=option(
+            "address of a running Dask scheduler, e.g. tcp://host:8786 (default: a LocalCluster of --workers)"
+        ),
+    )
+    workers: int = field(default=2, metadata=option("LocalCluster worker processes (without --scheduler)", minimum=1))
 
     def check(self) -> None:
         if not self.spec.strip():
@@ -87,17 +102,23 @@ def _yaml_loader():
     class SpecLoader(yaml.SafeLoader):
         pass
 
-    SpecLoader.yaml_implicit_resolvers = {key: [r for r in resolvers if r[0] != "tag:yaml.org,2002:float"]
-                                          for key, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    SpecLoader.yaml_implicit_resolvers = {
+        key: [r for r in resolvers if r[0] != "tag:yaml.org,2002:float"]
+        for key, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
     SpecLoader.add_implicit_resolver(
         "tag:yaml.org,2002:float",
-        re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        re.compile(
+            r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                     |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
                     |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
                     |[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+\.[0-9_]*
                     |[-+]?\.(?:inf|Inf|INF)
-                    |\.(?:nan|NaN|NAN))$""", re.X),
-        list("-+0123456789."))
+                    |\.(?:nan|NaN|NAN))$""",
+            re.X,
+        ),
+        list("-+0123456789."),
+    )
     return SpecLoader
 
 
@@ -138,8 +159,10 @@ def load_spec(path) -> SweepSpec:
             raise InputError(f"sweep spec {path}: vary.{name} must be a non-empty list, got {values!r}")
         names = _names(name)
         if len(names) > 1 and any(not isinstance(v, list) or len(v) != len(names) for v in values):
-            raise InputError(f"sweep spec {path}: every value of vary.{name} must be a list of {len(names)} "
-                             f"(one per name), got {values!r}")
+            raise InputError(
+                f"sweep spec {path}: every value of vary.{name} must be a list of {len(names)} "
+                f"(one per name), got {values!r}"
+            )
     both = sorted(set(fixed) & {n for key in vary for n in _names(key)})
     if both:
         raise InputError(f"sweep spec {path}: {both} both fixed and varied")
@@ -170,8 +193,10 @@ def check_tasks(spec: SweepSpec) -> list:
             elif name is not None:
                 where = f"vary.{varied[name]}: {message}" if varied[name] != name else f"vary.{message}"
             else:  # a rule across parameters: name the task
-                where = (f"task {number} of {len(tasks)} "
-                         f"({', '.join(f'{n}={params[n]!r}' for n in varied) or 'fixed parameters'}): {message}")
+                where = (
+                    f"task {number} of {len(tasks)} "
+                    f"({', '.join(f'{n}={params[n]!r}' for n in varied) or 'fixed parameters'}): {message}"
+                )
             raise InputError(f"sweep spec {spec.source}: {where}") from None
     return configs
 
@@ -218,7 +243,7 @@ def _write_atomic(path: Path, text: str) -> None:
         raise
 
 
-def _read_task(path: Path) -> Optional[dict]:
+def _read_task(path: Path) -> dict | None:
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
@@ -245,8 +270,11 @@ class _Progress:
             if failed:
                 self.bar.set_postfix_str("last task failed")
         else:
-            print(f"sweep: {self.done}/{self.total} tasks done{' (last failed)' if failed else ''}",
-                  file=sys.stderr, flush=True)
+            print(
+                f"sweep: {self.done}/{self.total} tasks done{' (last failed)' if failed else ''}",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def close(self):
         if self.bar is not None:
@@ -270,12 +298,14 @@ def check_sweep_folder(out, option: str = "--out") -> Path:
         except (OSError, ValueError, AttributeError):
             study = None
         if study != SWEEP:
-            raise OutputFolderError(f"{option} {os.fspath(out)!r} holds the results of the study {study!r}, "
-                                    "not of a sweep: a sweep writes only into its own folder; name a new folder")
+            raise OutputFolderError(
+                f"{option} {os.fspath(out)!r} holds the results of the study {study!r}, "
+                "not of a sweep: a sweep writes only into its own folder; name a new folder"
+            )
     return path
 
 
-def open_sweep_folder(out, spec: Optional[SweepSpec] = None) -> Path:
+def open_sweep_folder(out, spec: SweepSpec | None = None) -> Path:
     """:func:`check_sweep_folder`, then the folder made and marked by its manifest (before anything else)."""
     path = check_sweep_folder(out)
     path.mkdir(parents=True, exist_ok=True)
@@ -284,7 +314,7 @@ def open_sweep_folder(out, spec: Optional[SweepSpec] = None) -> Path:
     return path
 
 
-def run_sweep(spec: SweepSpec, out, scheduler: Optional[str] = None, workers: int = 2, client=None) -> dict:
+def run_sweep(spec: SweepSpec, out, scheduler: str | None = None, workers: int = 2, client=None) -> dict:
     """Run the missing/failed tasks of ``spec`` into ``out``; returns counts and the rows.
 
     Every task is checked (:func:`check_tasks`) and ``out`` vetted (:func:`open_sweep_folder`) first.
@@ -307,8 +337,13 @@ def run_sweep(spec: SweepSpec, out, scheduler: Optional[str] = None, workers: in
 
         def store(k, record):
             index = todo[k]
-            row = {"id": ids[index], "study": spec.study, "params": combos[index], **record,
-                   "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}
+            row = {
+                "id": ids[index],
+                "study": spec.study,
+                "params": combos[index],
+                **record,
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            }
             _write_atomic(tasks_dir / f"{ids[index]}.json", json.dumps(row, indent=1, default=str))
             counts["ran"] += 1
             counts["failed"] += record["status"] != "ok"
@@ -325,8 +360,10 @@ def run_sweep(spec: SweepSpec, out, scheduler: Optional[str] = None, workers: in
         finally:
             progress.close()
     counts["seconds"] = time.perf_counter() - start
-    rows = [_read_task(tasks_dir / f"{tid}.json") or {"id": tid, "params": params, "status": "missing"}
-            for tid, params in zip(ids, combos)]
+    rows = [
+        _read_task(tasks_dir / f"{tid}.json") or {"id": tid, "params": params, "status": "missing"}
+        for tid, params in zip(ids, combos)
+    ]
     write_results(out, spec, rows)
     counts["rows"] = rows
     return counts
@@ -338,7 +375,7 @@ def write_results(out: Path, spec: SweepSpec, rows: list) -> None:
     params = varied_names(spec) + [k for k in spec.fixed if k not in varied_names(spec)]
     result_keys = []
     for row in rows:
-        for key in (row.get("result") or {}):
+        for key in row.get("result") or {}:
             if key not in result_keys:
                 result_keys.append(key)
     reserved = set(params) | {"id", "status", "seconds", "error"}
@@ -350,11 +387,15 @@ def write_results(out: Path, spec: SweepSpec, rows: list) -> None:
     writer.writerow(header)
     for row in rows:
         result = row.get("result") or {}
-        writer.writerow([row.get("id"), row.get("status")] + [row["params"].get(k) for k in params]
-                        + [result.get(k) for k in result_keys] + [row.get("seconds"), row.get("error", "")])
+        writer.writerow(
+            [row.get("id"), row.get("status")]
+            + [row["params"].get(k) for k in params]
+            + [result.get(k) for k in result_keys]
+            + [row.get("seconds"), row.get("error", "")]
+        )
     _write_atomic(out / "results.csv", buffer.getvalue())
     try:
-        from workbench.sweep_plot import plot_sweep
+        from workbench.plots.sweep import plot_sweep
 
         plot_sweep(out / "results.png", varied_names(spec), rows, result_keys)
     except Exception as error:  # noqa: BLE001 - the table is the result; a figure problem must not lose it
@@ -371,19 +412,22 @@ def run(config: SweepConfig, out) -> dict:
     except Interrupted:
         tasks = Path(out) / "tasks"
         kept = len(list(tasks.glob("*.json"))) if tasks.is_dir() else 0
-        print(f"sweep: {kept} finished task(s) kept in {tasks}; the same command resumes", file=sys.stderr,
-              flush=True)
+        print(f"sweep: {kept} finished task(s) kept in {tasks}; the same command resumes", file=sys.stderr, flush=True)
         raise
     summary = {"study": spec.study, "spec": spec.source, **{k: v for k, v in counts.items() if k != "rows"}}
     if counts["failed"]:
-        raise StudyError(f"{counts['failed']} of {counts['total']} tasks failed ({_counts(summary)}); "
-                         f"see {Path(out) / 'results.csv'}")
+        raise StudyError(
+            f"{counts['failed']} of {counts['total']} tasks failed ({_counts(summary)}); "
+            f"see {Path(out) / 'results.csv'}"
+        )
     return summary
 
 
 def _counts(summary: dict) -> str:
-    return (f"{summary['study']}: {summary['total']} tasks, {summary['skipped']} skipped (done before), "
-            f"{summary['ran']} ran ({summary['failed']} failed) in {summary['seconds']:.1f} s")
+    return (
+        f"{summary['study']}: {summary['total']} tasks, {summary['skipped']} skipped (done before), "
+        f"{summary['ran']} ran ({summary['failed']} failed) in {summary['seconds']:.1f} s"
+    )
 
 
 def report(summary: dict, out) -> str:
@@ -391,10 +435,17 @@ def report(summary: dict, out) -> str:
 
 
 def main(argv=None) -> int:
-    return study_main("studies.sweep", SweepConfig, run, argv, report=report, description=__doc__,
-                      out_help="the sweep's folder (tasks/, results.csv): created, or resumed if an earlier sweep "
-                               "made it (its manifest.json); anything else is refused",
-                      interrupted="the finished tasks are kept and the same command resumes")
+    return study_main(
+        "studies.sweep",
+        SweepConfig,
+        run,
+        argv,
+        report=report,
+        description=__doc__,
+        out_help="the sweep's folder (tasks/, results.csv): created, or resumed if an earlier sweep "
+        "made it (its manifest.json); anything else is refused",
+        interrupted="the finished tasks are kept and the same command resumes",
+    )
 
 
 if __name__ == "__main__":

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from workbench.affine_warp import AffineWarp, conditioning_term, hadamard_ratio
 from workbench.errors import DimensionError, InputError
+from workbench.warps.affine import AffineWarp, conditioning_term, hadamard_ratio
 
 
 def random_problem(rng, warp, N=40):

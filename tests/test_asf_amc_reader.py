@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workbench.asf_amc_reader import DEFAULT_AMC_FPS, read_amc, read_asf
 from workbench.errors import MocapError
+from workbench.mocap.asf_amc import DEFAULT_AMC_FPS, read_amc, read_asf
 
 # units length 0.0254 -> 1 m per unit; one bone along +X, length 2, axis Rx(90), dof rz.
 TINY_ASF = """:version 1.10

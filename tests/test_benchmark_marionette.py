@@ -3,7 +3,7 @@
 import numpy as np
 
 from benchmarks.marionette import DrakeMarionette, measure
-from workbench.marionette import Marionette
+from workbench.marionette.system import Marionette
 
 
 def test_benchmark_rows_are_positive_timings():

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workbench.builtin_dancer import BuiltinDancer, builtin_dancer, builtin_dancer_motion
 from workbench.errors import InputError
+from workbench.mocap.builtin import BuiltinDancer, builtin_dancer, builtin_dancer_motion
 
 
 def test_deterministic():
@@ -45,7 +45,9 @@ def test_the_phrase_raises_the_arms_and_alternates_knee_lifts():
     p = builtin_dancer().points
     t = builtin_dancer().times
     dancing = t > 1.5
-    assert np.all(p[dancing, 1, 1] > p[dancing, 0, 1]) and np.all(p[dancing, 3, 1] > p[dancing, 0, 1])  # hands above head
+    assert np.all(p[dancing, 1, 1] > p[dancing, 0, 1]) and np.all(
+        p[dancing, 3, 1] > p[dancing, 0, 1]
+    )  # hands above head
     standing_knee = p[0, 6, 1]
     left_up = p[:, 6, 1] > standing_knee + 0.15
     right_up = p[:, 7, 1] > standing_knee + 0.15

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workbench.bvh_reader import read_bvh
 from workbench.errors import MocapError
+from workbench.mocap.bvh import read_bvh
 
 # root at file (1, 2, 3), Zrotation 90; child offset (1, 0, 0) with rotations (a, b) in `order`;
 # End Site offset (0, 1, 0).
@@ -89,7 +89,10 @@ def test_shared_clip_parses_with_readme_frame_count(shared_mocap_dir):
 @pytest.mark.parametrize(
     "edit, words",
     [
-        (lambda t: t.replace("CHANNELS 2 Zrotation Xrotation", "CHANNELS 3 Zrotation Xrotation"), ["line 10", "declares 3 channels"]),
+        (
+            lambda t: t.replace("CHANNELS 2 Zrotation Xrotation", "CHANNELS 3 Zrotation Xrotation"),
+            ["line 10", "declares 3 channels"],
+        ),
         (lambda t: t.replace("0 0 0 0 0 0", "0 0 0 0 0"), ["line 20", "frame 1", "6 channels"]),
         (lambda t: t.replace("1 2 3 90 90 90", "1 2 3 nan 90 90"), ["line 19", "frame 0", "not finite"]),
         (lambda t: t.replace("1 2 3 90 90 90", "1 2 3 ninety 90 90"), ["line 19", "not a number"]),

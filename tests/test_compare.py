@@ -1,9 +1,9 @@
-"""Properties of workbench.compare: self-distance ~0, symmetry where the formulation is symmetric, warping helps."""
+"""Properties of workbench.compare.distances: self-distance ~0, symmetry where the formulation is symmetric, warping helps."""
 
 import numpy as np
 import pytest
 
-from workbench.compare import distance, dtw_distance, euclidean_distance, warped_distance
+from workbench.compare.distances import distance, dtw_distance, euclidean_distance, warped_distance
 from workbench.errors import DimensionError, InputError
 
 #: 49 samples and 25 knots: every knot is a sample, so the reference is exact on the knots.

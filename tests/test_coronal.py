@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workbench.coronal import CoronalProjection, moving_average, pelvis_heading
-from workbench.dancer_reference import load_clip
 from workbench.errors import InputError
+from workbench.mocap.coronal import CoronalProjection, moving_average, pelvis_heading
+from workbench.mocap.dancer_reference import load_clip
 
 
 def _hips(psi):

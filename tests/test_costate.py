@@ -1,10 +1,10 @@
-"""Costate gradients (workbench/costate.py): exact for the discretised cost, consistent with the transcription."""
+"""Costate gradients (workbench/optim/costate.py): exact for the discretised cost, consistent with the transcription."""
 
 import numpy as np
 import pytest
 
-from workbench.affine_warp import AffineWarp
-from workbench.costate import (
+from workbench.errors import DimensionError, InputError
+from workbench.optim.costate import (
     CostateSolver,
     Point,
     fonc_residual,
@@ -12,15 +12,15 @@ from workbench.costate import (
     initial_point,
     polynomial_gradient_via_nu,
 )
-from workbench.errors import DimensionError, InputError
-from workbench.example_systems import DampedOscillator, DrivenPendulum, SignalGenerator, VanDerPol
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.solution import InitialGuess
-from workbench.systems import FunctionSystem
-from workbench.time_warps import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
-from workbench.transcription import Transcription
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess
+from workbench.optim.transcription import Transcription
+from workbench.systems.base import FunctionSystem
+from workbench.systems.examples import DampedOscillator, DrivenPendulum, SignalGenerator, VanDerPol
+from workbench.warps.affine import AffineWarp
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp
+from workbench.warps.time import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
 
 #: Central differences with step 1e-6: truncation ~1e-12 relative, rounding ~1e-16 J / 1e-6 ~ 1e-10,
 #: Newton residual of the forward pass <= 1e-13 (1 + |x|) per step, seen through 1/(2 eps) ~ 1e-7
@@ -36,8 +36,15 @@ def ex21_problem(num_knots=31, R_v=0.01, time_warp=None):
     """Example 2.1: warp y = sin(t) onto r = sin(tau^2 / 2 pi), T = 2 pi, via the signal generator (19)."""
     system = SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t))
     reference = Reference.from_function(lambda t: np.sin(t**2 / (2 * np.pi)), 2 * np.pi, 201)
-    return TrackingProblem(system, reference, system.initial_state, Q=1.0, R_v=R_v, num_knots=num_knots,
-                           time_warp=time_warp or NonparametricWarp())
+    return TrackingProblem(
+        system,
+        reference,
+        system.initial_state,
+        Q=1.0,
+        R_v=R_v,
+        num_knots=num_knots,
+        time_warp=time_warp or NonparametricWarp(),
+    )
 
 
 def forced_pendulum():
@@ -52,8 +59,17 @@ def forced_pendulum():
         f_t = np.array([0.0, -0.5 * u[0] * np.sin(t)])
         return f_x, f_u, f_t
 
-    return FunctionSystem(2, 1, 1, f_fn=f, f_jac=jac, h_fn=lambda x: np.array([np.sin(x[0])]),
-                          h_jac=lambda x: np.array([[np.cos(x[0]), 0.0]]), time_varying=True, name="forced pendulum")
+    return FunctionSystem(
+        2,
+        1,
+        1,
+        f_fn=f,
+        f_jac=jac,
+        h_fn=lambda x: np.array([np.sin(x[0])]),
+        h_jac=lambda x: np.array([[np.cos(x[0]), 0.0]]),
+        time_varying=True,
+        name="forced pendulum",
+    )
 
 
 def perturbed_point(problem, rng, scale_u=0.3, scale_theta=0.1, scale_c=0.05):
@@ -80,7 +96,9 @@ def assert_gradient_matches_fd(problem, seed, directions=3):
             return Point(point.u + a * du, point.theta + a * dtheta, None if dc is None else point.c + a * dc)
 
         fd = (solver.cost(at(FD_STEP)) - solver.cost(at(-FD_STEP))) / (2 * FD_STEP)
-        analytic = float(np.sum(grad.grad_u * du) + grad.grad_theta @ dtheta + (0.0 if dc is None else grad.grad_c @ dc))
+        analytic = float(
+            np.sum(grad.grad_u * du) + grad.grad_theta @ dtheta + (0.0 if dc is None else grad.grad_c @ dc)
+        )
         assert analytic == pytest.approx(fd, rel=FD_RTOL, abs=1e-9)
     return solver, point, grad
 
@@ -89,8 +107,9 @@ def assert_gradient_matches_fd(problem, seed, directions=3):
 def test_gradient_matches_finite_differences_time_varying_nonlinear(warp):
     """Every time-warp parametrisation, on a nonlinear time-varying system (lambda and mu both at work)."""
     reference = Reference.from_function(lambda t: 0.5 * np.sin(1.3 * t), 4.0, 101)
-    problem = TrackingProblem(forced_pendulum(), reference, np.array([0.2, 0.0]), Q=2.0, R_u=0.1, R_v=0.3,
-                              time_warp=warp, num_knots=25)
+    problem = TrackingProblem(
+        forced_pendulum(), reference, np.array([0.2, 0.0]), Q=2.0, R_u=0.1, R_v=0.3, time_warp=warp, num_knots=25
+    )
     _, _, grad = assert_gradient_matches_fd(problem, seed=1)
     assert np.max(np.abs(grad.mu)) > 1e-3  # the time costate (17) really contributes
 
@@ -105,8 +124,16 @@ def test_gradient_matches_finite_differences_affine_output_warp():
     """(35) with (40)-(41): affine warp with all three regulariser terms of (37), nonlinear pendulum."""
     reference = Reference.from_function(lambda t: np.stack([0.5 * np.sin(t), 0.5 * np.cos(t)], 1), 5.0, 101)
     warp = AffineWarp(2, alpha=0.1, beta=0.2, gamma=0.3)
-    problem = TrackingProblem(DrivenPendulum(), reference, np.array([0.1, 0.0]), Q=np.diag([1.0, 0.5]), R_u=0.01,
-                              R_v=0.1, output_warp=warp, num_knots=41)
+    problem = TrackingProblem(
+        DrivenPendulum(),
+        reference,
+        np.array([0.1, 0.0]),
+        Q=np.diag([1.0, 0.5]),
+        R_u=0.01,
+        R_v=0.1,
+        output_warp=warp,
+        num_knots=41,
+    )
     assert_gradient_matches_fd(problem, seed=3)
 
 
@@ -114,24 +141,49 @@ def test_gradient_matches_finite_differences_pwa_output_warp():
     """(35) with (51) and (48)-(50) (sign-corrected (49)) plus the per-simplex (37), b-spline time warp, Van der Pol."""
     reference = Reference.from_function(lambda t: np.stack([0.5 * np.sin(t), 0.5 * np.cos(t)], 1), 5.0, 101)
     warp = PiecewiseAffineWarp.covering(reference.values, 2, conditioning_weight=0.01)
-    problem = TrackingProblem(VanDerPol(), reference, np.array([0.1, 0.0]), Q=1.0, R_u=0.01, R_v=0.1,
-                              output_warp=warp, time_warp=BSplineWarp(6), num_knots=41)
+    problem = TrackingProblem(
+        VanDerPol(),
+        reference,
+        np.array([0.1, 0.0]),
+        Q=1.0,
+        R_u=0.01,
+        R_v=0.1,
+        output_warp=warp,
+        time_warp=BSplineWarp(6),
+        num_knots=41,
+    )
     assert_gradient_matches_fd(problem, seed=4)
 
 
 def test_gradient_matches_finite_differences_system_time_average_effort():
     """The cost (7) (effort averaged over system time, tracking over T) with a linear warp (Example 2.2)."""
     reference = Reference.from_function(lambda t: np.cos(2.0 * t), 4 * np.pi, 201)
-    problem = TrackingProblem(DampedOscillator(omega0=1.0, zeta=0.1), reference, np.zeros(2), Q=1.0, R_u=0.1,
-                              time_warp=LinearWarp(), num_knots=31, effort="system_time_average")
+    problem = TrackingProblem(
+        DampedOscillator(omega0=1.0, zeta=0.1),
+        reference,
+        np.zeros(2),
+        Q=1.0,
+        R_u=0.1,
+        time_warp=LinearWarp(),
+        num_knots=31,
+        effort="system_time_average",
+    )
     assert_gradient_matches_fd(problem, seed=5)
 
 
 def test_forward_pass_is_the_transcriptions_discretisation():
     """The simulated knots satisfy the transcription's own constraints and give its cost: same discrete problem."""
     reference = Reference.from_function(lambda t: 0.5 * np.sin(1.3 * t), 4.0, 101)
-    problem = TrackingProblem(forced_pendulum(), reference, np.array([0.2, 0.0]), Q=2.0, R_u=0.1, R_v=0.3,
-                              time_warp=BSplineWarp(4), num_knots=21)
+    problem = TrackingProblem(
+        forced_pendulum(),
+        reference,
+        np.array([0.2, 0.0]),
+        Q=2.0,
+        R_u=0.1,
+        R_v=0.3,
+        time_warp=BSplineWarp(4),
+        num_knots=21,
+    )
     point = perturbed_point(problem, np.random.default_rng(6))
     traj = CostateSolver(problem).simulate(point)
     transcription = Transcription(problem)
@@ -170,7 +222,9 @@ def test_l2_gradient_is_dH_du_at_the_knots():
         point.u = np.sin(problem.tau)[:, None]
         grad = CostateSolver(problem).gradient(point)
         v = grad.trajectory.v
-        H_u = 2 * v[:, None] * (point.u @ problem.R_u) + v[:, None] * np.einsum("knm,kn->km", grad.trajectory.f_u, grad.lam)
+        H_u = 2 * v[:, None] * (point.u @ problem.R_u) + v[:, None] * np.einsum(
+            "knm,kn->km", grad.trajectory.f_u, grad.lam
+        )
         np.testing.assert_allclose(grad.grad_u / problem.quadrature_weights[:, None], H_u, rtol=1e-12, atol=1e-14)
         norms.append(gradient_norm(problem, point))
     # The L2 norm converges with the knots (trapezoid: O(h^2)); 1% covers h = 0.1 -> 0.05.
@@ -180,8 +234,9 @@ def test_l2_gradient_is_dH_du_at_the_knots():
 def test_polynomial_gradient_via_nu_theorem_2_2():
     """(28)/(30) with the factor i! (the printed diag(1, 1/2, 1/3!) is an erratum) equals the chain rule (time-invariant f)."""
     reference = Reference.from_function(lambda t: np.cos(2.0 * t), 4.0, 101)
-    problem = TrackingProblem(DampedOscillator(), reference, np.zeros(2), R_u=0.1, R_v=0.2,
-                              time_warp=PolynomialWarp(3), num_knots=31)
+    problem = TrackingProblem(
+        DampedOscillator(), reference, np.zeros(2), R_u=0.1, R_v=0.2, time_warp=PolynomialWarp(3), num_knots=31
+    )
     point = perturbed_point(problem, np.random.default_rng(8))
     grad = CostateSolver(problem).gradient(point)
     via_nu = polynomial_gradient_via_nu(problem, grad)

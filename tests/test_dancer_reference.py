@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workbench.dancer_reference import is_cmu_clip, load_clip, load_motion
 from workbench.errors import MocapError
+from workbench.mocap.dancer_reference import is_cmu_clip, load_clip, load_motion
 
 
 def test_defaults_and_overrides(shared_mocap_dir):

@@ -7,8 +7,8 @@ import json
 import pytest
 
 from studies.dancer import DancerConfig, main
-from workbench.marker_trajectory import CMU_ACKNOWLEDGEMENT
-from workbench.study_cli import build_parser, config_from_args
+from workbench.mocap.marker_trajectory import CMU_ACKNOWLEDGEMENT
+from workbench.study.cli import build_parser, config_from_args
 
 
 def test_builtin_dancer_outputs(tmp_path):
@@ -26,7 +26,14 @@ def test_builtin_dancer_outputs(tmp_path):
 
 def test_cmu_clip_outputs_carry_the_acknowledgement(shared_mocap_dir, tmp_path):
     out = tmp_path / "amc"
-    argv = ["--reference", str(shared_mocap_dir / "cmu_05_02.amc"), "--asf", str(shared_mocap_dir / "cmu_05.asf"), "--out", str(out)]
+    argv = [
+        "--reference",
+        str(shared_mocap_dir / "cmu_05_02.amc"),
+        "--asf",
+        str(shared_mocap_dir / "cmu_05.asf"),
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["frames"] == 1123 and summary["fps"] == 120.0
@@ -68,18 +75,21 @@ def one_error_line(capsys) -> str:
     return lines[0]
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["--asf", "skeleton.asf"], "--asf"),
-    (["--fps", "30"], "--fps"),
-    (["--heading", "fixed"], "--heading"),               # the built-in dancer has her own plane
-    (["--no-remove-travel"], "--no-remove-travel"),
-    (["--reference", "clip.amc"], "--asf"),              # an AMC needs its skeleton
-    (["--reference", "clip.bvh", "--asf", "skeleton.asf"], "--asf"),
-    (["--reference", "clip.bvh", "--fps", "0"], "--fps"),
-    (["--reference", "clip.bvh", "--fps", "nan"], "--fps"),
-    (["--reference", "clip.bvh", "--heading", "sideways"], "--heading"),
-    (["--html-max-frames", "0"], "--html-max-frames"),
-])
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["--asf", "skeleton.asf"], "--asf"),
+        (["--fps", "30"], "--fps"),
+        (["--heading", "fixed"], "--heading"),  # the built-in dancer has her own plane
+        (["--no-remove-travel"], "--no-remove-travel"),
+        (["--reference", "clip.amc"], "--asf"),  # an AMC needs its skeleton
+        (["--reference", "clip.bvh", "--asf", "skeleton.asf"], "--asf"),
+        (["--reference", "clip.bvh", "--fps", "0"], "--fps"),
+        (["--reference", "clip.bvh", "--fps", "nan"], "--fps"),
+        (["--reference", "clip.bvh", "--heading", "sideways"], "--heading"),
+        (["--html-max-frames", "0"], "--html-max-frames"),
+    ],
+)
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
     assert exit_status(["--out", str(out), *argv]) == 2

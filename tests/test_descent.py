@@ -1,18 +1,18 @@
-"""Steepest descent on the costate gradient (workbench/descent.py): monotone, and it finds the transcription's optimum."""
+"""Steepest descent on the costate gradient (workbench/optim/descent.py): monotone, and it finds the transcription's optimum."""
 
 import numpy as np
 import pytest
 
-from workbench.costate import fonc_residual
-from workbench.descent import STATUSES, descend
 from workbench.errors import InputError
-from workbench.example_systems import DampedOscillator, SignalGenerator, VanDerPol
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.solution import InitialGuess, TrackingSolution
-from workbench.time_warps import LinearWarp, PolynomialWarp
-from workbench.transcription import Transcription
+from workbench.optim.costate import fonc_residual
+from workbench.optim.descent import STATUSES, descend
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess, TrackingSolution
+from workbench.optim.transcription import Transcription
+from workbench.systems.examples import DampedOscillator, SignalGenerator, VanDerPol
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp
+from workbench.warps.time import LinearWarp, PolynomialWarp
 
 
 def ex21_problem(num_knots=41, R_v=0.01):
@@ -25,8 +25,16 @@ def ex21_problem(num_knots=41, R_v=0.01):
 def ex22_problem(num_knots=41):
     """Example 2.2: damped oscillator (6), r = cos(2 tau), linear warp (9), the averaged cost (7)."""
     reference = Reference.from_function(lambda t: np.cos(2.0 * t), 4 * np.pi, 201)
-    return TrackingProblem(DampedOscillator(omega0=1.0, zeta=0.1), reference, np.zeros(2), Q=1.0, R_u=0.1,
-                           time_warp=LinearWarp(), num_knots=num_knots, effort="system_time_average")
+    return TrackingProblem(
+        DampedOscillator(omega0=1.0, zeta=0.1),
+        reference,
+        np.zeros(2),
+        Q=1.0,
+        R_u=0.1,
+        time_warp=LinearWarp(),
+        num_knots=num_knots,
+        effort="system_time_average",
+    )
 
 
 def assert_monotone(result):
@@ -68,8 +76,18 @@ def test_descent_is_monotone_with_pwa_output_warp_and_input_bounds():
     """Projected steps: every accepted step lowers the cost, u stays within its bounds, the warp parameters move."""
     reference = Reference.from_function(lambda t: np.stack([0.8 * np.sin(t), 0.8 * np.cos(t)], 1), 4.0, 81)
     warp = PiecewiseAffineWarp.covering(reference.values, 2)
-    problem = TrackingProblem(VanDerPol(), reference, np.array([0.0, 0.8]), Q=1.0, R_u=0.05, R_v=0.1,
-                              output_warp=warp, num_knots=21, u_min=-0.5, u_max=0.5)
+    problem = TrackingProblem(
+        VanDerPol(),
+        reference,
+        np.array([0.0, 0.8]),
+        Q=1.0,
+        R_u=0.05,
+        R_v=0.1,
+        output_warp=warp,
+        num_knots=21,
+        u_min=-0.5,
+        u_max=0.5,
+    )
     result = descend(problem, max_iterations=40)
     assert result.status in STATUSES
     assert_monotone(result)
@@ -88,8 +106,11 @@ def test_result_as_tracking_solution_and_fonc_residual_agree():
     assert isinstance(solution, TrackingSolution) and solution.solver == "descent"
     assert solution.fonc_residual == pytest.approx(fonc_residual(problem, result), rel=1e-10)
     assert solution.max_constraint_violation == 0.0
-    assert solution.cost == pytest.approx(Transcription(problem).cost_terms(result.x, result.u, result.theta, None)["tracking"]
-                                          + result.cost_terms["time_warp"], rel=1e-12)
+    assert solution.cost == pytest.approx(
+        Transcription(problem).cost_terms(result.x, result.u, result.theta, None)["tracking"]
+        + result.cost_terms["time_warp"],
+        rel=1e-12,
+    )
     assert set(result.summary()) >= {"status", "iterations", "cost", "fonc_residual", "solve_seconds"}
 
 
@@ -101,8 +122,9 @@ def test_polynomial_warp_steps_stay_feasible():
     """
     reference = Reference.from_function(lambda t: np.sin(t**2 / (2 * np.pi)), 2 * np.pi, 201)
     system = SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t))
-    problem = TrackingProblem(system, reference, system.initial_state, Q=1.0, R_v=0.01, num_knots=31,
-                              time_warp=PolynomialWarp(2), v_min=0.05)
+    problem = TrackingProblem(
+        system, reference, system.initial_state, Q=1.0, R_v=0.01, num_knots=31, time_warp=PolynomialWarp(2), v_min=0.05
+    )
     result = descend(problem, max_iterations=400)
     assert_monotone(result)
     assert np.all(result.v >= problem.v_min - 1e-12)

@@ -4,11 +4,15 @@ import numpy as np
 import pytest
 from pydrake.symbolic import Expression, Variable
 
-from workbench.example_systems import DampedOscillator, DrivenPendulum, SignalGenerator, VanDerPol
-from workbench.systems import FunctionSystem
+from workbench.systems.base import FunctionSystem
+from workbench.systems.examples import DampedOscillator, DrivenPendulum, SignalGenerator, VanDerPol
 
-SYSTEMS = [DampedOscillator(2.0, 0.3), VanDerPol(1.5), DrivenPendulum(length=1.3, damping=0.2),
-           SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t))]
+SYSTEMS = [
+    DampedOscillator(2.0, 0.3),
+    VanDerPol(1.5),
+    DrivenPendulum(length=1.3, damping=0.2),
+    SignalGenerator.from_function(np.sin, np.cos, lambda t: -np.sin(t)),
+]
 
 
 def central_differences(function, point, step=1e-6):

@@ -8,17 +8,16 @@ solver's forward pass; optima against closed forms and against SNOPT on the same
 import numpy as np
 import pytest
 
-from workbench.builtin_dancer import builtin_dancer
-from workbench.costate import CostateSolver, Point
-from workbench.errors import InputError, SolverError
-from workbench.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
-from workbench.problem import TrackingProblem
-from workbench.puppet import build_puppet_problem, random_start
-from workbench.reference import Reference
-from workbench.time_warps import LinearWarp, PolynomialWarp
-from workbench.transcription import Transcription, solve
-
 from tests.test_transcription import oscillator_problem, ramp_generator
+from workbench.errors import InputError, SolverError
+from workbench.mocap.builtin import builtin_dancer
+from workbench.optim.costate import CostateSolver, Point
+from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.transcription import Transcription, solve
+from workbench.puppet.problem import build_puppet_problem, random_start
+from workbench.warps.time import LinearWarp, PolynomialWarp
 
 
 @pytest.fixture(scope="module")
@@ -89,9 +88,17 @@ def test_jacobian_matches_central_differences_on_the_puppet(puppet, seed):
 def test_jacobian_matches_central_differences_with_inputs_time_and_a_parametric_warp():
     # The oscillator's residual R = F - f(x, u) uses u; the ramp generator's uses t; the polynomial warp
     # gives dense rows of B: the columns the puppet never exercises.
-    problems = (oscillator_problem(R_v=0.2, time_warp=PolynomialWarp(2)),
-                TrackingProblem(ramp_generator(), Reference.from_function(lambda tau: 1.5 * tau, 2.0, 21),
-                                x0=[0.0], R_v=0.3, time_warp=PolynomialWarp(2), num_knots=21))
+    problems = (
+        oscillator_problem(R_v=0.2, time_warp=PolynomialWarp(2)),
+        TrackingProblem(
+            ramp_generator(),
+            Reference.from_function(lambda tau: 1.5 * tau, 2.0, 21),
+            x0=[0.0],
+            R_v=0.3,
+            time_warp=PolynomialWarp(2),
+            num_knots=21,
+        ),
+    )
     for problem in problems:
         transcription = Transcription(problem)
         gn = GaussNewtonSQP(transcription)
@@ -216,8 +223,7 @@ def test_a_parametric_warp_on_its_v_bound_is_refused_not_reported_converged():
 
 def test_time_limit_is_reported(puppet):
     setup, transcription, _ = puppet
-    solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=10000,
-                                   time_limit=0.05)
+    solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=10000, time_limit=0.05)
     assert solution.status == "time_limit" and not solution.success
     assert "time limit" in solution.message
 

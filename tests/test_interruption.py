@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -11,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.study_output import study_output_dir
+from workbench.study.output import study_output_dir
 
 PROJECT = Path(__file__).resolve().parents[1]
 
@@ -46,8 +45,13 @@ def test_a_signal_to_the_puppet_study_stops_its_workers_and_keeps_the_earlier_re
     out = tmp_path / "puppet"
     with study_output_dir(out, "puppet") as folder:  # an earlier run's results
         (folder / "summary.json").write_text('{"earlier": true}')
-    process = subprocess.Popen([sys.executable, "-m", "studies.puppet", "--quick", "--out", str(out)], cwd=PROJECT,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "studies.puppet", "--quick", "--out", str(out)],
+        cwd=PROJECT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 120
     children: set[int] = set()
     # Two workers and the resource tracker: wait until the solves are under way.
@@ -64,7 +68,8 @@ def test_a_signal_to_the_puppet_study_stops_its_workers_and_keeps_the_earlier_re
     assert process.returncode == 128 + signum
     assert err.strip().splitlines() == [
         f"puppet: interrupted by {signal.Signals(signum).name}: nothing written; "
-        f"the earlier results in {out} are untouched"], err
+        f"the earlier results in {out} are untouched"
+    ], err
     stop = time.monotonic() + 10
     while any(_alive(pid) for pid in children) and time.monotonic() < stop:
         time.sleep(0.2)

@@ -30,8 +30,12 @@ def test_the_readme_names_the_studies_and_benchmarks():
 
 
 def _make(*arguments, timeout=900):
-    return subprocess.run(["make", "--no-print-directory", "-C", str(PROJECT), "STAMP=", f"PY={sys.executable}",
-                           *arguments], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        ["make", "--no-print-directory", "-C", str(PROJECT), "STAMP=", f"PY={sys.executable}", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def test_make_test_runs_pytest():

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from workbench.body_plan import STRINGS
 from workbench.errors import DimensionError, InputError
-from workbench.marionette import Marionette, StringForces
-from workbench.marionette_model import load_marionette_plant, marionette_body_name
-from workbench.systems import ControlSystem
+from workbench.marionette.body_plan import STRINGS
+from workbench.marionette.model import load_marionette_plant, marionette_body_name
+from workbench.marionette.system import Marionette, StringForces
+from workbench.systems.base import ControlSystem
 
 # Drake and the closed form compute the same sums in a different order: agreement to
 # 1e-9 (the bar) leaves room for rounding of O(1) quantities, ~1e-16 each.
@@ -72,7 +72,12 @@ def test_mass_matrix_bias_gravity_and_point_jacobians_match_multibody_plant(syst
         for k in range(10):
             body = plant.GetBodyByName(marionette_body_name(k))
             J_drake = plant.CalcJacobianTranslationalVelocity(
-                ctx, JacobianWrtVariable.kV, body.body_frame(), body.default_com(), plant.world_frame(), plant.world_frame()
+                ctx,
+                JacobianWrtVariable.kV,
+                body.body_frame(),
+                body.default_com(),
+                plant.world_frame(),
+                plant.world_frame(),
             )
             np.testing.assert_allclose(J[k], J_drake[[0, 2]][:, idx], rtol=0, atol=DRAKE_TOL)
             position = plant.EvalBodyPoseInWorld(ctx, body).multiply(body.default_com())
@@ -90,14 +95,18 @@ def test_residual_jacobians_match_central_differences(system):
         for i in range(30):
             d = np.zeros(30)
             d[i] = FD_STEP
-            fd[:, i] = (system.residual(x + d, None, 0.0, a)[0] - system.residual(x - d, None, 0.0, a)[0]) / (2 * FD_STEP)
+            fd[:, i] = (system.residual(x + d, None, 0.0, a)[0] - system.residual(x - d, None, 0.0, a)[0]) / (
+                2 * FD_STEP
+            )
         scale = max(1.0, np.abs(fd).max())
         np.testing.assert_allclose(R_x, fd, rtol=0, atol=FD_REL_TOL * scale)
         fd_F = np.empty((11, 11))
         for i in range(11):
             d = np.zeros(11)
             d[i] = FD_STEP
-            fd_F[:, i] = (system.residual(x, None, 0.0, a + d)[0] - system.residual(x, None, 0.0, a - d)[0]) / (2 * FD_STEP)
+            fd_F[:, i] = (system.residual(x, None, 0.0, a + d)[0] - system.residual(x, None, 0.0, a - d)[0]) / (
+                2 * FD_STEP
+            )
         np.testing.assert_allclose(R_F, fd_F, rtol=0, atol=FD_REL_TOL * scale)
         assert R_u.shape == (11, 8) and not R_u.any() and R_t.shape == (11,) and not R_t.any()
 
@@ -209,7 +218,7 @@ def test_damping_enters_only_as_mu_nu(system):
 
 
 def test_compiled_kernel_matches_numpy_reference(system):
-    from workbench import marionette_kernel
+    from workbench.marionette import kernel as marionette_kernel
 
     if not marionette_kernel.AVAILABLE:
         pytest.skip("numba not installed: only the numpy reference runs")
@@ -225,4 +234,6 @@ def test_compiled_kernel_matches_numpy_reference(system):
             np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
         for mine, ref in zip(system.f_jacobians(x, u), reference.f_jacobians(x, u)):
             np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
-        np.testing.assert_allclose(system.f(x, u), reference.f(x, u), rtol=0, atol=1e-12 * max(1.0, np.abs(reference.f(x, u)).max()))
+        np.testing.assert_allclose(
+            system.f(x, u), reference.f(x, u), rtol=0, atol=1e-12 * max(1.0, np.abs(reference.f(x, u)).max())
+        )

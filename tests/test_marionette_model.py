@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import ModelError
-from workbench.marionette_model import DEFAULT_MARIONETTE_SDF, load_marionette_parameters, load_marionette_plant
+from workbench.marionette.model import DEFAULT_MARIONETTE_SDF, load_marionette_parameters, load_marionette_plant
 
 SDF_TEXT = DEFAULT_MARIONETTE_SDF.read_text()
 
@@ -45,7 +45,12 @@ def test_malformed_xml_is_named(tmp_path):
 def test_rotational_inertia_is_refused_as_not_a_point_mass(tmp_path):
     zero = "<mass>0.1</mass>\n        <inertia><ixx>0</ixx><ixy>0</ixy><ixz>0</ixz><iyy>0</iyy><iyz>0</iyz><izz>0</izz>"
     assert zero in SDF_TEXT  # the head rod
-    text = SDF_TEXT.replace(zero, zero.replace("<ixx>0</ixx>", "<ixx>1e-3</ixx>").replace("<iyy>0</iyy>", "<iyy>1e-3</iyy>").replace("<izz>0</izz>", "<izz>1e-3</izz>"))
+    text = SDF_TEXT.replace(
+        zero,
+        zero.replace("<ixx>0</ixx>", "<ixx>1e-3</ixx>")
+        .replace("<iyy>0</iyy>", "<iyy>1e-3</iyy>")
+        .replace("<izz>0</izz>", "<izz>1e-3</izz>"),
+    )
     with pytest.raises(ModelError, match="puppet.sdf.*rotational inertia"):
         load_marionette_parameters(_write(tmp_path, text))
 

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from workbench.errors import InputError
-from workbench.marionette import Marionette
-from workbench.marionette_sim import (
+from workbench.marionette.simulation import (
     handle_path,
     hanging_equilibrium,
     simulate_marionette,
     simulate_marionette_ivp,
 )
+from workbench.marionette.system import Marionette
 
 P0 = np.array([0.18, 0.55, -0.18, 0.55, 0.10, 0.22, -0.10, 0.22])  # left-right mirror-symmetric handles
 

@@ -45,23 +45,26 @@ def exit_status(argv) -> int:
         return stop.code
 
 
-@pytest.mark.parametrize("argv, named", [
-    # the cases (were a Drake RuntimeError)
-    (["--duration", "0"], "--duration"),
-    (["--duration", "-1"], "--duration"),
-    (["--duration", "nan"], "--duration"),
-    # the handles move only after the hold: a run no longer than it cannot swing
-    (["--duration", "0.5"], "--hold-seconds"),
-    (["--duration", "0.3"], "--hold-seconds"),
-    (["--hold-seconds", "0"], "--hold-seconds"),
-    (["--p0", "0.1", "0.5"], "--p0"),
-    (["--amplitude", "0.1", "0.2"], "--amplitude"),
-    (["--frame-dt", "0.7"], "--frame-dt"),  # longer than the quick 0.5 s energy run
-    (["--frequency", "0"], "--frequency"),
-    (["--seed", "-1"], "--seed"),
-    (["--accuracy", "inf"], "--accuracy"),
-    (["--strip-frames", "0"], "--strip-frames"),
-])
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        # the cases (were a Drake RuntimeError)
+        (["--duration", "0"], "--duration"),
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "nan"], "--duration"),
+        # the handles move only after the hold: a run no longer than it cannot swing
+        (["--duration", "0.5"], "--hold-seconds"),
+        (["--duration", "0.3"], "--hold-seconds"),
+        (["--hold-seconds", "0"], "--hold-seconds"),
+        (["--p0", "0.1", "0.5"], "--p0"),
+        (["--amplitude", "0.1", "0.2"], "--amplitude"),
+        (["--frame-dt", "0.7"], "--frame-dt"),  # longer than the quick 0.5 s energy run
+        (["--frequency", "0"], "--frequency"),
+        (["--seed", "-1"], "--seed"),
+        (["--accuracy", "inf"], "--accuracy"),
+        (["--strip-frames", "0"], "--strip-frames"),
+    ],
+)
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2

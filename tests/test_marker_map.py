@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workbench.asf_amc_reader import read_amc
-from workbench.body_plan import POINT_NAMES
-from workbench.bvh_reader import read_bvh
 from workbench.errors import MocapError
-from workbench.marker_map import FORMATS, JOINT_MAP, detect_format, hip_positions, marker_positions
-from workbench.skeleton_motion import SkeletonMotion
+from workbench.marionette.body_plan import POINT_NAMES
+from workbench.mocap.asf_amc import read_amc
+from workbench.mocap.bvh import read_bvh
+from workbench.mocap.marker_map import FORMATS, JOINT_MAP, detect_format, hip_positions, marker_positions
+from workbench.mocap.skeleton_motion import SkeletonMotion
 
 
 def test_table_rows_are_the_body_plan_points_then_the_hips():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import DimensionError, InputError
-from workbench.marker_trajectory import MarkerTrajectory
+from workbench.mocap.marker_trajectory import MarkerTrajectory
 
 
 def _linear(n=11):

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from workbench.errors import DimensionError
-from workbench.marionette import Marionette
-from workbench.meshcat_render import record_marionette_html
+from workbench.marionette.system import Marionette
+from workbench.plots.meshcat_marionette import record_marionette_html
 
 P = np.array([0.18, 0.55, -0.18, 0.55, 0.10, 0.22, -0.10, 0.22])
 
@@ -39,12 +39,26 @@ def _screenshot(html_path, png_path):
         with tempfile.TemporaryDirectory() as profile:
             try:
                 subprocess.run(
-                    [_chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--no-first-run",
-                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                     f"--user-data-dir={profile}", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-                     "--window-size=800,600", "--virtual-time-budget=5000", f"--screenshot={png_path}",
-                     f"file://{html_path}"],
-                    check=True, capture_output=True, timeout=90,
+                    [
+                        _chromium(),
+                        "--headless",
+                        "--no-sandbox",
+                        "--disable-gpu",
+                        "--no-first-run",
+                        "--disable-background-networking",
+                        "--disable-component-update",
+                        "--disable-sync",
+                        f"--user-data-dir={profile}",
+                        "--enable-unsafe-swiftshader",
+                        "--use-angle=swiftshader",
+                        "--window-size=800,600",
+                        "--virtual-time-budget=5000",
+                        f"--screenshot={png_path}",
+                        f"file://{html_path}",
+                    ],
+                    check=True,
+                    capture_output=True,
+                    timeout=90,
                 )
                 break
             except subprocess.TimeoutExpired:
@@ -75,8 +89,15 @@ def _swing(n=12):
 def test_html_is_self_contained_and_records_moving_rods_and_strings(tmp_path, system):
     times, q, p = _swing()
     reference = np.stack([system.points(qq) for qq in q]) + [0.0, 0.01]
-    path = record_marionette_html(tmp_path / "m.html", times, q, p, reference_points=reference,
-                                  caption="Thanks & <acknowledgements>", system=system)
+    path = record_marionette_html(
+        tmp_path / "m.html",
+        times,
+        q,
+        p,
+        reference_points=reference,
+        caption="Thanks & <acknowledgements>",
+        system=system,
+    )
     text = path.read_text()
     assert "<html" in text.lower()
     # no script loaded from the network (meshcat's JavaScript is inlined)
@@ -87,8 +108,18 @@ def test_html_is_self_contained_and_records_moving_rods_and_strings(tmp_path, sy
     blobs = [base64.b64decode(b) for b in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", text)]
     animations = [b for b in blobs if b"set_animation" in b]
     assert len(animations) == 1
-    for name in (b"/puppet/rod0", b"/puppet/rod8", b"/puppet/string0", b"/puppet/string3", b"/puppet/mass1",
-                 b"/reference/rod0", b"/bar/p1", b"scale", b"position", b"quaternion"):
+    for name in (
+        b"/puppet/rod0",
+        b"/puppet/rod8",
+        b"/puppet/string0",
+        b"/puppet/string3",
+        b"/puppet/mass1",
+        b"/reference/rod0",
+        b"/bar/p1",
+        b"scale",
+        b"position",
+        b"quaternion",
+    ):
         assert name in animations[0], name
 
 
@@ -105,7 +136,9 @@ def test_headless_browser_renders_the_puppet_and_it_moves(tmp_path, system):
     q[1, 2] = 0.6  # second configuration: the figure tipped sideways
     images = []
     for i in range(2):
-        html = record_marionette_html(tmp_path / f"frame{i}.html", times[i : i + 1], q[i : i + 1], p[i : i + 1], system=system)
+        html = record_marionette_html(
+            tmp_path / f"frame{i}.html", times[i : i + 1], q[i : i + 1], p[i : i + 1], system=system
+        )
         images.append(_screenshot(html, tmp_path / f"frame{i}.png"))
     for image in images:
         # meshcat's background is a smooth grey gradient; the puppet adds saturated colours

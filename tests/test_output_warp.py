@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from workbench.affine_warp import AffineWarp
 from workbench.errors import DimensionError, InputError
-from workbench.output_warp import BijectivityReport, check_samples, check_weight_matrix
+from workbench.warps.affine import AffineWarp
+from workbench.warps.output import BijectivityReport, check_samples, check_weight_matrix
 
 
 def test_tracking_cost_by_hand():

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from workbench.affine_warp import AffineWarp
 from workbench.errors import DimensionError, InputError
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp
-from workbench.triangulation import KuhnTriangulation
+from workbench.warps.affine import AffineWarp
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp
+from workbench.warps.triangulation import KuhnTriangulation
 
 
 def central_difference(f, c, h):
@@ -23,7 +23,9 @@ def random_warp(p, seed, cells=3, jitter=0.15, **fields):
     rng = np.random.default_rng(seed)
     r_bar = rng.uniform(-1, 1, size=(60, p))
     warp = PiecewiseAffineWarp.covering(r_bar, cells, 0.1, **fields)
-    X = warp.triangulation.vertices + jitter * warp.triangulation.spacing * rng.uniform(-1, 1, size=(warp.triangulation.num_vertices, p))
+    X = warp.triangulation.vertices + jitter * warp.triangulation.spacing * rng.uniform(
+        -1, 1, size=(warp.triangulation.num_vertices, p)
+    )
     return warp, warp.parameters_from_vertices(X), r_bar, rng
 
 
@@ -121,7 +123,9 @@ def test_conditioning_gradient_matches_finite_differences(p):
 
 def test_conditioning_term_of_a_uniform_scaling_is_its_floor():
     """Every M_i = 3 I: T = p^p per simplex, gradient 0 (conformal maps minimise (37)'s first term)."""
-    warp = PiecewiseAffineWarp.covering(np.array([[0.0, 0.0], [1.0, 2.0]]), (2, 3), spring_weight=0.0, conditioning_weight=1.0)
+    warp = PiecewiseAffineWarp.covering(
+        np.array([[0.0, 0.0], [1.0, 2.0]]), (2, 3), spring_weight=0.0, conditioning_weight=1.0
+    )
     value, g = warp.regularizer(warp.parameters_from_affine(3 * np.eye(2), np.zeros(2)))
     assert value == pytest.approx(4.0 * warp.triangulation.num_simplices)
     assert np.abs(g).max() < 1e-12

@@ -8,9 +8,9 @@ matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import numpy as np  # noqa: E402
 
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp  # noqa: E402
-from workbench.plot_warp_studies import plot_fig2_plane, plot_fig2_signals, plot_recovered_affine  # noqa: E402
-from workbench.reference import Reference  # noqa: E402
+from workbench.optim.reference import Reference  # noqa: E402
+from workbench.plots.output_warp_studies import plot_fig2_plane, plot_fig2_signals, plot_recovered_affine  # noqa: E402
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp  # noqa: E402
 
 
 def _solution(tau, y, c=None, target=None, xi=1.0, cost=1.0):
@@ -25,8 +25,10 @@ def test_fig2_figures_are_written(tmp_path):
     c = warp.parameters_from_affine(np.array([[1.1, 0.2], [-0.1, 0.9]]), np.array([0.1, 0.0]))
     plain = _solution(tau, 0.9 * r_bar)
     joint = _solution(tau, 0.95 * r_bar, c=c, target=warp.apply(c, r_bar), xi=0.7, cost=0.5)
-    for path in (plot_fig2_signals(tmp_path / "s.png", reference, plain, plain, joint),
-                 plot_fig2_plane(tmp_path / "p.png", warp, joint, plain, r_bar)):
+    for path in (
+        plot_fig2_signals(tmp_path / "s.png", reference, plain, plain, joint),
+        plot_fig2_plane(tmp_path / "p.png", warp, joint, plain, r_bar),
+    ):
         image = mpimg.imread(path)
         assert image.ndim == 3 and image.shape[0] > 300
         assert image[..., :3].std() > 0.05  # not a blank canvas

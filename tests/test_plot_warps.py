@@ -7,11 +7,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from workbench.affine_warp import AffineWarp  # noqa: E402
 from workbench.errors import DimensionError, InputError  # noqa: E402
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp  # noqa: E402
-from workbench.plot_warps import plot_affine_frames, plot_warped_grid  # noqa: E402
-from workbench.triangulation import KuhnTriangulation  # noqa: E402
+from workbench.plots.warps import plot_affine_frames, plot_warped_grid  # noqa: E402
+from workbench.warps.affine import AffineWarp  # noqa: E402
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp  # noqa: E402
+from workbench.warps.triangulation import KuhnTriangulation  # noqa: E402
 
 
 def test_warped_grid_lines_are_the_images_of_the_grid_lines():

@@ -6,14 +6,20 @@ import os
 import numpy as np
 import pytest
 
-import workbench.puppet as puppet
-from workbench.body_plan import ROOT
-from workbench.builtin_dancer import builtin_dancer
-from workbench.dancer_reference import load_clip
+import workbench.puppet.problem as puppet
 from workbench.errors import InputError
-from workbench.marker_trajectory import MarkerTrajectory
-from workbench.puppet import (REACH_TOLERANCE, build_puppet_problem, dancer_stature, figure_height,
-                              sinusoid_inputs, tracking_error)
+from workbench.marionette.body_plan import ROOT
+from workbench.mocap.builtin import builtin_dancer
+from workbench.mocap.dancer_reference import load_clip
+from workbench.mocap.marker_trajectory import MarkerTrajectory
+from workbench.puppet.problem import (
+    REACH_TOLERANCE,
+    build_puppet_problem,
+    dancer_stature,
+    figure_height,
+    sinusoid_inputs,
+    tracking_error,
+)
 
 #: the study's --quick window: 1.5 s on 31 knots; the issue's breakdance case starts it at 3 s.
 QUICK_SECONDS, QUICK_KNOTS, OFFSET = 1.5, 31, 3.0
@@ -104,8 +110,10 @@ def test_the_dancer_upside_down_or_lying_keeps_her_upright_scale(angle_deg):
 
 def test_the_scale_is_a_property_of_the_clip_not_of_the_window():
     dancer = builtin_dancer()
-    scales = [build_puppet_problem(dancer, QUICK_SECONDS, QUICK_KNOTS, start_offset=offset).scale
-              for offset in (0.0, 1.0, OFFSET, 6.0)]
+    scales = [
+        build_puppet_problem(dancer, QUICK_SECONDS, QUICK_KNOTS, start_offset=offset).scale
+        for offset in (0.0, 1.0, OFFSET, 6.0)
+    ]
     assert scales == [scales[0]] * len(scales)  # the same clip, the same size: exactly
 
 
@@ -123,7 +131,7 @@ def test_the_built_in_dancers_scale_stays_the_ratio_of_standing_heights():
 
 def test_a_dancer_with_no_size_is_refused_in_one_line_naming_the_clip_and_window():
     dancer = builtin_dancer()
-    collapsed = np.repeat(dancer.points[:, ROOT:ROOT + 1], 10, axis=1)  # every point on the pelvis
+    collapsed = np.repeat(dancer.points[:, ROOT : ROOT + 1], 10, axis=1)  # every point on the pelvis
     clip = MarkerTrajectory(dancer.times, collapsed, "collapsed.bvh")
     with pytest.raises(InputError) as error:
         build_puppet_problem(clip, QUICK_SECONDS, QUICK_KNOTS, start_offset=OFFSET)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import DimensionError, InputError
-from workbench.reference import Reference
+from workbench.optim.reference import Reference
 
 
 def test_linear_interpolation_between_samples():

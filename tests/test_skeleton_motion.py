@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import MocapError
-from workbench.skeleton_motion import CMU_UNIT_M, SkeletonMotion, axis_rotations, euler_rotations, file_to_world
+from workbench.mocap.skeleton_motion import CMU_UNIT_M, SkeletonMotion, axis_rotations, euler_rotations, file_to_world
 
 
 def test_rotations_by_a_quarter_turn():
@@ -15,7 +15,11 @@ def test_rotations_by_a_quarter_turn():
     np.testing.assert_allclose(axis_rotations("z", np.pi / 2) @ e[0], e[1], atol=1e-15)
     np.testing.assert_allclose(axis_rotations("x", np.pi / 2) @ e[1], e[2], atol=1e-15)
     np.testing.assert_allclose(axis_rotations("y", np.pi / 2) @ e[2], e[0], atol=1e-15)
-    np.testing.assert_allclose(euler_rotations("zx", np.array([90.0, 90.0])), axis_rotations("z", np.pi / 2) @ axis_rotations("x", np.pi / 2), atol=1e-15)
+    np.testing.assert_allclose(
+        euler_rotations("zx", np.array([90.0, 90.0])),
+        axis_rotations("z", np.pi / 2) @ axis_rotations("x", np.pi / 2),
+        atol=1e-15,
+    )
 
 
 def test_file_axes_map_cyclically_and_unit_is_cmus():

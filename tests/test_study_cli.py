@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
 
 import pytest
 
 from workbench.errors import InputError, StudyError
-from workbench.study_cli import build_parser, config_from_args, option, study_main, validate_config
+from workbench.study.cli import build_parser, config_from_args, option, study_main, validate_config
 
 
 @dataclass
@@ -21,13 +20,13 @@ class Demo:
     knots: int = field(default=11, metadata=option("number of knots", minimum=2))
     time_limit: float = field(default=10.0, metadata=option("wall time", unit="s", above=0.0))
     solver: str = field(default="snopt", metadata=option("solver", choices=("snopt", "ipopt")))
-    clip: Optional[str] = field(default=None, metadata=option("a clip"))
+    clip: str | None = field(default=None, metadata=option("a clip"))
     ns: tuple[int, ...] = field(default=(1, 2), metadata=option("sizes", minimum=1))
     plot: bool = field(default=True, metadata=option("draw figures"))
     weights: Weights = field(default_factory=Weights)
 
     @classmethod
-    def quick(cls) -> "Demo":
+    def quick(cls) -> Demo:
         return cls(knots=5)
 
     def check(self) -> None:
@@ -41,8 +40,19 @@ def parse(*argv):
 
 def test_options_come_from_the_fields_with_their_defaults_and_quick_values():
     text = build_parser(Demo, "python -m studies.demo").format_help()
-    for flag in ("--knots", "--time-limit", "--solver", "--clip", "--ns", "--plot", "--no-plot", "--Q", "--quick",
-                 "--debug", "--out"):
+    for flag in (
+        "--knots",
+        "--time-limit",
+        "--solver",
+        "--clip",
+        "--ns",
+        "--plot",
+        "--no-plot",
+        "--Q",
+        "--quick",
+        "--debug",
+        "--out",
+    ):
         assert flag in text, flag
     assert "(>= 2; default: 11; quick: 5)" in text and "[s] (> 0; default: 10)" in text
 
@@ -54,20 +64,23 @@ def test_values_given_replace_the_defaults_and_quick_and_nothing_else():
     assert (config.knots, config.ns, config.plot, config.weights.Q, config.time_limit) == (7, (3, 4), False, 2.5, 10.0)
 
 
-@pytest.mark.parametrize("config, message", [
-    (Demo(knots=1), "--knots must be >= 2 (got 1)"),
-    (Demo(knots=0), "--knots must be >= 2 (got 0)"),  # 0 is refused, never replaced by a default
-    (Demo(knots="abc"), "--knots must be an integer"),
-    (Demo(knots=True), "--knots must be an integer"),
-    (Demo(knots=3.0), "--knots must be an integer"),
-    (Demo(time_limit=0.0), "--time-limit must be > 0 s (got 0.0)"),
-    (Demo(time_limit=float("nan")), "--time-limit must be a finite number"),
-    (Demo(solver="newton"), "--solver must be one of snopt, ipopt"),
-    (Demo(ns=(1, 0)), "--ns must be >= 1 (got 0)"),
-    (Demo(ns=()), "--ns must be a non-empty list"),
-    (Demo(weights=Weights(Q=-1.0)), "--Q must be > 0"),
-    (Demo(solver="ipopt", knots=200), "--solver ipopt needs --knots <= 100"),
-])
+@pytest.mark.parametrize(
+    "config, message",
+    [
+        (Demo(knots=1), "--knots must be >= 2 (got 1)"),
+        (Demo(knots=0), "--knots must be >= 2 (got 0)"),  # 0 is refused, never replaced by a default
+        (Demo(knots="abc"), "--knots must be an integer"),
+        (Demo(knots=True), "--knots must be an integer"),
+        (Demo(knots=3.0), "--knots must be an integer"),
+        (Demo(time_limit=0.0), "--time-limit must be > 0 s (got 0.0)"),
+        (Demo(time_limit=float("nan")), "--time-limit must be a finite number"),
+        (Demo(solver="newton"), "--solver must be one of snopt, ipopt"),
+        (Demo(ns=(1, 0)), "--ns must be >= 1 (got 0)"),
+        (Demo(ns=()), "--ns must be a non-empty list"),
+        (Demo(weights=Weights(Q=-1.0)), "--Q must be > 0"),
+        (Demo(solver="ipopt", knots=200), "--solver ipopt needs --knots <= 100"),
+    ],
+)
 def test_a_config_built_in_python_is_checked_like_the_command_line(config, message):
     with pytest.raises(InputError) as error:
         validate_config(config)

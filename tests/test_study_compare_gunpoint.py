@@ -43,19 +43,22 @@ def test_tiny_run_writes_the_keys(tmp_path, capsys):
     assert f"-> {out}" in capsys.readouterr().out.strip().splitlines()[-1]
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["--test-subset", "151"], "--test-subset must be <= 150 (got 151)"),
-    (["--test-subset", "-1"], "--test-subset must be >= 0 (got -1)"),
-    (["--train-subset", "51"], "--train-subset must be <= 50 (got 51)"),
-    (["--knots", "2"], "--knots must be >= 3 (got 2)"),
-    (["--num-knots", "2"], "--knots must be >= 3 (got 2)"),  # the old spelling, the same rule
-    (["--workers", "0"], "--workers must be >= 1 (got 0)"),
-    (["--max-iterations", "0"], "--max-iterations must be >= 1 (got 0)"),
-    (["--tolerance", "0"], "--tolerance must be > 0 (got 0.0)"),
-    (["--R_v", "-1"], "--R-v must be >= 0 1/s (got -1.0)"),
-    (["--R_v", "nan"], "--R_v"),
-    (["--knots", "many"], "--knots"),
-])
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["--test-subset", "151"], "--test-subset must be <= 150 (got 151)"),
+        (["--test-subset", "-1"], "--test-subset must be >= 0 (got -1)"),
+        (["--train-subset", "51"], "--train-subset must be <= 50 (got 51)"),
+        (["--knots", "2"], "--knots must be >= 3 (got 2)"),
+        (["--num-knots", "2"], "--knots must be >= 3 (got 2)"),  # the old spelling, the same rule
+        (["--workers", "0"], "--workers must be >= 1 (got 0)"),
+        (["--max-iterations", "0"], "--max-iterations must be >= 1 (got 0)"),
+        (["--tolerance", "0"], "--tolerance must be > 0 (got 0.0)"),
+        (["--R_v", "-1"], "--R-v must be >= 0 1/s (got -1.0)"),
+        (["--R_v", "nan"], "--R_v"),
+        (["--knots", "many"], "--knots"),
+    ],
+)
 def test_a_bad_option_is_one_line_naming_it_and_exit_2(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
     assert exit_code(["--quick", "--out", str(out), *argv]) == 2

@@ -32,17 +32,20 @@ def test_quick_run_recovers_the_warp(tmp_path):
     assert summary["settings"]["knots"] == 121
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--knots", "0"], "--knots must be >= 3 (got 0)"),  # issue 12: 0 silently became the default 121
-    (["--knots", "2"], "--knots must be >= 3 (got 2)"),
-    (["--knots", "abc"], "--knots"),
-    (["--R_v", "-1"], "--R-v must be >= 0"),
-    (["--R-v", "nan"], "--R-v"),
-    (["--v-min", "0"], "--v-min must be > 0"),
-    (["--tolerance=-1e-9"], "--tolerance must be > 0"),  # "--tolerance -1e-9": argparse takes it for an option
-    (["--reference-samples", "1"], "--reference-samples must be >= 2"),
-    (["--solver", "snopt"], "--solver"),  # ex21 picks its solvers itself (IPOPT, then SNOPT)
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--knots", "0"], "--knots must be >= 3 (got 0)"),  # issue 12: 0 silently became the default 121
+        (["--knots", "2"], "--knots must be >= 3 (got 2)"),
+        (["--knots", "abc"], "--knots"),
+        (["--R_v", "-1"], "--R-v must be >= 0"),
+        (["--R-v", "nan"], "--R-v"),
+        (["--v-min", "0"], "--v-min must be > 0"),
+        (["--tolerance=-1e-9"], "--tolerance must be > 0"),  # "--tolerance -1e-9": argparse takes it for an option
+        (["--reference-samples", "1"], "--reference-samples must be >= 2"),
+        (["--solver", "snopt"], "--solver"),  # ex21 picks its solvers itself (IPOPT, then SNOPT)
+    ],
+)
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2
@@ -70,6 +73,11 @@ def test_run_checks_a_config_built_in_python_too(tmp_path):
 def test_help_lists_every_setting_with_its_default(capsys):
     assert ex21.main(["--help"]) == 0
     shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
-    for flag, default in (("--knots", "401"), ("--R-v", "1e-06"), ("--v-min", "0.0001"), ("--tolerance", "1e-10"),
-                          ("--reference-samples", "2001")):
+    for flag, default in (
+        ("--knots", "401"),
+        ("--R-v", "1e-06"),
+        ("--v-min", "0.0001"),
+        ("--tolerance", "1e-10"),
+        ("--reference-samples", "2001"),
+    ):
         assert flag in shown and f"default: {default}" in shown, flag

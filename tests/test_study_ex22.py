@@ -52,7 +52,9 @@ def test_trapezoid_correction_vanishes_with_the_knot_spacing():
     exact = ex22.xi_closed_form_derived(0.3, 1.0, 1.0)
     assert ex22.xi_closed_form_trapezoid(0.3, 1.0, 1.0, 1e-4) == pytest.approx(exact, rel=1e-8)
     # tan(x)/x - 1 = x^2/3 + 2 x^4/15 + ... = 0.00831 at x = omega_r h / 2 = pi/20.
-    assert ex22.xi_closed_form_trapezoid(0.3, 1.0, 1.0, 2 * math.pi / 20) / exact - 1 == pytest.approx(0.00831, abs=1e-5)
+    assert ex22.xi_closed_form_trapezoid(0.3, 1.0, 1.0, 2 * math.pi / 20) / exact - 1 == pytest.approx(
+        0.00831, abs=1e-5
+    )
 
 
 def test_closed_form_rejects_overdamped_zeta():
@@ -76,9 +78,15 @@ def test_numeric_xi_matches_derived_not_paper(quick_run):
 
 
 def test_solver_failure_is_one_line_with_exit_status_2_and_writes_nothing(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(ex22.Ex22Config, "quick", classmethod(
-        lambda cls: cls(zetas=(0.3,), omega_rs=(1.0,), periods=10, knots_per_period=20, max_iterations=1,
-                        horizon_periods=None)))
+    monkeypatch.setattr(
+        ex22.Ex22Config,
+        "quick",
+        classmethod(
+            lambda cls: cls(
+                zetas=(0.3,), omega_rs=(1.0,), periods=10, knots_per_period=20, max_iterations=1, horizon_periods=None
+            )
+        ),
+    )
     out = tmp_path / "run"
     assert ex22.main(["--quick", "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -86,22 +94,25 @@ def test_solver_failure_is_one_line_with_exit_status_2_and_writes_nothing(tmp_pa
     assert not out.exists() and not any(p.name.startswith(".run") for p in tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--zetas", "0.8"], "--zetas must be < 0.707107 (got 0.8)"),  # no peak of |h|: no closed form
-    (["--zetas", "0.3", "-0.1"], "--zetas must be >= 0 (got -0.1)"),
-    (["--omega-rs", "0"], "--omega-rs must be > 0 rad/s"),
-    (["--omega0", "-1"], "--omega0 must be > 0 rad/s"),
-    (["--periods", "0"], "--periods must be >= 1"),
-    (["--knots-per-period", "2"], "--knots-per-period must be >= 3"),
-    (["--Q", "0"], "--Q must be > 0"),
-    (["--R_u", "nan"], "--R-u"),
-    (["--x0", "1", "0", "0"], "--x0 must be 2 numbers"),
-    (["--solver", "newton"], "--solver"),
-    (["--tolerance", "0"], "--tolerance must be > 0"),
-    (["--max-iterations", "0"], "--max-iterations must be >= 1"),
-    (["--horizon-periods", "10", "0"], "--horizon-periods must be >= 1"),
-    (["--periods", "ten"], "--periods"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--zetas", "0.8"], "--zetas must be < 0.707107 (got 0.8)"),  # no peak of |h|: no closed form
+        (["--zetas", "0.3", "-0.1"], "--zetas must be >= 0 (got -0.1)"),
+        (["--omega-rs", "0"], "--omega-rs must be > 0 rad/s"),
+        (["--omega0", "-1"], "--omega0 must be > 0 rad/s"),
+        (["--periods", "0"], "--periods must be >= 1"),
+        (["--knots-per-period", "2"], "--knots-per-period must be >= 3"),
+        (["--Q", "0"], "--Q must be > 0"),
+        (["--R_u", "nan"], "--R-u"),
+        (["--x0", "1", "0", "0"], "--x0 must be 2 numbers"),
+        (["--solver", "newton"], "--solver"),
+        (["--tolerance", "0"], "--tolerance must be > 0"),
+        (["--max-iterations", "0"], "--max-iterations must be >= 1"),
+        (["--horizon-periods", "10", "0"], "--horizon-periods must be >= 1"),
+        (["--periods", "ten"], "--periods"),
+    ],
+)
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2
@@ -128,9 +139,19 @@ def test_run_checks_a_config_built_in_python_too(tmp_path):
 def test_help_lists_every_setting_with_its_default(capsys):
     assert ex22.main(["--help"]) == 0
     shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
-    for flag, default in (("--zetas", "0.1 0.3 0.5"), ("--omega-rs", "0.5 1 2"), ("--omega0", "1"), ("--periods", "20"),
-                          ("--knots-per-period", "20"), ("--Q", "1"), ("--R-u", "1"), ("--x0", "1 0"),
-                          ("--solver", "snopt"), ("--tolerance", "1e-08"), ("--max-iterations", "500"),
-                          ("--horizon-periods", "10 20 40")):
+    for flag, default in (
+        ("--zetas", "0.1 0.3 0.5"),
+        ("--omega-rs", "0.5 1 2"),
+        ("--omega0", "1"),
+        ("--periods", "20"),
+        ("--knots-per-period", "20"),
+        ("--Q", "1"),
+        ("--R-u", "1"),
+        ("--x0", "1 0"),
+        ("--solver", "snopt"),
+        ("--tolerance", "1e-08"),
+        ("--max-iterations", "500"),
+        ("--horizon-periods", "10 20 40"),
+    ):
         assert flag in shown and f"default: {default}" in shown, flag
     assert "{snopt,ipopt,gauss_newton}" in shown

@@ -60,19 +60,22 @@ def exit_status(argv):
         return exit_.code
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--beta", "1.2"], "--beta must be < 1 (got 1.2)"),  # phi would not be increasing
-    (["--beta", "-0.1"], "--beta must be >= 0"),
-    (["--samples", "5"], "--samples must be >= 10 (got 5)"),
-    (["--duration", "0"], "--duration must be > 0 s"),
-    (["--noise", "-1"], "--noise must be >= 0"),
-    (["--seed", "-1"], "--seed must be >= 0"),
-    (["--R_v", "inf"], "--R-v"),
-    (["--v-min", "0"], "--v-min must be > 0"),
-    (["--solver", "newton"], "--solver"),
-    (["--max-iterations", "0"], "--max-iterations must be >= 1"),
-    (["--samples", "1.5"], "--samples"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--beta", "1.2"], "--beta must be < 1 (got 1.2)"),  # phi would not be increasing
+        (["--beta", "-0.1"], "--beta must be >= 0"),
+        (["--samples", "5"], "--samples must be >= 10 (got 5)"),
+        (["--duration", "0"], "--duration must be > 0 s"),
+        (["--noise", "-1"], "--noise must be >= 0"),
+        (["--seed", "-1"], "--seed must be >= 0"),
+        (["--R_v", "inf"], "--R-v"),
+        (["--v-min", "0"], "--v-min must be > 0"),
+        (["--solver", "newton"], "--solver"),
+        (["--max-iterations", "0"], "--max-iterations must be >= 1"),
+        (["--samples", "1.5"], "--samples"),
+    ],
+)
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2
@@ -99,9 +102,19 @@ def test_run_checks_a_config_built_in_python_too(tmp_path):
 def test_help_lists_every_setting_with_its_default(capsys):
     assert ex23.main(["--help"]) == 0
     shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
-    for flag, default in (("--samples", "200"), ("--duration", "12.5664"), ("--a2", "0.4"), ("--omega2", "2.7"),
-                          ("--beta", "0.4"), ("--noise", "0.02"), ("--seed", "0"), ("--R-v", "0.001"),
-                          ("--v-min", "0.05"), ("--solver", "ipopt"), ("--tolerance", "1e-08"),
-                          ("--max-iterations", "1000")):
+    for flag, default in (
+        ("--samples", "200"),
+        ("--duration", "12.5664"),
+        ("--a2", "0.4"),
+        ("--omega2", "2.7"),
+        ("--beta", "0.4"),
+        ("--noise", "0.02"),
+        ("--seed", "0"),
+        ("--R-v", "0.001"),
+        ("--v-min", "0.05"),
+        ("--solver", "ipopt"),
+        ("--tolerance", "1e-08"),
+        ("--max-iterations", "1000"),
+    ):
         assert flag in shown and f"default: {default}" in shown, flag
     assert "{snopt,ipopt,gauss_newton}" in shown

@@ -46,20 +46,23 @@ def exit_status(argv):
         return exit_.code
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--knots", "2"], "--knots must be >= 3 (got 2)"),
-    (["--num-knots", "0"], "--knots must be >= 3 (got 0)"),  # the old spelling is kept as an alias
-    (["--Ks", "4", "1"], "--Ks must be >= 2 (got 1)"),
-    (["--duration", "0"], "--duration must be > 0 s"),
-    (["--omega-a", "-0.6"], "--omega-a must be > 0 rad/s"),
-    (["--omega-b", "0"], "--omega-b must be > 0 rad/s"),
-    (["--zeta", "-1"], "--zeta must be >= 0"),
-    (["--R_u", "-1"], "--R-u must be >= 0"),
-    (["--u-bound", "0"], "--u-bound must be > 0 N"),
-    (["--v-max", "0.01"], "--v-max must be > 0.05"),
-    (["--solver", "newton"], "--solver"),
-    (["--tolerance", "nan"], "--tolerance"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--knots", "2"], "--knots must be >= 3 (got 2)"),
+        (["--num-knots", "0"], "--knots must be >= 3 (got 0)"),  # the old spelling is kept as an alias
+        (["--Ks", "4", "1"], "--Ks must be >= 2 (got 1)"),
+        (["--duration", "0"], "--duration must be > 0 s"),
+        (["--omega-a", "-0.6"], "--omega-a must be > 0 rad/s"),
+        (["--omega-b", "0"], "--omega-b must be > 0 rad/s"),
+        (["--zeta", "-1"], "--zeta must be >= 0"),
+        (["--R_u", "-1"], "--R-u must be >= 0"),
+        (["--u-bound", "0"], "--u-bound must be > 0 N"),
+        (["--v-max", "0.01"], "--v-max must be > 0.05"),
+        (["--solver", "newton"], "--solver"),
+        (["--tolerance", "nan"], "--tolerance"),
+    ],
+)
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2
@@ -69,7 +72,7 @@ def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, 
 
 
 def test_the_old_knots_spelling_still_sets_the_knots():
-    from workbench.study_cli import build_parser, config_from_args
+    from workbench.study.cli import build_parser, config_from_args
 
     args = build_parser(ex24.Ex24Config, "ex24").parse_args(["--out", "x", "--num-knots", "51"])
     assert config_from_args(ex24.Ex24Config, args).knots == 51
@@ -95,9 +98,22 @@ def test_run_checks_a_config_built_in_python_too(tmp_path):
 def test_help_lists_every_setting_with_its_default(capsys):
     assert ex24.main(["--help"]) == 0
     shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help lines
-    for flag, default in (("--Ks", "4 8 16 32"), ("--knots", "201"), ("--duration", "20"), ("--omega-a", "0.6"),
-                          ("--omega-b", "2"), ("--omega0", "1"), ("--zeta", "0.3"), ("--Q", "1"), ("--R-u", "0.1"),
-                          ("--R-v", "0.5"), ("--u-bound", "1"), ("--v-max", "3"), ("--solver", "ipopt"),
-                          ("--tolerance", "1e-07"), ("--max-iterations", "1000")):
+    for flag, default in (
+        ("--Ks", "4 8 16 32"),
+        ("--knots", "201"),
+        ("--duration", "20"),
+        ("--omega-a", "0.6"),
+        ("--omega-b", "2"),
+        ("--omega0", "1"),
+        ("--zeta", "0.3"),
+        ("--Q", "1"),
+        ("--R-u", "0.1"),
+        ("--R-v", "0.5"),
+        ("--u-bound", "1"),
+        ("--v-max", "3"),
+        ("--solver", "ipopt"),
+        ("--tolerance", "1e-07"),
+        ("--max-iterations", "1000"),
+    ):
         assert flag in shown and f"default: {default}" in shown, flag
     assert "--num-knots" in shown and "{snopt,ipopt,gauss_newton}" in shown

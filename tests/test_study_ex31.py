@@ -7,7 +7,7 @@ import pytest
 
 from studies.ex31 import Ex31Config, main, run, true_map
 from workbench.errors import InputError
-from workbench.study_cli import build_parser, config_from_args
+from workbench.study.cli import build_parser, config_from_args
 
 #: the issue's bar: "ex31 recovers the map within 1e-3"
 TARGET = 1e-3
@@ -66,8 +66,9 @@ def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monke
     """One major iteration cannot solve the problem: exit 2 with the solver's message, no folder."""
     import studies.ex31 as ex31
 
-    monkeypatch.setattr(ex31.Ex31Config, "quick", classmethod(lambda cls: cls(knots=51, contrast=False,
-                                                                              max_iterations=1)))
+    monkeypatch.setattr(
+        ex31.Ex31Config, "quick", classmethod(lambda cls: cls(knots=51, contrast=False, max_iterations=1))
+    )
     out = tmp_path / "failed"
     assert main(["--out", str(out), "--quick"]) == 2
     lines = error_lines(capsys)
@@ -75,19 +76,22 @@ def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monke
     assert not out.exists()
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["--num-knots", "1"], "--knots"),  # the issue's case (was AttributeError: 'list' object has no attribute 'T')
-    (["--knots", "2"], "--knots"),
-    (["--knots", "0"], "--knots"),
-    (["--num-knots", "abc"], "--knots"),
-    (["--contrast-knots", "2"], "--contrast-knots"),
-    (["--scale", "1", "0"], "--scale"),
-    (["--x0", "1"], "--x0"),
-    (["--shift", "nan", "0"], "--shift"),
-    (["--duration", "-1"], "--duration"),
-    (["--solver", "gurobi"], "--solver"),
-    (["--target-error", "0"], "--target-error"),
-])
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["--num-knots", "1"], "--knots"),  # the issue's case (was AttributeError: 'list' object has no attribute 'T')
+        (["--knots", "2"], "--knots"),
+        (["--knots", "0"], "--knots"),
+        (["--num-knots", "abc"], "--knots"),
+        (["--contrast-knots", "2"], "--contrast-knots"),
+        (["--scale", "1", "0"], "--scale"),
+        (["--x0", "1"], "--x0"),
+        (["--shift", "nan", "0"], "--shift"),
+        (["--duration", "-1"], "--duration"),
+        (["--solver", "gurobi"], "--solver"),
+        (["--target-error", "0"], "--target-error"),
+    ],
+)
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2

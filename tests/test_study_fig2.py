@@ -22,8 +22,15 @@ def quick_run(tmp_path_factory):
 def test_writes_figures_and_keys(quick_run):
     out, summary = quick_run
     assert {"summary.json", "fig2_signals.png", "fig2_plane.png", "solutions.npz"} <= {p.name for p in out.iterdir()}
-    for key in ("cost_no_warp", "cost_time_warp", "cost_time_and_output_warp", "bijective", "bijectivity",
-                "xi_time_warp", "solve_seconds"):
+    for key in (
+        "cost_no_warp",
+        "cost_time_warp",
+        "cost_time_and_output_warp",
+        "bijective",
+        "bijectivity",
+        "xi_time_warp",
+        "solve_seconds",
+    ):
         assert key in summary
     assert all(summary["checks"].values())
 
@@ -75,18 +82,21 @@ def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monke
     assert not out.exists()
 
 
-@pytest.mark.parametrize("argv, named", [
-    (["--knots", "2"], "--knots"),            # a transcription needs 3 knots
-    (["--knots", "many"], "--knots"),
-    (["--v-min", "1.5"], "--v-min"),          # the no-warp program pins xi = 1 inside [v_min, v_max]
-    (["--v-min", "3", "--v-max", "2"], "--v-max"),
-    (["--vdp-x0", "1", "2", "3"], "--vdp-x0"),
-    (["--solver", "gurobi"], "--solver"),
-    (["--tolerance", "nan"], "--tolerance"),
-    (["--R_v", "-1"], "--R-v"),
-    (["--duration", "0"], "--duration"),
-    (["--min-relative-decrease", "1"], "--min-relative-decrease"),
-])
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["--knots", "2"], "--knots"),  # a transcription needs 3 knots
+        (["--knots", "many"], "--knots"),
+        (["--v-min", "1.5"], "--v-min"),  # the no-warp program pins xi = 1 inside [v_min, v_max]
+        (["--v-min", "3", "--v-max", "2"], "--v-max"),
+        (["--vdp-x0", "1", "2", "3"], "--vdp-x0"),
+        (["--solver", "gurobi"], "--solver"),
+        (["--tolerance", "nan"], "--tolerance"),
+        (["--R_v", "-1"], "--R-v"),
+        (["--duration", "0"], "--duration"),
+        (["--min-relative-decrease", "1"], "--min-relative-decrease"),
+    ],
+)
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
     assert exit_status(["--quick", "--out", str(out), *argv]) == 2

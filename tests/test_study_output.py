@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from workbench.errors import OutputFolderError
+from workbench.study.output import MANIFEST, check_output_folder, is_study_result, study_output_dir, write_json
 
 PROJECT = Path(__file__).resolve().parents[1]
-from workbench.study_output import MANIFEST, check_output_folder, is_study_result, study_output_dir, write_json
 
 
 def _tree(root):
@@ -117,8 +117,13 @@ def test_out_dot_inside_a_git_checkout_touches_nothing(tmp_path):
     (checkout / "README.md").write_text("mine")
     before = _tree(checkout)
     for out in (".", ""):
-        done = subprocess.run([sys.executable, "-m", "studies.dancer", "--out", out], cwd=checkout,
-                              capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(PROJECT)})
+        done = subprocess.run(
+            [sys.executable, "-m", "studies.dancer", "--out", out],
+            cwd=checkout,
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(PROJECT)},
+        )
         assert done.returncode == 2, done.stderr
         assert done.stderr.count("\n") == 1 and "--out" in done.stderr
     assert _tree(checkout) == before

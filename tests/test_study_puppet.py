@@ -22,7 +22,7 @@ def check_outputs(out, summary):
     for name in ("fig6.png", "fig7.png", "fig8.png", "puppet.html", "summary.json"):
         assert (out / name).is_file() and (out / name).stat().st_size > 1000, name
     html = (out / "puppet.html").read_text()
-    assert "<script src=\"http" not in html  # self-contained: plays offline
+    assert '<script src="http' not in html  # self-contained: plays offline
     starts = summary["starts"]
     assert len(starts) == 3  # two random sinusoid starts and the DTW warm start
     best = starts[summary["best_start"]]
@@ -53,18 +53,21 @@ def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, 
     assert "mocap.cs.cmu.edu" in html and "mocap.cs.cmu.edu" in summary["acknowledgement"]
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--seconds", "20"], "shorter than"),
-    (["--seconds", "0"], "--seconds must be > 0 s"),
-    (["--knots", "5"], "--knots must be >= 10"),
-    (["--starts", "0"], "--starts must be >= 1"),
-    (["--time-limit", "0"], "--time-limit must be > 0 s"),
-    (["--time-limit", "-3"], "--time-limit must be > 0 s"),
-    (["--Q", "-1"], "--Q must be > 0"),
-    (["--v-min", "6"], "--v-min (6) must be below --v-max (5)"),
-    (["--asf", "some.asf"], "--asf given without --reference"),
-    (["--reference", "no/such/clip.bvh"], "no/such/clip.bvh"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--seconds", "20"], "shorter than"),
+        (["--seconds", "0"], "--seconds must be > 0 s"),
+        (["--knots", "5"], "--knots must be >= 10"),
+        (["--starts", "0"], "--starts must be >= 1"),
+        (["--time-limit", "0"], "--time-limit must be > 0 s"),
+        (["--time-limit", "-3"], "--time-limit must be > 0 s"),
+        (["--Q", "-1"], "--Q must be > 0"),
+        (["--v-min", "6"], "--v-min (6) must be below --v-max (5)"),
+        (["--asf", "some.asf"], "--asf given without --reference"),
+        (["--reference", "no/such/clip.bvh"], "no/such/clip.bvh"),
+    ],
+)
 def test_bad_settings_fail_with_one_line_and_write_nothing(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
     assert puppet.main(["--quick", "--out", str(out), *argv]) == 2
@@ -73,12 +76,15 @@ def test_bad_settings_fail_with_one_line_and_write_nothing(tmp_path, capsys, arg
     assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("argv, option", [
-    (["--knots", "abc"], "--knots"),
-    (["--R_v", "nan"], "--R-v"),
-    (["--seconds", "inf"], "--seconds"),
-    (["--solver", "newton"], "--solver"),
-])
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (["--knots", "abc"], "--knots"),
+        (["--R_v", "nan"], "--R-v"),
+        (["--seconds", "inf"], "--seconds"),
+        (["--solver", "newton"], "--solver"),
+    ],
+)
 def test_malformed_options_are_one_usage_line_with_exit_status_2(tmp_path, capsys, argv, option):
     assert puppet.main(["--quick", "--out", str(tmp_path / "never"), *argv]) == 2
     err = capsys.readouterr().err

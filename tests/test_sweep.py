@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from studies.sweep import load_spec, run_sweep
-from workbench.cluster import ClusterError, connect
 from workbench.errors import InputError
+from workbench.study.cluster import ClusterError, connect
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,7 +43,9 @@ def test_unreachable_scheduler_fails_fast():
 
 
 def test_four_tasks_two_workers_rows_and_failures(tmp_path):
-    spec = load_spec(write(tmp_path, "study: probe\nfixed: {seconds: 0.1}\nvary:\n  value: [1, 2]\n  fail: [false, true]\n"))
+    spec = load_spec(
+        write(tmp_path, "study: probe\nfixed: {seconds: 0.1}\nvary:\n  value: [1, 2]\n  fail: [false, true]\n")
+    )
     counts = run_sweep(spec, tmp_path / "out", workers=2)
     lines = (tmp_path / "out" / "results.csv").read_text().strip().splitlines()
     assert len(lines) == 1 + 4
@@ -71,8 +73,9 @@ def test_killed_sweep_resumes_without_redoing_finished_tasks(tmp_path):
     spec = write(tmp_path, "study: probe\nfixed: {seconds: 1.0}\nvary: {value: [1, 2, 3, 4, 5, 6, 7, 8]}\n")
     out = tmp_path / "out"
     command = [sys.executable, "-m", "studies.sweep", str(spec), "--out", str(out), "--workers", "2"]
-    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               start_new_session=True)
+    process = subprocess.Popen(
+        command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     try:
         deadline = time.time() + 60
         while time.time() < deadline and len(list((out / "tasks").glob("*.json"))) < 2:
@@ -127,7 +130,7 @@ def test_malformed_scheduler_address_is_a_cluster_error():
 from studies import sweep  # noqa: E402
 from studies.registry import get_study  # noqa: E402
 from workbench.errors import OutputFolderError  # noqa: E402
-from workbench.study_cli import config_options  # noqa: E402
+from workbench.study.cli import config_options  # noqa: E402
 
 
 def exit_code(argv):
@@ -144,22 +147,29 @@ def one_error_line(capsys):
     return err[0]
 
 
-@pytest.mark.parametrize("text, named", [
-    # issue 12: a parameter of the wrong type, refused before any task, not a raw error per task
-    ('study: compare\nfixed: {samples: "sixty"}\nvary: {stretch: [1.0, 1.2]}\n',
-     "fixed.samples must be an integer (got 'sixty')"),
-    ("study: compare\nvary: {stretch: [1.0, 1.2, -1.4]}\n", "vary.stretch must be > 0 (got -1.4)"),
-    ("study: compare\nfixed: {num_knots: 2}\n", "fixed.num_knots must be >= 3 (got 2)"),
-    ("study: compare\nvary: {affine: [false, 1]}\n", "vary.affine must be true or false (got 1)"),
-    ("study: probe\nvary:\n  value+seconds: [[1, 0.0], [2, -1]]\n", "vary.value+seconds: seconds must be >= 0 s"),
-    ("study: ex24\nvary: {K: [4, 1]}\n", "vary.K must be >= 2 (got 1)"),
-    ("study: ex24\nfixed: {solver: cplex}\n", "fixed.solver must be one of snopt, ipopt, gauss_newton"),
-    ("study: puppet\nfixed: {knots: 5}\n", "fixed.knots must be >= 10 (got 5)"),
-    ("study: puppet\nvary: {weights.Q: [1.0, -1.0]}\n", "vary.weights.Q must be > 0"),
-    ("study: puppet\nvary:\n  reference+asf: [[a.bvh, null], [null, b.asf]]\n",
-     "vary.reference+asf: asf given without reference"),
-    ("study: compare\nfixed: {knots: 30, num_knots: 30}\n", "'knots' and 'num_knots' are the same"),
-])
+@pytest.mark.parametrize(
+    "text, named",
+    [
+        # issue 12: a parameter of the wrong type, refused before any task, not a raw error per task
+        (
+            'study: compare\nfixed: {samples: "sixty"}\nvary: {stretch: [1.0, 1.2]}\n',
+            "fixed.samples must be an integer (got 'sixty')",
+        ),
+        ("study: compare\nvary: {stretch: [1.0, 1.2, -1.4]}\n", "vary.stretch must be > 0 (got -1.4)"),
+        ("study: compare\nfixed: {num_knots: 2}\n", "fixed.num_knots must be >= 3 (got 2)"),
+        ("study: compare\nvary: {affine: [false, 1]}\n", "vary.affine must be true or false (got 1)"),
+        ("study: probe\nvary:\n  value+seconds: [[1, 0.0], [2, -1]]\n", "vary.value+seconds: seconds must be >= 0 s"),
+        ("study: ex24\nvary: {K: [4, 1]}\n", "vary.K must be >= 2 (got 1)"),
+        ("study: ex24\nfixed: {solver: cplex}\n", "fixed.solver must be one of snopt, ipopt, gauss_newton"),
+        ("study: puppet\nfixed: {knots: 5}\n", "fixed.knots must be >= 10 (got 5)"),
+        ("study: puppet\nvary: {weights.Q: [1.0, -1.0]}\n", "vary.weights.Q must be > 0"),
+        (
+            "study: puppet\nvary:\n  reference+asf: [[a.bvh, null], [null, b.asf]]\n",
+            "vary.reference+asf: asf given without reference",
+        ),
+        ("study: compare\nfixed: {knots: 30, num_knots: 30}\n", "'knots' and 'num_knots' are the same"),
+    ],
+)
 def test_a_bad_parameter_is_one_line_naming_it_and_the_spec_before_any_task(tmp_path, capsys, text, named):
     spec = write(tmp_path, text)
     with pytest.raises(InputError, match="sweep spec .*spec.yaml: ") as error:
@@ -173,8 +183,9 @@ def test_a_bad_parameter_is_one_line_naming_it_and_the_spec_before_any_task(tmp_
 
 
 def test_every_task_is_checked_and_built_from_the_study_config(tmp_path):
-    spec = load_spec(write(tmp_path, "study: compare\nfixed: {num_knots: 20, tolerance: 1e-3}\n"
-                                     "vary: {stretch: [1, 1.5]}\n"))
+    spec = load_spec(
+        write(tmp_path, "study: compare\nfixed: {num_knots: 20, tolerance: 1e-3}\nvary: {stretch: [1, 1.5]}\n")
+    )
     configs = sweep.check_tasks(spec)
     assert [c.stretch for c in configs] == [1, 1.5]
     # num_knots is the old spelling of knots; 1e-3 is a number (PyYAML alone reads it as a string)

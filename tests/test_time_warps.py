@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import InputError
-from workbench.time_warps import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp, tri, warp_from_parameters
+from workbench.warps.time import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp, tri, warp_from_parameters
 
 TAU = np.linspace(0.0, 3.0, 31)
 ALL_WARPS = [NonparametricWarp(), LinearWarp(), PolynomialWarp(3), BSplineWarp(5)]

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from workbench.errors import DimensionError, InputError, SolverError
-from workbench.example_systems import DampedOscillator, SignalGenerator
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.solution import InitialGuess
-from workbench.time_warps import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
-from workbench.transcription import Transcription, solve
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess
+from workbench.optim.transcription import Transcription, solve
+from workbench.systems.examples import DampedOscillator, SignalGenerator
+from workbench.warps.time import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
 
 
 def ramp_generator():

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from workbench.affine_warp import AffineWarp
-from workbench.example_systems import DrivenPendulum, VanDerPol
-from workbench.piecewise_affine_warp import PiecewiseAffineWarp
-from workbench.problem import TrackingProblem
-from workbench.reference import Reference
-from workbench.time_warps import LinearWarp, NonparametricWarp
-from workbench.transcription import Transcription
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.transcription import Transcription
+from workbench.systems.examples import DrivenPendulum, VanDerPol
+from workbench.warps.affine import AffineWarp
+from workbench.warps.piecewise_affine import PiecewiseAffineWarp
+from workbench.warps.time import LinearWarp, NonparametricWarp
 
 N = 31
 
@@ -33,9 +33,17 @@ def _reference():
 def _problem(output_warp=None, time_warp=None, R_u=1e-2):
     reference = _reference()
     return TrackingProblem(
-        system=DrivenPendulum(length=2.0, damping=0.1), reference=reference, x0=reference.values[0],
-        Q=np.diag([1.0, 0.5]), R_u=R_u, R_v=1.0, time_warp=time_warp or LinearWarp(), output_warp=output_warp,
-        num_knots=N, v_min=0.3, v_max=3.0,
+        system=DrivenPendulum(length=2.0, damping=0.1),
+        reference=reference,
+        x0=reference.values[0],
+        Q=np.diag([1.0, 0.5]),
+        R_u=R_u,
+        R_v=1.0,
+        time_warp=time_warp or LinearWarp(),
+        output_warp=output_warp,
+        num_knots=N,
+        v_min=0.3,
+        v_max=3.0,
     )
 
 
@@ -98,13 +106,15 @@ def test_program_tracking_term_and_target_are_the_warps(name):
     terms = transcription.cost_terms(parts["x"], parts["u"], parts["theta"], c)
     y = transcription.outputs(parts["x"])
     pb = transcription.problem
-    assert terms["tracking"] == pytest.approx(warp.tracking_cost(c, transcription.r_bar, y, pb.Q, transcription.weights),
-                                              rel=1e-12)
+    assert terms["tracking"] == pytest.approx(
+        warp.tracking_cost(c, transcription.r_bar, y, pb.Q, transcription.weights), rel=1e-12
+    )
     assert terms["output_warp"] == pytest.approx(warp.regularizer(c)[0], rel=1e-12)
     np.testing.assert_allclose(transcription.target(c), warp.apply(c, transcription.r_bar), rtol=0, atol=1e-12)
     # and the program's own cost (all bindings, C++ and Python) is the sum of the terms
     assert transcription.prog.EvalBindings(transcription.prog.GetAllCosts(), z).sum() == pytest.approx(
-        sum(terms.values()), rel=1e-10)
+        sum(terms.values()), rel=1e-10
+    )
 
 
 @pytest.mark.parametrize("name", ["affine", "piecewise_affine"])
@@ -120,9 +130,13 @@ def test_fonc_35_holds_at_the_joint_solution(name):
     solution = transcription.solve(solver="snopt", tolerance=1e-9)
     assert solution.success, solution.message
     pb = transcription.problem
-    start = warp.tracking_gradient(warp.initial_parameters(), transcription.r_bar,
-                                   transcription.outputs(transcription.initial_vector()[transcription.layout.x]),
-                                   pb.Q, transcription.weights)
+    start = warp.tracking_gradient(
+        warp.initial_parameters(),
+        transcription.r_bar,
+        transcription.outputs(transcription.initial_vector()[transcription.layout.x]),
+        pb.Q,
+        transcription.weights,
+    )
     tracking = warp.tracking_gradient(solution.c, transcription.r_bar, solution.y, pb.Q, transcription.weights)
     regulariser = warp.regularizer(solution.c)[1]
     scale = np.abs(start).max()
@@ -157,9 +171,19 @@ def test_identity_output_warp_fixed_is_exactly_no_warp_on_van_der_pol():
     reference = _reference()
 
     def problem(output_warp):
-        return TrackingProblem(system=VanDerPol(mu=0.5), reference=reference, x0=reference.values[0], Q=1.0,
-                               R_u=0.1, R_v=1.0, time_warp=LinearWarp(), output_warp=output_warp, num_knots=N,
-                               v_min=0.3, v_max=3.0)
+        return TrackingProblem(
+            system=VanDerPol(mu=0.5),
+            reference=reference,
+            x0=reference.values[0],
+            Q=1.0,
+            R_u=0.1,
+            R_v=1.0,
+            time_warp=LinearWarp(),
+            output_warp=output_warp,
+            num_knots=N,
+            v_min=0.3,
+            v_max=3.0,
+        )
 
     plain = Transcription(problem(None)).solve(solver="snopt", tolerance=1e-9)
     warp = PiecewiseAffineWarp.covering(reference.values, 2, 0.1)

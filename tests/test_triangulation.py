@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import DimensionError, InputError
-from workbench.triangulation import KuhnTriangulation
+from workbench.warps.triangulation import KuhnTriangulation
 
 
 @pytest.mark.parametrize("cells", [(3,), (2, 3), (2, 1, 2), (1, 1, 1, 2)])

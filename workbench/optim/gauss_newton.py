@@ -1,0 +1,863 @@
+"""Gauss-Newton SQP on a :class:`~workbench.optim.transcription.Transcription`: the same program, solved by its structure.
+
+The program is the transcription's (same decision vector, constraints and cost; the tests
+check the values and Jacobians here against Drake's own evaluation of the
+``MathematicalProgram``).  Each iteration solves one equality-constrained quadratic
+program in the step ``d`` (constrained Gauss-Newton, Bock's method as used by
+multiple-shooting and collocation codes)::
+
+    min_d  g^T d + 1/2 d^T (H + delta I) d    s.t.   c(z) + J(z) d = 0,   d_i = 0 for i in A
+
+where ``c`` stacks every equality constraint of the transcription (collocation defects,
+residuals ``R = 0``, the time recursion ``t_{k+1} = t_k + D_k theta``), ``J = dc/dz`` is
+exact, ``g`` is the exact cost gradient and ``H`` the Gauss-Newton Hessian of the cost::
+
+    tracking (5):  sum_k omega_k e_k^T Q e_k,  e_k = h(x_k) - A_k c - b_k
+                   H = 2 omega_k [h_x, -A_k]^T Q [h_x, -A_k]        (the h_xx e terms dropped)
+    effort (5):    sum_k w_k v_k u_k^T R_u u_k      H_uu = 2 w_k v_k R_u  (the v-u coupling dropped)
+    warp (34):     R_v sum_k w_k (v_k - 1)^2        H = 2 R_v B^T W B     (exact)
+    output warp (37): its Hessian by central differences of its gradient, clipped to >= 0.
+
+The constraints' curvature (``lambda^T c_zz``) is dropped: for a tracking problem whose
+residuals are small this is the classical Gauss-Newton trade, linear convergence at a
+fraction of a Newton step's cost.  One sparse ``L D L^T`` of the (regularised, quasi-definite)
+KKT matrix per iteration (QDLDL, :class:`_KKT`) is the whole linear algebra: 0.11 s at 201 knots
+of the marionette (10k variables, 8.4k constraints), where IPOPT's quasi-Newton iterations took
+1.5-3 s each (README, docs/gauss_newton.md).
+
+Globalisation: every trial point is first made feasible by :meth:`GaussNewtonSQP.rollout` (the
+constraints are causal, so ``(u, theta)`` determine ``(x, F, t)``), else by chord corrections;
+backtracking on the l1 merit ``phi = J + mu ||c||_1`` with ``mu >= 1.1 ||lambda||_inf`` (the QP
+step is then a descent direction of ``phi``); a Levenberg-Marquardt damping ``delta`` driven by
+the ratio of actual to predicted decrease.  Simple bounds (``x_0``, ``t_0``, ``v_min <= v <= v_max`` for the nonparametric warp,
+input, state, ``F`` and output-warp bounds) are kept by a primal active set: a step is cut
+at the first bound it meets, that variable is fixed there, and it is released when its
+multiplier says the bound no longer holds it (or when the rollout has moved a held state
+off it).  A parametric warp's ``v_min <= B theta <= v_max`` is not in the QP: steps are cut
+short of it, and a solve that reaches it stops with status ``bound_not_supported`` (use SNOPT
+or IPOPT there) rather than report a stalled point as optimal.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from workbench.errors import InputError, SolverError, WorkbenchError
+from workbench.warps.time import NonparametricWarp
+
+__all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun"]
+
+#: ``failed`` is set by :meth:`Transcription.solve` when an exception escapes the iteration.
+STATUSES = ("converged", "max_iterations", "time_limit", "line_search_failed", "bound_not_supported", "failed")
+
+
+@dataclass
+class GaussNewtonOptions:
+    """Settings of :class:`GaussNewtonSQP`.
+
+    Fields:
+        max_iterations: QP steps at most.
+        tolerance: converged when the largest constraint violation is below ``feasibility_tolerance``
+            and the step's predicted cost decrease ``-g^T d`` is below ``tolerance * (1 + J)``.
+        feasibility_tolerance: in the constraints' own units (states, residual forces, seconds).
+        time_limit: wall seconds, None for none; checked after every iteration and line-search trial.
+        damping: initial Levenberg-Marquardt ``delta`` (1/units of the variables squared, times cost units).
+        armijo: sufficient-decrease fraction of the merit's directional derivative.
+        max_backtracks: trial steps (the full one, then halvings) before the line search gives up; then
+            ``delta`` grows fourfold and the QP is solved again (a cut step costs as much as a new QP here).
+        rollout: make every trial point feasible by :meth:`GaussNewtonSQP.rollout` (exact, causal) before
+            judging it; False uses only the chord corrections (an infeasible-path SQP).
+        verbose: print one line per iteration and per rejected trial.
+    """
+
+    max_iterations: int = 200
+    tolerance: float = 1e-8
+    feasibility_tolerance: float = 1e-8
+    time_limit: float | None = None
+    damping: float = 0.05
+    armijo: float = 1e-4
+    max_backtracks: int = 3
+    rollout: bool = True
+    verbose: bool = False
+
+    def check(self) -> None:
+        if int(self.max_iterations) < 0:
+            raise InputError(f"max_iterations must be >= 0, got {self.max_iterations}")
+        for name in ("tolerance", "feasibility_tolerance", "damping"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be finite and > 0, got {value}")
+        if self.time_limit is not None and not (self.time_limit > 0):
+            raise InputError(f"time_limit must be > 0, got {self.time_limit}")
+        if int(self.max_backtracks) < 1:
+            raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
+        if not (0 < self.armijo < 1):
+            raise InputError(f"armijo must lie in (0, 1), got {self.armijo}")
+
+
+class _TimeUp(Exception):
+    pass
+
+
+class GaussNewtonSQP:
+    """Constraint values and Jacobians, cost gradient and Gauss-Newton Hessian of a transcription, and the solve.
+
+    Shapes: ``z`` is the transcription's decision vector (``prog.num_vars()``,); constraints are
+    ordered defects ((N-1) n,), residuals (N n_F,), time recursion (N-1,).
+    """
+
+    def __init__(self, transcription):
+        self.transcription = transcription
+        pb = transcription.problem
+        self.problem = pb
+        system = pb.system
+        form = transcription.form
+        self.form = form
+        L = transcription.layout
+        self.layout = L
+        N, n, m = pb.num_knots, system.num_states, system.num_inputs
+        nF = form.num_auxiliary
+        self.N, self.n, self.m, self.nF = N, n, m, nF
+        self.num_vars = transcription.prog.num_vars()
+        self.h = np.diff(transcription.tau)
+        B = np.asarray(transcription.B, float)
+        D = np.asarray(transcription.D, float)
+        self.B, self.D = B, D
+        self.nonparametric = isinstance(pb.time_warp, NonparametricWarp)
+        self.state_indices = np.asarray(form.state_indices)
+        self.uses_u = bool(form.uses_input and m)
+        self.uses_t = bool(form.uses_time)
+        self.num_defects = (N - 1) * n
+        self.num_residuals = N * nF
+        self.num_constraints = self.num_defects + self.num_residuals + (N - 1)
+        self._build_patterns()
+        self._build_bounds()
+        self._build_constant_hessian()
+
+    # ------------------------------------------------------------ patterns
+    def _build_patterns(self):
+        """Row/column indices of every Jacobian entry; only the values change between iterations."""
+        N, n, nF = self.N, self.n, self.nF
+        L = self.layout
+        form = self.form
+        K = np.arange(N - 1)
+        rows, cols, const = [], [], []
+        # x_{k+1} - x_k
+        r = K[:, None] * n + np.arange(n)[None, :]
+        rows += [r.ravel(), r.ravel()]
+        cols += [L.x[1:].ravel(), L.x[:-1].ravel()]
+        const += [np.ones(r.size), -np.ones(r.size)]
+        self._defect_const = (np.concatenate(rows), np.concatenate(cols), np.concatenate(const))
+        # -(h_k/2) v_j A[i, l] for j = k (cur) and k + 1 (next), for A = A_x, A_u, A_F
+        self._defect_blocks = []
+        for A, index in ((form.A_x, L.x), (form.A_u, L.u), (form.A_F, L.F)):
+            A = np.asarray(A, float)
+            if A.size == 0:
+                continue
+            ii, ll = np.nonzero(A)
+            if ii.size == 0:
+                continue
+            a = A[ii, ll]
+            rr = K[:, None] * n + ii[None, :]
+            self._defect_blocks.append((rr.ravel(), index[:-1][:, ll].ravel(), index[1:][:, ll].ravel(), a))
+        # theta: -(h_k/2) (g_k[i] B[k, s] + g_{k+1}[i] B[k+1, s])
+        Bc = sp.coo_matrix(self.B)
+        keep_cur = Bc.row < N - 1
+        keep_next = Bc.row > 0
+        self._theta_cur = (Bc.row[keep_cur], Bc.col[keep_cur], Bc.data[keep_cur])
+        self._theta_next = (Bc.row[keep_next] - 1, Bc.col[keep_next], Bc.data[keep_next])
+        # residual blocks: rows of knot k, columns x[idx], u, t, F
+        parts = [L.x[:, self.state_indices]]
+        if self.uses_u:
+            parts.append(L.u)
+        if self.uses_t:
+            parts.append(L.t[:, None])
+        parts.append(L.F)
+        columns = np.hstack(parts)  # (N, width)
+        width = columns.shape[1]
+        offset = self.num_defects
+        rr = offset + np.arange(N)[:, None, None] * nF + np.arange(nF)[None, :, None]
+        self._residual_rows = np.broadcast_to(rr, (N, nF, width)).ravel()
+        self._residual_cols = np.broadcast_to(columns[:, None, :], (N, nF, width)).ravel()
+        # time recursion: t_{k+1} - t_k - D_k theta
+        offset = self.num_defects + self.num_residuals
+        Dc = sp.coo_matrix(self.D)
+        rows = [offset + K, offset + K, offset + Dc.row]
+        cols = [L.t[1:], L.t[:-1], L.theta[Dc.col]]
+        data = [np.ones(N - 1), -np.ones(N - 1), -Dc.data]
+        self._time_entries = (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
+
+    def _build_bounds(self):
+        """Simple bounds: the program's own bounding boxes (``x_0``, ``t_0``, a nonparametric ``v``, ``u``,
+        ``x``, ``F``, ``c``), so that the two solvers hold exactly the same ones."""
+        self.lb, self.ub = self.transcription.bounds()
+        self.equal = self.lb == self.ub
+
+    def _build_constant_hessian(self):
+        """The time-warp term's exact Hessian ``2 R_v B^T W B`` as (rows, cols, values) in ``z``."""
+        pb, L = self.problem, self.layout
+        w = self.transcription.weights
+        if pb.R_v > 0 and pb.effort != "system_time_average":
+            Bs = sp.csr_matrix(self.B)
+            Htheta = (2 * pb.R_v * (Bs.T @ sp.diags(w) @ Bs)).tocoo()
+            self._hessian_const = (L.theta[Htheta.row], L.theta[Htheta.col], Htheta.data)
+        else:
+            self._hessian_const = (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
+
+    # ---------------------------------------------------------- evaluation
+    def _split(self, z):
+        L = self.layout
+        return z[L.x], z[L.u], z[L.F], z[L.t], z[L.theta], (None if L.c is None else z[L.c])
+
+    def _g(self, x, u, F):
+        form = self.form
+        g = x @ np.asarray(form.A_x, float).T + F @ np.asarray(form.A_F, float).T
+        if self.m:
+            g = g + u @ np.asarray(form.A_u, float).T
+        return g
+
+    def _residuals(self, z, jacobian: bool):
+        x, u, F, t, theta, _ = self._split(z)
+        idx = self.state_indices
+        values = np.empty((self.N, self.nF))
+        blocks = []
+        zero_u = np.zeros(self.m)
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(F)) and np.all(np.isfinite(u))):
+            # A diverged trial point: report non-finite constraints (the callers reject it) instead of
+            # letting the system's own input check raise.
+            if jacobian:
+                raise SolverError("constraint Jacobian requested at a non-finite point")
+            return np.full(self.N * self.nF, np.nan), None
+        for k in range(self.N):
+            R, R_x, R_u, R_t, R_F = self.form.residual(x[k, idx], u[k] if self.m else zero_u, t[k], F[k])
+            values[k] = R
+            if jacobian:
+                parts = [R_x]
+                if self.uses_u:
+                    parts.append(np.asarray(R_u).reshape(self.nF, self.m))
+                if self.uses_t:
+                    parts.append(np.asarray(R_t).reshape(self.nF, 1))
+                parts.append(R_F)
+                blocks.append(np.hstack(parts))
+        return values.ravel(), (np.stack(blocks).ravel() if jacobian else None)
+
+    def constraints(self, z: np.ndarray) -> np.ndarray:
+        """``c(z)`` (num_constraints,): defects, residuals, time recursion (all = 0 when feasible)."""
+        return self._constraints(z, jacobian=False)[0]
+
+    def _constraints(self, z, jacobian: bool):
+        x, u, F, t, theta, _ = self._split(z)
+        v = self.B @ theta
+        g = self._g(x, u, F)
+        h = self.h
+        defects = (x[1:] - x[:-1] - 0.5 * h[:, None] * (v[:-1, None] * g[:-1] + v[1:, None] * g[1:])).ravel()
+        residuals, residual_data = self._residuals(z, jacobian)
+        times = t[1:] - t[:-1] - self.D @ theta
+        c = np.concatenate([defects, residuals, times])
+        if not jacobian:
+            return c, None
+        rows, cols, data = [self._defect_const[0]], [self._defect_const[1]], [self._defect_const[2]]
+        half_h = 0.5 * h
+        for rr, cols_cur, cols_next, a in self._defect_blocks:
+            rows += [rr, rr]
+            cols += [cols_cur, cols_next]
+            data += [
+                (-(half_h * v[:-1])[:, None] * a[None, :]).ravel(),
+                (-(half_h * v[1:])[:, None] * a[None, :]).ravel(),
+            ]
+        n = self.n
+        for (kk, ss, bb), offset in ((self._theta_cur, 0), (self._theta_next, 1)):
+            rr = (kk[:, None] * n + np.arange(n)[None, :]).ravel()
+            cc = np.repeat(self.layout.theta[ss], n)
+            dd = (-(half_h[kk] * bb)[:, None] * g[kk + offset]).ravel()
+            rows.append(rr)
+            cols.append(cc)
+            data.append(dd)
+        rows += [self._residual_rows, self._time_entries[0]]
+        cols += [self._residual_cols, self._time_entries[1]]
+        data += [residual_data, self._time_entries[2]]
+        return c, (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
+
+    def constraints_jacobian(self, z: np.ndarray):
+        """``(c (num_constraints,), J = dc/dz)`` as a SciPy CSR matrix."""
+        c, (rows, cols, data) = self._constraints(z, jacobian=True)
+        return c, sp.csr_matrix((data, (rows, cols)), shape=(self.num_constraints, self.num_vars))
+
+    def cost(self, z: np.ndarray) -> float:
+        """The transcription's cost (5)/(34)/(37) at ``z``, by the program's own quadrature (inf where undefined)."""
+        if not np.all(np.isfinite(z)):
+            return np.inf
+        try:
+            return self.transcription.cost(z)
+        except WorkbenchError:  # e.g. a singular output warp at a trial point
+            return np.inf
+
+    def cost_derivatives(self, z: np.ndarray):
+        """``(J, g (num_vars,), H)``: the cost, its exact gradient and its Gauss-Newton Hessian (CSR)."""
+        value, grad, (rows, cols, data) = self._cost_derivatives(z)
+        return value, grad, sp.csr_matrix((data, (rows, cols)), shape=(self.num_vars, self.num_vars))
+
+    def _cost_derivatives(self, z: np.ndarray):
+        pb, L, tr = self.problem, self.layout, self.transcription
+        system = pb.system
+        x, u, F, t, theta, c = self._split(z)
+        N = self.N
+        w = tr.weights
+        v = self.B @ theta
+        grad = np.zeros(self.num_vars)
+        rows, cols, data = [self._hessian_const[0]], [self._hessian_const[1]], [self._hessian_const[2]]
+        Q = pb.Q
+        omega = pb.tracking_scale * w
+        A_out = tr.A_out
+        target = tr.target(c)
+        C_lin = system.output_matrix
+        if C_lin is not None:
+            out_idx = np.flatnonzero(np.any(np.asarray(C_lin) != 0, axis=0))
+            h_x = np.broadcast_to(np.asarray(C_lin, float)[:, out_idx], (N,) + (C_lin.shape[0], out_idx.size))
+            y = x @ np.asarray(C_lin, float).T
+        else:
+            out_idx = np.asarray(system.output_state_indices)
+            ys, hs = [], []
+            for k in range(N):
+                yk, hk = system.h_jacobian(x[k])
+                ys.append(yk)
+                hs.append(hk[:, out_idx])
+            y, h_x = np.array(ys), np.array(hs)
+        e = y - target
+        Qe = e @ Q  # Q symmetric
+        grad_x_out = 2 * omega[:, None] * np.einsum("kpj,kp->kj", h_x, Qe)
+        np.add.at(grad, L.x[:, out_idx], grad_x_out)
+        QH = np.einsum("pq,kqj->kpj", Q, h_x)
+        Hxx = 2 * omega[:, None, None] * np.einsum("kpi,kpj->kij", h_x, QH)
+        xo = L.x[:, out_idx]
+        no = out_idx.size
+        rows.append(np.repeat(xo, no, axis=1).ravel())
+        cols.append(np.tile(xo, (1, no)).ravel())
+        data.append(Hxx.ravel())
+        if L.c is not None:
+            nc = L.c.size
+            grad[L.c] += -2 * np.einsum("k,kpc,kp->c", omega, A_out, Qe)
+            Hxc = -2 * omega[:, None, None] * np.einsum("kpi,kpc->kic", QH, A_out)  # (N, no, nc)
+            r_xc = np.repeat(xo, nc, axis=1).ravel()
+            c_xc = np.tile(L.c, N * no)
+            rows += [r_xc, c_xc]
+            cols += [c_xc, r_xc]
+            data += [Hxc.ravel(), Hxc.ravel()]
+            Hcc = 2 * np.einsum("k,kpc,pq,kqd->cd", omega, A_out, Q, A_out)
+            value, reg_grad, reg_hess = self._regularizer(c)
+            Hcc = Hcc + reg_hess
+            rows.append(np.repeat(L.c, nc))
+            cols.append(np.tile(L.c, nc))
+            data.append(Hcc.ravel())
+            grad[L.c] += reg_grad
+        else:
+            value = 0.0
+        R_u = pb.R_u
+        if self.m and np.any(R_u != 0):
+            uR = u @ R_u
+            uRu = np.einsum("km,km->k", uR, u)
+            scale = w / pb.duration if pb.effort == "system_time_average" else w * v
+            grad[L.u] += 2 * scale[:, None] * uR
+            if pb.effort != "system_time_average":
+                grad[L.theta] += self.B.T @ (w * uRu)
+            Huu = 2 * scale[:, None, None] * R_u[None]
+            m = self.m
+            rows.append(np.repeat(L.u, m, axis=1).ravel())
+            cols.append(np.tile(L.u, (1, m)).ravel())
+            data.append(Huu.ravel())
+        if pb.R_v > 0 and pb.effort != "system_time_average":
+            grad[L.theta] += 2 * pb.R_v * self.B.T @ (w * (v - 1))
+        # The value by the problem's one quadrature (the transcription's and the costate solver's too).
+        value += sum(pb.quadrature_cost_terms(e, u, v).values())
+        return value, grad, (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
+
+    def _regularizer(self, c):
+        warp = self.problem.output_warp
+        try:
+            value, gradient = warp.regularizer(c)
+        except InputError as error:
+            raise SolverError(f"output warp regulariser undefined at the current iterate: {error}") from error
+        gradient = np.asarray(gradient, float)
+        step = 1e-6 * (1 + np.abs(c))
+        hessian = np.empty((c.size, c.size))
+        try:
+            for i in range(c.size):
+                plus, minus = c.copy(), c.copy()
+                plus[i] += step[i]
+                minus[i] -= step[i]
+                hessian[:, i] = (np.asarray(warp.regularizer(plus)[1]) - np.asarray(warp.regularizer(minus)[1])) / (
+                    2 * step[i]
+                )
+        except InputError:  # within 1e-6 of a singular warp: no curvature from (37) this iteration
+            hessian[:] = 0.0
+        hessian = 0.5 * (hessian + hessian.T)
+        eigenvalues, vectors = np.linalg.eigh(hessian)
+        hessian = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
+        return float(value), gradient, hessian
+
+    # --------------------------------------------------------------- solve
+    def rollout(self, z: np.ndarray, max_newton: int = 20) -> np.ndarray | None:
+        """``z`` with ``x``, ``F``, ``t`` replaced by the exact solution of the constraints for its ``(u, theta)``.
+
+        The constraints are causal: ``t`` follows from ``theta``, ``F_0`` from ``R(x_0, ...) = 0`` (affine
+        in ``F``), and interval ``k``'s defect with knot ``k+1``'s residual fix ``(x_{k+1}, F_{k+1})``
+        given knot ``k``.  Newton on that ``n + n_F`` system starts from ``z``'s own values (the QP's
+        prediction, usually one or two iterations from the answer) and stops at a residual of
+        ``1e-12 (1 + |x|)``, accepting after ``max_newton`` iterations a residual stalled below
+        ``1e-10 (1 + |x|)`` (roundoff of the stiff strings' forces).  Returns None when a Newton solve
+        fails (a stiff or diverging trial point, a non-finite value, a singular step).
+        """
+        L, form = self.layout, self.form
+        N, n, m = self.N, self.n, self.m
+        z = z.copy()
+        x, u, F = z[L.x].copy(), z[L.u], z[L.F].copy()
+        x[0] = self.problem.x0
+        theta = z[L.theta]
+        v = self.B @ theta
+        t = np.concatenate([[0.0], np.cumsum(self.D @ theta)])
+        A_x, A_F = np.asarray(form.A_x, float), np.asarray(form.A_F, float)
+        Au_u = u @ np.asarray(form.A_u, float).T if m else np.zeros((N, n))
+        idx = self.state_indices
+        zero_u = np.zeros(m)
+
+        def residual(k, xk, Fk):
+            return form.residual(xk[idx], u[k] if m else zero_u, t[k], Fk)
+
+        try:
+            return self._rollout(z, x, u, F, t, v, A_x, A_F, Au_u, residual, max_newton)
+        except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError):  # a diverged trial: say so
+            return None
+
+    def _rollout(self, z, x, u, F, t, v, A_x, A_F, Au_u, residual, max_newton):
+        L, n, nF, N = self.layout, self.n, self.nF, self.N
+        idx = self.state_indices
+
+        R, _, _, _, R_F = residual(0, x[0], F[0])
+        F[0] = F[0] - np.linalg.solve(R_F, R)
+        g_prev = A_x @ x[0] + A_F @ F[0] + Au_u[0]
+        top_left_base = np.eye(n)
+        R_full = np.zeros((nF, n))
+        for k in range(N - 1):
+            a = 0.5 * self.h[k] * v[k + 1]
+            known = x[k] + 0.5 * self.h[k] * v[k] * g_prev + a * Au_u[k + 1]
+            xk, Fk = x[k + 1], F[k + 1]
+            for _ in range(max_newton):
+                R, R_x, _, _, R_F = residual(k + 1, xk, Fk)
+                defect = xk - known - a * (A_x @ xk + A_F @ Fk)
+                error = max(float(np.max(np.abs(defect))), float(np.max(np.abs(R))))
+                if not np.isfinite(error):
+                    return None
+                if error <= 1e-12 * (1.0 + float(np.max(np.abs(xk)))):
+                    break
+                R_full[:, idx] = R_x
+                jacobian = np.block([[top_left_base - a * A_x, -a * A_F], [R_full, R_F]])
+                step = np.linalg.solve(jacobian, np.concatenate([defect, R]))
+                xk, Fk = xk - step[:n], Fk - step[n:]
+            else:
+                # Out of iterations: accept a residual at the roundoff floor of the stiff strings' forces,
+                # refuse anything else.
+                R = residual(k + 1, xk, Fk)[0]
+                defect = xk - known - a * (A_x @ xk + A_F @ Fk)
+                if max(float(np.max(np.abs(defect))), float(np.max(np.abs(R)))) > 1e-10 * (
+                    1.0 + float(np.max(np.abs(xk)))
+                ):
+                    return None
+            x[k + 1], F[k + 1] = xk, Fk
+            g_prev = A_x @ xk + A_F @ Fk + Au_u[k + 1]
+        z[L.x], z[L.F], z[L.t] = x, F, t
+        return z
+
+    def _rollout_within_bounds(self, z):
+        """:meth:`rollout`, or None if it fails or leaves a simple bound (the chord corrections then take over)."""
+        rolled = self.rollout(z)
+        if rolled is None or np.any(rolled < self.lb) or np.any(rolled > self.ub):
+            return None
+        return rolled
+
+    def _warp_step_limit(self, theta, d_theta) -> float:
+        """Largest ``a <= 1`` keeping ``v_min <= B (theta + a d) <= v_max`` (parametric warps), with a margin."""
+        pb = self.problem
+        v, dv = self.B @ theta, self.B @ d_theta
+        limit = 1.0
+        low = dv < 0
+        if np.any(low):
+            limit = min(limit, float(np.min((pb.v_min - v[low]) / dv[low])))
+        if pb.v_max is not None:
+            high = dv > 0
+            if np.any(high):
+                limit = min(limit, float(np.min((pb.v_max - v[high]) / dv[high])))
+        return max(0.0, 0.99 * limit)
+
+    def _restore(self, z, kkt, active, tolerance, max_steps: int = 10):
+        """Chord steps back onto the constraints from a trial point (second-order corrections).
+
+        Used when :meth:`rollout` fails.  Each chord step is the least-``H``-norm move onto the
+        constraints linearised at the iterate, ``[H J^T; J 0] [s; .] = [0; -c(z)]``, with the
+        iteration's factorisation (a few milliseconds each).  Stops at ``tolerance``, when a step no
+        longer halves the violation, or after ``max_steps``; returns ``(z, c(z))``, ``c`` None when the
+        constraints are not finite.
+        """
+        c = self.constraints(z)
+        if not np.all(np.isfinite(c)):
+            return z, None
+        nz = self.num_vars
+        violation = float(np.max(np.abs(c), initial=0.0))
+        for _ in range(max_steps):
+            if violation <= tolerance:
+                break
+            correction = kkt.solve(np.concatenate([np.zeros(nz), -c]))[:nz]
+            correction[active] = 0.0
+            candidate = np.clip(z + correction, self.lb, self.ub)
+            candidate_c = self.constraints(candidate)
+            if not np.all(np.isfinite(candidate_c)):
+                break
+            candidate_violation = float(np.max(np.abs(candidate_c), initial=0.0))
+            if candidate_violation > 0.5 * violation:
+                if candidate_violation < violation:
+                    z, c = candidate, candidate_c
+                break
+            z, c, violation = candidate, candidate_c, candidate_violation
+        return z, c
+
+    def solve(
+        self,
+        z0: np.ndarray,
+        options: GaussNewtonOptions = GaussNewtonOptions(),
+        progress: Callable[[int, float, float], None] | None = None,
+        progress_seconds: float = 10.0,
+    ) -> GaussNewtonRun:
+        """Iterate from ``z0`` (the transcription's decision vector); see the module docstring.
+
+        Each iteration: the QP step ``d`` (one KKT factorisation); trial points ``z + a d`` for
+        ``a = a_max, a_max/2, ...`` (``a_max`` the first bound met), each made feasible by
+        :meth:`rollout` (or, if that fails, chord corrections); the first with
+        ``phi(trial) <= phi(z) + armijo * a * D phi`` is taken.  ``delta`` follows the ratio ``rho``
+        of actual to predicted decrease (Levenberg-Marquardt): ``rho > 0.75`` thirds it, ``rho < 0.25``
+        or a backtracked step doubles it, and a failed line search quadruples it and solves the QP again.
+        Convergence is declared only at the initial damping (a heavily damped step is short whatever
+        the gradient).  Releases, holds and retries count against ``10 max_iterations + 100`` QPs.
+        """
+        options.check()
+        start = time.perf_counter()
+        z = np.clip(np.asarray(z0, float).copy(), self.lb, self.ub)
+        if options.rollout:
+            rolled = self._rollout_within_bounds(z)
+            if rolled is not None:
+                z = rolled
+        active = self.equal.copy()
+        delta = float(options.damping)
+        mu = 0.0
+        nz = self.num_vars
+        cost, grad, H_entries = self._cost_derivatives(z)
+        c, J_entries = self._constraints(z, jacobian=True)
+        history = [(cost, float(np.max(np.abs(c), initial=0.0)), 0.0)]
+        # The answer is the last iterate if it satisfies the constraints, else the best one that did
+        # (a held state bound can leave the last steps' chord corrections slightly off the dynamics).
+        best_feasible = (cost, z.copy()) if history[0][1] <= options.feasibility_tolerance else None
+        status, message = "max_iterations", f"stopped after {options.max_iterations} iterations"
+        last_report = 0.0
+        iteration = factorisations = 0
+        # Releases, holds and damping retries solve the QP again without a step: bound them too.
+        max_factorisations = 10 * options.max_iterations + 100
+        kkt = _KKT(nz, self.num_constraints)
+
+        def elapsed():
+            return time.perf_counter() - start
+
+        def merit(cost_value, constraint_values):
+            return cost_value + mu * float(np.sum(np.abs(constraint_values)))
+
+        def say(text):
+            if options.verbose:
+                print(f"    gauss-newton {iteration}: {text}", flush=True)
+
+        try:
+            while iteration < options.max_iterations:
+                if options.time_limit is not None and elapsed() > options.time_limit:
+                    raise _TimeUp
+                if factorisations >= max_factorisations:
+                    status, message = (
+                        "line_search_failed",
+                        (f"{factorisations} QPs solved for {iteration} steps: the active set or the damping cycles"),
+                    )
+                    break
+                free = ~active
+                try:
+                    factorisations += 1
+                    kkt.factor(H_entries, J_entries, active, delta)
+                    solution = kkt.solve(np.concatenate([-grad * free, -c]))
+                except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
+                    delta *= 10
+                    if delta > 1e8:
+                        status, message = (
+                            "line_search_failed",
+                            f"KKT matrix singular even with damping {delta:g}: {error}",
+                        )
+                        break
+                    continue
+                d, lam = solution[:nz], solution[nz:]
+                d[active] = 0.0
+                # Release the bounds whose multiplier has the wrong sign (the QP wants to leave them).
+                held = active & ~self.equal
+                release = np.zeros_like(held)
+                if np.any(held):
+                    reduced = kkt.bound_multipliers(grad, d, lam, H_entries, J_entries)
+                    at_lower = held & (np.abs(z - self.lb) <= np.abs(z - self.ub))
+                    # A multiplier within roundoff of zero does not release (a degenerate bound would cycle).
+                    threshold = 1e-10 * (1.0 + float(np.max(np.abs(grad))))
+                    release = (at_lower & (reduced < -threshold)) | (held & ~at_lower & (reduced > threshold))
+                if np.any(release):
+                    active &= ~release
+                    say(f"released {int(np.sum(release))} bounds")
+                    continue
+                predicted = -float(grad @ d)  # first-order decrease of the cost along d
+                violation = float(np.max(np.abs(c), initial=0.0))
+                if violation <= options.feasibility_tolerance and abs(predicted) <= options.tolerance * (1 + abs(cost)):
+                    if delta > options.damping:
+                        # A heavily damped step is short whatever the gradient: judge with the damping reset.
+                        delta = float(options.damping)
+                        continue
+                    status, message = (
+                        "converged",
+                        (f"converged: predicted decrease {predicted:.2e}, largest violation {violation:.2e}"),
+                    )
+                    break
+                mu = max(mu, 1.1 * float(np.max(np.abs(lam), initial=0.0)) + 1e-8)
+                # The step goes at most to the first bound it meets; that variable is then held there.
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    to_lower = np.where(free & (d < 0), (self.lb - z) / d, np.inf)
+                    to_upper = np.where(free & (d > 0), (self.ub - z) / d, np.inf)
+                limits = np.minimum(to_lower, to_upper)
+                step_limit, blocking = 1.0, None
+                if limits.size and float(np.min(limits)) < 1.0:
+                    step_limit = max(0.0, float(np.min(limits)))
+                    blocking = np.flatnonzero(limits <= step_limit * (1 + 1e-12) + 1e-15)
+                if not self.nonparametric:
+                    warp_limit = self._warp_step_limit(z[self.layout.theta], d[self.layout.theta])
+                    if warp_limit < step_limit:
+                        step_limit, blocking = warp_limit, None
+                    if step_limit <= 1e-12:
+                        # B theta >= v_min is not in the QP: on that bound no step is possible.
+                        status, message = (
+                            "bound_not_supported",
+                            (
+                                "the step would cross v_min or v_max of the parametric time warp, a bound this "
+                                "solver does not hold (it cuts steps short of it): solve with snopt or ipopt"
+                            ),
+                        )
+                        break
+                if blocking is not None and step_limit <= 1e-12:
+                    # Already on the bound it would cross: hold it there and solve the QP again.
+                    active[blocking] = True
+                    z[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
+                    say(f"holding {blocking.size} bounds")
+                    continue
+                phi0 = merit(cost, c)
+                slope = -predicted - mu * float(np.sum(np.abs(c)))
+                alpha, accepted = step_limit, False
+                for _ in range(options.max_backtracks):
+                    if options.time_limit is not None and elapsed() > options.time_limit:
+                        raise _TimeUp
+                    trial = z + alpha * d
+                    if alpha == step_limit and blocking is not None:
+                        trial[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
+                    rolled = self._rollout_within_bounds(trial) if options.rollout else None
+                    if rolled is not None:
+                        trial, trial_c = rolled, self.constraints(rolled)
+                    else:
+                        trial, trial_c = self._restore(trial, kkt, active, options.feasibility_tolerance)
+                    trial_cost = self.cost(trial) if trial_c is not None else np.inf
+                    if np.isfinite(trial_cost) and merit(trial_cost, trial_c) <= phi0 + options.armijo * alpha * min(
+                        slope, 0.0
+                    ):
+                        accepted = True
+                        break
+                    say(f"a = {alpha:.3g} rejected: cost {cost:.5f} -> {trial_cost:.5f}, delta {delta:.2g}")
+                    alpha *= 0.5
+                if not accepted:
+                    delta *= 4
+                    if delta > 1e8:
+                        status, message = (
+                            "line_search_failed",
+                            f"no step lowered the merit function (damping {delta:g})",
+                        )
+                        break
+                    continue
+                if alpha == step_limit and blocking is not None:
+                    active[blocking] = True
+                curvature = float(d @ kkt.hessian_times(d))
+                model_at_alpha = alpha * predicted - 0.5 * alpha**2 * curvature  # the QP model's decrease at alpha
+                rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
+                if alpha < step_limit or rho < 0.25:
+                    delta = min(2 * delta, 1e8)
+                elif rho > 0.75:
+                    delta = max(delta / 3, 1e-10)
+                z = trial
+                # 1: the rollout recomputes x, F and t, so a held state or F bound may have left its bound.
+                gap = np.minimum(np.abs(z - self.lb), np.abs(z - self.ub))
+                active &= self.equal | (gap <= 1e-12 * (1.0 + np.abs(z)))
+                iteration += 1
+                cost, grad, H_entries = self._cost_derivatives(z)
+                c, J_entries = self._constraints(z, jacobian=True)
+                seconds = elapsed()
+                history.append((cost, float(np.max(np.abs(c), initial=0.0)), seconds))
+                if history[-1][1] <= options.feasibility_tolerance and (
+                    best_feasible is None or cost <= best_feasible[0]
+                ):
+                    best_feasible = (cost, z.copy())
+                say(
+                    f"a = {alpha:.3g}, rho {rho:.2f}, delta {delta:.2g}, cost {cost:.6f}, "
+                    f"violation {history[-1][1]:.1e}, {seconds:.2f} s"
+                )
+                if progress is not None and seconds - last_report >= progress_seconds:
+                    last_report = seconds
+                    progress(iteration, cost, seconds)
+        except _TimeUp:
+            status, message = (
+                "time_limit",
+                f"stopped by the {options.time_limit:g} s time limit after {iteration} iterations",
+            )
+        if history[-1][1] > options.feasibility_tolerance and best_feasible is not None:
+            z = best_feasible[1]
+            message += (
+                f"; the last iterate misses the constraints by {history[-1][1]:.1e}, so the best feasible "
+                f"one (cost {best_feasible[0]:.6g}) is returned"
+            )
+        return GaussNewtonRun(
+            z=z,
+            status=status,
+            message=message,
+            iterations=iteration,
+            cost_history=[h[0] for h in history],
+            violation_history=[h[1] for h in history],
+            seconds_history=[h[2] for h in history],
+            seconds=elapsed(),
+            factorisations=factorisations,
+            damping=delta,
+            num_active_bounds=int(np.sum(active & ~self.equal)),
+        )
+
+
+class _KKT:
+    """The KKT matrix ``[[H + delta I, J^T], [J, 0]]`` on a fixed sparsity pattern, factorised by QDLDL.
+
+    The pattern (every entry the Jacobian and Hessian builders can produce, and the diagonal) is
+    fixed at the first factorisation, so later ones reuse QDLDL's ordering and symbolic analysis
+    (``update``: 0.11 s instead of 0.15 s at 201 puppet knots).  Held variables (bounds in the active
+    set, and ``x_0``, ``t_0``) get a unit diagonal and zero rows and columns, so ``d_i = 0``.
+
+    The factorised matrix carries ``-REGULARISATION`` on the constraint block: with ``H + delta I``
+    positive definite that makes it quasi-definite, so ``L D L^T`` exists in any symmetric order and
+    QDLDL may use its fill-reducing AMD order without pivoting; iterative refinement against the
+    unregularised matrix then removes the perturbation (to ~1e-12 here).
+    """
+
+    REGULARISATION = 1e-8
+
+    def __init__(self, num_vars: int, num_constraints: int):
+        self.nz, self.nc = num_vars, num_constraints
+        self.size = num_vars + num_constraints
+        self._factor = None
+
+    def _pattern(self, H_entries, J_entries):
+        nz, size = self.nz, self.size
+        hr, hc, _ = H_entries
+        jr, jc, _ = J_entries
+        diagonal = np.arange(size)
+        rows = np.concatenate([hr, jc, diagonal])  # J enters above the diagonal as J^T: (var, nz + row)
+        cols = np.concatenate([hc, nz + jr, diagonal])
+        upper = rows <= cols
+        keys = cols[upper].astype(np.int64) * size + rows[upper]
+        unique, inverse = np.unique(keys, return_inverse=True)
+        self._upper = upper
+        self._inverse = inverse
+        self._indices = (unique % size).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
+
+    def factor(self, H_entries, J_entries, active, delta):
+        import qdldl
+
+        hr, hc, hd = H_entries
+        jr, jc, jd = J_entries
+        # QDLDL's update silently gives wrong answers on another pattern: compare the index arrays.
+        if self._factor is None or not (
+            np.array_equal(hr, self._hr)
+            and np.array_equal(hc, self._hc)
+            and np.array_equal(jr, self._jr)
+            and np.array_equal(jc, self._jc)
+        ):
+            self._pattern(H_entries, J_entries)
+            self._hr, self._hc, self._jr, self._jc = hr.copy(), hc.copy(), jr.copy(), jc.copy()
+            self._factor = None
+        nz, nc = self.nz, self.nc
+        hd = np.where(active[hr] | active[hc], 0.0, hd)
+        jd = np.where(active[jc], 0.0, jd)
+        # The constraint block's -REGULARISATION goes straight into the data: sparse arithmetic would
+        # drop entries that happen to be zero and change the pattern QDLDL's update relies on.
+        diagonal = np.concatenate([np.where(active, 1.0, delta), -self.REGULARISATION * np.ones(nc)])
+        data = np.concatenate([hd, jd, diagonal])[self._upper]
+        values = np.bincount(self._inverse, weights=data, minlength=self._indices.size)
+        regularised = sp.csc_matrix((values, self._indices, self._indptr), shape=(self.size, self.size))
+        # H and J again, unregularised, for the refinement.
+        self.H = sp.csr_matrix((hd, (hr, hc)), shape=(nz, nz)) + sp.diags(np.where(active, 1.0, delta))
+        self.J = sp.csr_matrix((jd, (jr, jc)), shape=(nc, nz))
+        if self._factor is None:
+            self._factor = qdldl.Solver(regularised, upper=True)
+        else:
+            self._factor.update(regularised, upper=True)
+
+    def hessian_times(self, d):
+        """``(H + delta I) d`` with held variables masked (their rows give ``d_i``)."""
+        return self.H @ d
+
+    def bound_multipliers(self, grad, d, lam, H_entries, J_entries):
+        """``g + H d + J^T lambda`` with the unmasked ``H``, ``J``: for a held variable, the QP's bound multiplier."""
+        (hr, hc, hd), (jr, jc, jd) = H_entries, J_entries
+        H = sp.csr_matrix((hd, (hr, hc)), shape=(self.nz, self.nz))
+        J = sp.csr_matrix((jd, (jr, jc)), shape=(self.nc, self.nz))
+        return grad + H @ d + J.T @ lam
+
+    def _times(self, x):
+        top, bottom = x[: self.nz], x[self.nz :]
+        return np.concatenate([self.H @ top + self.J.T @ bottom, self.J @ top])
+
+    def solve(self, rhs):
+        """``K^-1 rhs``, refined against the unregularised ``K``; raises ValueError if not finite."""
+        solution = self._factor.solve(rhs)
+        scale = 1e-12 * (1 + np.max(np.abs(rhs)))
+        for _ in range(3):
+            residual = rhs - self._times(solution)
+            if np.max(np.abs(residual)) <= scale:
+                break
+            solution = solution + self._factor.solve(residual)
+        if not np.all(np.isfinite(solution)):
+            raise ValueError("non-finite KKT solution")
+        return solution
+
+
+@dataclass
+class GaussNewtonRun:
+    """What :meth:`GaussNewtonSQP.solve` returns (the transcription turns it into a TrackingSolution).
+
+    Fields: ``z`` the final decision vector; ``status`` one of :data:`STATUSES`; ``iterations`` accepted
+    steps; ``cost_history``/``violation_history``/``seconds_history`` at the start and after each step
+    (cost, largest constraint violation, wall seconds); ``factorisations`` KKT factorisations;
+    ``damping`` the final ``delta``; ``num_active_bounds`` inequality bounds held at the end.
+    """
+
+    z: np.ndarray
+    status: str
+    message: str
+    iterations: int
+    cost_history: list = field(default_factory=list)
+    violation_history: list = field(default_factory=list)
+    seconds_history: list = field(default_factory=list)
+    seconds: float = 0.0
+    factorisations: int = 0
+    damping: float = 0.0
+    num_active_bounds: int = 0

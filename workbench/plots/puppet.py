@@ -1,0 +1,103 @@
+"""Figures of the puppet study: Fig. 6 (cost per iteration per start), Fig. 7 (frames), Fig. 8 (affine frames)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.marionette.body_plan import NUM_POINTS, RODS, STRINGS
+
+__all__ = ["plot_cost_histories", "plot_best_frames", "plot_affine_frames_figure"]
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_cost_histories(path, results):
+    """Fig. 6: the cost per iteration, one curve per start, log scale: the descent warm-up steps (dashed,
+    when the study ran any) then the transcription's major iterations (solid)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for i, r in enumerate(results):
+        warm = list(r.get("descent_cost_history") or [])
+        history = list(r.get("cost_history") or [])
+        if len(warm) + len(history) < 2:
+            continue
+        colour = f"C{i % 10}"
+        if warm:
+            ax.semilogy(np.arange(len(warm)), np.maximum(warm, 1e-12), "--", color=colour, lw=1.0)
+        offset = max(len(warm) - 1, 0)
+        ax.semilogy(
+            offset + np.arange(len(history)),
+            np.maximum(history, 1e-12),
+            color=colour,
+            lw=1.4,
+            label=f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}",
+        )
+    if any(r.get("descent_cost_history") for r in results):
+        ax.set_xlabel("iteration (dashed: descent warm-up steps; solid: transcription major iterations)")
+    else:
+        ax.set_xlabel("transcription iteration")
+    ax.set_ylabel("cost J (eq. 34)")
+    ax.set_title("Fig. 6: cost per iteration, every start")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9, 1.0)):
+    """Fig. 7: the best imitation at a few fractions of playback (reference) time, the warped dancer beside it."""
+    plt = _pyplot()
+    system = setup.system
+    x, target = best["x"], best["target"].reshape(-1, NUM_POINTS, 2)
+    N = len(x)
+    offset = np.array([0.55, 0.0])
+    # One scale for every frame, so that the frames compare.
+    fig, axes = plt.subplots(1, len(fractions), figsize=(2.0 * len(fractions), 3.4), sharex=True, sharey=True)
+    for ax, fraction in zip(axes, fractions):
+        k = int(round(fraction * (N - 1)))
+        rho = system.points(x[k, :11])
+        P = x[k, 22:30].reshape(4, 2)
+        ref = target[k] + offset
+        for a, b in RODS:
+            ax.plot(*rho[[a, b]].T, color="k", lw=2)
+            ax.plot(*ref[[a, b]].T, color="tab:blue", lw=2, alpha=0.45)
+        for i, j in STRINGS:
+            ax.plot([rho[i, 0], P[j, 0]], [rho[i, 1], P[j, 1]], color="tab:red", lw=0.7)
+        ax.plot(*P.T, "s", color="tab:red", ms=3)
+        ax.plot(*rho.T, "o", color="k", ms=3)
+        ax.set_title(f"{100 * fraction:.0f}%")
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+    axes[0].set_ylabel("z [m]")
+    fig.suptitle("Fig. 7: best imitation (black, strings red) beside the output-warped dancer (blue)", fontsize=10)
+    if setup.acknowledgement:
+        fig.text(0.5, 0.01, setup.acknowledgement, ha="center", fontsize=7)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.95))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_affine_frames_figure(path, results, best):
+    """Fig. 8: the affine map of every start as a frame, identity dotted, the lowest cost bold."""
+    from workbench.plots.warps import plot_affine_frames
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    plot_affine_frames(
+        ax,
+        [np.asarray(r["M"]) for r in results],
+        [np.asarray(r["z"]) for r in results],
+        costs=[r["final_cost"] for r in results],
+    )
+    ax.set_title("Fig. 8: affine output warps of every start")
+    ax.set_aspect("equal")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
