@@ -19,6 +19,7 @@ _LOCATION = {
     "check_weight_matrix": "workbench.warps.output",
     "PiecewiseAffineWarp": "workbench.warps.piecewise_affine",
     "TimeWarp": "workbench.warps.time",
+    "WarpBounds": "workbench.warps.time",
     "NonparametricWarp": "workbench.warps.time",
     "LinearWarp": "workbench.warps.time",
     "PolynomialWarp": "workbench.warps.time",
