@@ -24,7 +24,7 @@ try:  # numba is optional: without it the numpy reference implementation is used
 except ImportError:  # pragma: no cover - exercised only where numba is absent
     AVAILABLE = False
 
-    def njit(*args, **kwargs):
+    def njit(*args, **kwargs):  # type: ignore[no-redef]
         def wrap(fn):
             return fn
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.errors import ModelError
-from workbench.marionette.body_plan import NUM_POINTS, PARENT, POINT_NAMES, RODS, ROOT, STRINGS
+from workbench.marionette.body_plan import NUM_POINTS, POINT_NAMES, RODS, ROOT, STRINGS
 
 __all__ = [
     "DEFAULT_MARIONETTE_SDF",
@@ -277,7 +277,7 @@ def load_marionette_parameters(path=DEFAULT_MARIONETTE_SDF, plant=None) -> Mario
         if joint.parent_body().name() != parent_name:
             _refuse(
                 path,
-                f"link {b.name()!r} must hang from {parent_name!r} (m{PARENT[c] + 1}), hangs from {joint.parent_body().name()!r}",
+                f"link {b.name()!r} must hang from {parent_name!r} (m{p + 1}), hangs from {joint.parent_body().name()!r}",
             )
         if np.max(np.abs(joint_axis_world(joint) - (0.0, 1.0, 0.0))) > _GEOM_TOL:
             _refuse(path, f"joint {joint.name()!r} must turn about world +y")

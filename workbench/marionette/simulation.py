@@ -173,7 +173,7 @@ def build_marionette_diagram(system: Marionette, u_of_t, t_final: float, sample_
     check_finite("u(t)", values)
     builder = DiagramBuilder()
     source = builder.AddSystem(
-        TrajectorySource(PiecewisePolynomial.CubicShapePreserving(times, values, zero_end_point_derivatives=False))
+        TrajectorySource(PiecewisePolynomial.CubicShapePreserving(times, values, zero_end_point_derivatives=False))  # type: ignore[call-overload]  # stub too narrow
     )
     leaf = builder.AddSystem(MarionetteLeafSystem(system))
     builder.Connect(source.get_output_port(), leaf.get_input_port(0))

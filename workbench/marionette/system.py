@@ -139,7 +139,7 @@ class Marionette(ControlSystem):
         self._mu_eye = self._mu * np.eye(NUM_Q)
         self._zeros_u = np.zeros((NUM_Q, NUM_P))
         self._zeros_t = np.zeros(NUM_Q)
-        self._form = None
+        self._form: ImplicitForm | None = None
         self.compiled = bool(compiled and marionette_kernel.AVAILABLE)
         self._kernel_constants = (
             np.ascontiguousarray(A),

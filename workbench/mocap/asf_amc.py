@@ -225,7 +225,7 @@ def read_asf(path: str | os.PathLike, *, unit_m: float | None = None) -> AsfSkel
         raise MocapError(f"{path}: line {len(lines)}: file ends before the hierarchy's 'end' (truncated?)")
     if length_unit is None and unit_m is None:
         raise MocapError(f"{path}: no ':units length' and no unit_m given")
-    scale = unit_m if unit_m is not None else 0.0254 / length_unit
+    scale = unit_m if unit_m is not None else 0.0254 / float(length_unit)  # type: ignore[arg-type]  # not None: checked above
     if not (math.isfinite(scale) and scale > 0):
         raise MocapError(f"{path}: unit_m must be positive and finite, got {scale}")
     root = AsfBone("root", np.zeros(3), 0.0, root_orientation, root_axis, (), 0, position=root_position)
@@ -373,7 +373,7 @@ def _forward_kinematics(skeleton: AsfSkeleton, frames: list[dict[str, np.ndarray
             world_r[i] = c @ m @ c.T
             world_x[i] = values[:, [order.index(t) for t in ("tx", "ty", "tz")]] + bone.position
             continue
-        p = index[bone.parent]
+        p = index[bone.parent]  # type: ignore[index]  # only the root has no parent, handled above
         if bone.dofs:
             angles = np.stack([f[bone.name] for f in frames]) * to_rad
             m = _euler_columns("".join(d[1] for d in bone.dofs), angles)

@@ -147,8 +147,8 @@ class TrackingProblem:
     num_knots: int = 101
     v_min: float = 0.05
     v_max: float | None = None
-    u_min: np.ndarray | None = None
-    u_max: np.ndarray | None = None
+    u_min: np.ndarray | float | None = None
+    u_max: np.ndarray | float | None = None
     effort: str = "paper5"
     x_min: np.ndarray | None = None
     x_max: np.ndarray | None = None

@@ -72,7 +72,7 @@ def plot_ex22(rows: Sequence[dict], path) -> Path:
 
 def plot_ex23(
     cost_matrix: np.ndarray,
-    dtw_path: Sequence[Sequence[int]],
+    dtw_path: Sequence[Sequence[int]] | np.ndarray,
     warp_indices: np.ndarray,
     path,
     truth_indices: np.ndarray | None = None,
@@ -84,19 +84,19 @@ def plot_ex23(
     the continuous warp as a fractional index into y at each reference sample j; ``truth_indices``:
     optional (N_r,) true distortion ``phi(tau_j)/dt``.
     """
-    dtw_path = np.asarray(dtw_path)
+    path_pairs = np.asarray(dtw_path)
     j = np.arange(len(warp_indices))
     fig, (ax, right) = plt.subplots(1, 2, figsize=(12, 5.2), gridspec_kw={"width_ratios": [1.15, 1]})
     image = ax.imshow(cost_matrix, origin="lower", aspect="auto", cmap="viridis", norm=matplotlib.colors.PowerNorm(0.4))
     fig.colorbar(image, ax=ax, label=r"$(y_i - r_j)^2$")
-    ax.plot(dtw_path[:, 1], dtw_path[:, 0], "-", color="w", lw=2.5, label="DTW path (dtaidistance)")
+    ax.plot(path_pairs[:, 1], path_pairs[:, 0], "-", color="w", lw=2.5, label="DTW path (dtaidistance)")
     ax.plot(j, warp_indices, "--", color="C3", lw=1.8, label=r"signal generator $w(\tau)/\Delta t$")
     ax.set_xlabel("reference sample j")
     ax.set_ylabel("signal sample i")
     ax.set_title("Example 2.3: DTW vs the warped signal generator")
     ax.legend(loc="upper left", fontsize=8)
 
-    right.plot(dtw_path[:, 1], dtw_path[:, 0] - dtw_path[:, 1], "-", color="k", lw=1.5, label="DTW path")
+    right.plot(path_pairs[:, 1], path_pairs[:, 0] - path_pairs[:, 1], "-", color="k", lw=1.5, label="DTW path")
     right.plot(j, warp_indices - j, "--", color="C3", lw=1.8, label=r"signal generator $w(\tau)/\Delta t$")
     if truth_indices is not None:
         right.plot(

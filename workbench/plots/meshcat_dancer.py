@@ -82,9 +82,8 @@ def write_meshcat_html(
     for _, child in RODS:
         for b in range(beads):
             meshcat.SetObject(f"projection/rod_{child}_{b}", Sphere(0.014), _side_colour(POINT_NAMES[child]))
-    meshcat.SetCameraPose(
-        np.array([4.5, 0.5 * projection_offset_m, 1.3]), np.array([0.0, 0.5 * projection_offset_m, 0.9])
-    )
+    camera = np.array([4.5, 0.5 * projection_offset_m, 1.3]), np.array([0.0, 0.5 * projection_offset_m, 0.9])
+    meshcat.SetCameraPose(*camera)  # type: ignore[arg-type]  # pydrake's stub wants a float64 scalar type
     meshcat.StartRecording(frames_per_second=motion.fps / stride, set_visualizations_while_recording=False)
     planar = trajectory.points
     for k, f in enumerate(frames):

@@ -41,14 +41,14 @@ def plot_sweep(path, varied: list, rows: list, result_keys: list, max_panels: in
                 categories.append(value)
     fig, axes = plt.subplots(1, len(numeric), figsize=(4.2 * len(numeric), 3.4), squeeze=False)
     for ax, key in zip(axes[0], numeric):
-        groups = {}
+        groups: dict[str, list] = {}
         for index, row in enumerate(ok):
             label = ", ".join(f"{k}={row['params'].get(k)}" for k in varied[1:]) or "all"
             if categories:
                 x = float(categories.index(str(row["params"].get(x_name))))
             else:
-                x = _number(row["params"].get(x_name)) if x_name else None
-                x = float(index) if x is None else x
+                number = _number(row["params"].get(x_name)) if x_name else None
+                x = float(index) if number is None else number
             y = _number((row.get("result") or {}).get(key))
             if y is not None:
                 groups.setdefault(label, []).append((x, y))

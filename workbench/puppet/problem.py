@@ -230,7 +230,7 @@ def normalise_dancer(
 
 
 def sinusoid_inputs(
-    tau: np.ndarray, rng: np.random.Generator, amplitude: float = 0.06, frequencies=(0.2, 0.8)
+    tau: np.ndarray, rng: np.random.Generator, amplitude: float = 0.06, frequencies: tuple[float, float] = (0.2, 0.8)
 ) -> np.ndarray:
     """A random handle-velocity trajectory ``u`` (N, 8) [m/s] from a space of sinusoids.
 

@@ -122,6 +122,11 @@ class OptionSpec:
     rules: dict
 
     @property
+    def element(self) -> type:
+        """The type of one value: ``item`` for a tuple option, ``kind`` otherwise."""
+        return self.item if self.item is not None else self.kind
+
+    @property
     def flag(self) -> str:
         return self.rules.get("flag") or "--" + self.name.replace("_", "-")
 
@@ -146,7 +151,7 @@ def config_options(config_type: type, prefix: tuple[str, ...] = ()) -> list[Opti
     for f in dataclasses.fields(config_type):
         annotation, optional = _unwrap(hints[f.name])
         if dataclasses.is_dataclass(annotation):
-            specs += config_options(annotation, prefix + (f.name,))
+            specs += config_options(typing.cast(type, annotation), prefix + (f.name,))
             continue
         rules = dict(f.metadata.get(_KEY) or option("", command_line=False)[_KEY])
         item = None
@@ -210,9 +215,9 @@ def validate_config(config: Any) -> Any:
             continue
         if spec.kind is tuple:
             if not isinstance(value, (tuple, list)) or not value:
-                raise _bad(spec, f"a non-empty list of {spec.item.__name__}", value)
+                raise _bad(spec, f"a non-empty list of {spec.element.__name__}", value)
             for element in value:
-                _check_scalar(spec, spec.item, element)
+                _check_scalar(spec, spec.element, element)
         else:
             _check_scalar(spec, spec.kind, value)
     check = getattr(config, "check", None)
@@ -320,7 +325,7 @@ def build_parser(
         if spec.kind is bool:
             kwargs["action"] = argparse.BooleanOptionalAction
         else:
-            kind = spec.item if spec.kind is tuple else spec.kind
+            kind = spec.element
             kwargs["type"] = {float: _finite_float, int: _integer, str: str}[kind]
             kwargs["metavar"] = spec.name.upper() if kind is str else kind.__name__.upper()
             if spec.kind is tuple:
@@ -334,7 +339,7 @@ def build_parser(
 
 def config_from_args(config_type: type, args: argparse.Namespace) -> Any:
     """``config_type()`` (or its ``quick()`` with ``--quick``) with every option given on the command line applied."""
-    config = config_type.quick() if getattr(args, "quick", False) else config_type()
+    config = config_type.quick() if getattr(args, "quick", False) else config_type()  # type: ignore[attr-defined]
     for spec in config_options(config_type):
         value = getattr(args, spec.dest, None)
         if value is None:
@@ -391,10 +396,10 @@ def _debug(args: argparse.Namespace) -> bool:
 def study_main(
     name: str,
     config_type: type,
-    run: Callable[[Any, Path], dict],
+    run: Callable[[Any, Any], dict],
     argv: Sequence[str] | None = None,
     *,
-    report: Callable[[dict, Path], str] | None = None,
+    report: Callable[[dict, Any], str] | None = None,
     description: str = "",
     out_required: bool = True,
     out_help: str = OUT_HELP,

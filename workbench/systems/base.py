@@ -294,7 +294,7 @@ class FunctionSystem(ControlSystem):
     num_states: int
     num_inputs: int
     num_outputs: int
-    f_fn: Callable = None
+    f_fn: Callable | None = None
     h_fn: Callable | None = None
     f_jac: Callable | None = None
     h_jac: Callable | None = None

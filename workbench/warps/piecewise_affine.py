@@ -129,7 +129,7 @@ class PiecewiseAffineWarp(OutputWarp):
         X = self.triangulation.vertices
         e = self.triangulation.edges
         d = X[e[:, 0]] - X[e[:, 1]]
-        return np.sqrt(np.einsum("ea,ab,eb->e", d, self.K, d))
+        return np.sqrt(np.einsum("ea,ab,eb->e", d, np.asarray(self.K), d))  # K is set in __post_init__
 
     # --- the map ----------------------------------------------------------
     def apply(self, c, r_bar) -> np.ndarray:

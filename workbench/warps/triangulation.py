@@ -107,7 +107,7 @@ class KuhnTriangulation:
             centre = 0.5 * (lo + hi)
             lo = np.where(flat, centre - 0.5 * extent, lo)
             hi = np.where(flat, centre + 0.5 * extent, hi)
-        return cls(tuple(lo - margin * extent), tuple(hi + margin * extent), cells)
+        return cls(tuple(lo - margin * extent), tuple(hi + margin * extent), cells)  # type: ignore[arg-type]  # __post_init__ broadcasts an int
 
     # --- sizes ----------------------------------------------------------------
     @property
