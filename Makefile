@@ -1,6 +1,7 @@
 # Set-up is implicit: every target below creates .venv and installs the project when absent.
 #   make study            the main study (the puppet imitates the dancer) into results/puppet/
 #   make NAME             the study studies/NAME.py into results/NAME/
+#   make lint             ruff, the import-linter layer contracts and mypy (also run by .ci/run)
 #   make bench-NAME       the benchmark benchmarks/NAME.py into results/bench-NAME/
 #   QUICK=1               the test-sized settings of any of these (--quick)
 #   OUT=DIR               another results folder
@@ -15,7 +16,7 @@ QUICK_FLAG := $(if $(QUICK),--quick,)
 ARGS ?=
 BENCHMARKS := bench-core bench-marionette bench-puppet bench-sweep
 
-.PHONY: study test venv sweep registry $(BENCHMARKS)
+.PHONY: study test lint venv sweep registry $(BENCHMARKS)
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,6 +31,13 @@ study: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The team's own checks: lint and format (ruff), the layer contracts (import-linter), types (mypy).
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(dir $(PY))lint-imports --no-cache
+	$(PY) -m mypy
 
 # A static pattern rule: make never applies an implicit (%) rule to a phony target, which once made
 # every benchmark target a silent no-op.

@@ -25,7 +25,7 @@ EXTRA = {"compare_gunpoint": "--test-subset 1 --train-subset 2 --workers 1"}
 
 
 def test_the_readme_names_the_studies_and_benchmarks():
-    for target in ("study", "test", "ex21", "dancer", "bench-core", "bench-marionette", "bench-puppet", "bench-sweep"):
+    for target in ("study", "test", "lint", "ex21", "dancer", "bench-core", "bench-marionette", "bench-puppet", "bench-sweep"):
         assert target in README_TARGETS, target
 
 
@@ -44,7 +44,14 @@ def test_make_test_runs_pytest():
     assert done.returncode == 0 and "-m pytest" in done.stdout, done.stdout + done.stderr
 
 
-@pytest.mark.parametrize("target", [t for t in README_TARGETS if t != "test"])
+def test_make_lint_runs_the_checks_and_they_pass():
+    done = _make("lint")
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    for check in ("ruff check", "ruff format --check", "lint-imports", "mypy"):
+        assert check in done.stdout, check
+
+
+@pytest.mark.parametrize("target", [t for t in README_TARGETS if t not in ("test", "lint")])
 def test_each_readme_make_target_runs_quick_and_writes_its_results(tmp_path, target):
     out = tmp_path / target
     done = _make(target, "QUICK=1", f"OUT={out}", f"ARGS={EXTRA.get(target, '')}")
