@@ -22,10 +22,12 @@ from workbench.warps.affine import AffineWarp
 from workbench.warps.piecewise_affine import PiecewiseAffineWarp
 from workbench.warps.time import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
 
-#: Central differences with step 1e-6: truncation ~1e-12 relative, rounding ~1e-16 J / 1e-6 ~ 1e-10,
-#: Newton residual of the forward pass <= 1e-13 (1 + |x|) per step, seen through 1/(2 eps) ~ 1e-7
-#: absolute at worst; gradients here are O(0.1-100), so 1e-6 relative leaves a margin of 10-100x
-#: over what is observed (1e-11 - 5e-8) and is still 1e4 below any real error (a missing term, a sign).
+#: Central differences with step 1e-6: truncation ~1e-12 relative, rounding ~1e-16 J / 1e-6 ~ 1e-10.
+#: The forward pass's Newton stops at the scheme's 1e-12 (1 + |x|) per stage (1e-13 before the
+#: scheme); quadratic convergence usually puts the accepted iterate far below that.  Gradients
+#: here are O(0.1-100), and 1e-6 relative leaves a margin of 10-100x over what is observed
+#: (1e-11 - 5e-8; the time-warp tests' worst 7.6e-9 with either tolerance) and is still 1e4
+#: below any real error (a missing term, a sign).
 FD_STEP = 1e-6
 FD_RTOL = 1e-6
 
@@ -188,7 +190,7 @@ def test_forward_pass_is_the_transcriptions_discretisation():
     traj = CostateSolver(problem).simulate(point)
     transcription = Transcription(problem)
     z = transcription.initial_vector(InitialGuess(x=traj.x, u=point.u, theta=point.theta))
-    # Newton stops at 1e-13 (1 + |x|) per defect; the residual callbacks are exact: 1e-10 is loose.
+    # Newton stops at the scheme's 1e-12 (1 + |x|) per defect; the residual callbacks are exact: 1e-10 is loose.
     assert transcription.constraint_violation(z) < 1e-10
     assert transcription.cost(z) == pytest.approx(traj.cost, rel=1e-12)
 
@@ -288,3 +290,23 @@ def test_nonparametric_theta_gradient_is_w_times_dH_dv():
     grad = CostateSolver(problem).gradient(perturbed_point(problem, np.random.default_rng(9)))
     np.testing.assert_allclose(grad.grad_theta, problem.quadrature_weights * grad.H_v, rtol=1e-12, atol=1e-15)
     assert np.max(np.abs(grad.mu)) > 1e-3
+
+
+@pytest.mark.parametrize(
+    "warp", [NonparametricWarp(), LinearWarp(), PolynomialWarp(1), PolynomialWarp(3), BSplineWarp(5)], ids=repr
+)
+def test_projection_is_the_warps_inner_box_and_feasibility_its_rows(warp):
+    """No warp class is tested: theta is clipped when the warp's bounds have an inner box, rows decide feasibility."""
+    problem = ex21_problem(num_knots=21, time_warp=warp)
+    solver = CostateSolver(problem)
+    bounds = warp.theta_bounds(problem.tau, problem.v_min, problem.v_max)
+    assert solver.projects_theta == bounds.inner_box
+    low = initial_point(problem)
+    low.theta = low.theta - 2.0  # v below v_min everywhere (and theta below it too)
+    projected = solver.project(low)
+    if bounds.inner_box:
+        np.testing.assert_array_equal(projected.theta, np.maximum(low.theta, problem.v_min))
+        assert solver.feasible(projected)  # the inner box is inside the rows
+    else:  # a polynomial warp: not projected, the descent rejects the trial
+        np.testing.assert_array_equal(projected.theta, low.theta)
+        assert not solver.feasible(projected)

@@ -6,10 +6,14 @@ the one :class:`~workbench.optim.transcription.Transcription` minimises):
 * ``u`` (N, m) and ``v = B theta`` (N,) are knot values, ``t_{k+1} - t_k = D_k theta``
   (``B``, ``D`` from the time warp; for the nonparametric warp ``D`` is the
   trapezoid rule of a piecewise-linear ``v``), ``t_0 = 0``;
-* the forward pass solves the trapezoid scheme of (3) / (27) step by step (Newton
-  on the implicit stage, started from explicit Euler)::
+* the forward pass solves the collocation scheme's defects of (3) / (27) step by step
+  (:attr:`CostateSolver.scheme`, :data:`~workbench.optim.schemes.TRAPEZOID` unless the problem
+  names another; Newton on the implicit stage by its ``solve_stage``, with its tolerances,
+  started from explicit Euler)::
 
-      c_k = x_{k+1} - x_k - h_k/2 (v_k f_k + v_{k+1} f_{k+1}) = 0,   f_k = f(x_k, u_k, t_k);
+      c_k = x_{k+1} - x_k - a_k v_k f_k - b_k v_{k+1} f_{k+1} = 0,   f_k = f(x_k, u_k, t_k),
+
+  ``(a, b) = scheme.weights(tau)``, ``a_k = b_k = h_k / 2`` for the trapezoid;
 
 * the cost (5) / (34) / (7) is the trapezoid quadrature ``sum_k w_k L_k`` on the knots
   (``w`` = :attr:`TrackingProblem.quadrature_weights`).
@@ -18,12 +22,14 @@ The backward pass is the discrete adjoint of that scheme.  With ``p_k`` (n,) the
 multiplier of the defect ``c_k`` (sign chosen as the paper's: ``H = L + lambda^T v f``),
 ``p_{N-1} = 0`` and, for ``j = N-1, ..., 1``::
 
-    (I - h_{j-1}/2 v_j f_x,j)^T p_{j-1} = w_j L_x,j + (I + h_j/2 v_j f_x,j)^T p_j
+    (I - b_{j-1} v_j f_x,j)^T p_{j-1} = w_j L_x,j + (I + a_j v_j f_x,j)^T p_j
 
-the discrete form of (16) with ``lambda(T) = 0``.  ``p_k`` lives on the interval
-``[tau_k, tau_{k+1}]`` (second-order close to ``lambda`` at its midpoint); the
-*knot costate* ``lambda_j = (h_{j-1} p_{j-1} + h_j p_j) / (2 w_j)`` is the
-quadrature-weighted average of the two intervals at knot ``j``.  The time costate
+(``dc_{j-1}/dx_j = I - b_{j-1} v_j f_x,j``, ``dc_j/dx_j = -(I + a_j v_j f_x,j)``, the same
+weights as the forward pass), the discrete form of (16) with ``lambda(T) = 0``.  ``p_k`` lives
+on the interval ``[tau_k, tau_{k+1}]`` (second-order close to ``lambda`` at its midpoint); the
+*knot costate* ``lambda_j = (b_{j-1} p_{j-1} + a_j p_j) / w_j`` (trapezoid:
+``(h_{j-1} p_{j-1} + h_j p_j) / (2 w_j)``) is the quadrature-weighted average of the two
+intervals at knot ``j``.  The time costate
 (17) on interval ``k`` is ``mu_k = sum_{j > k} w_j v_j f_t,j^T lambda_j`` (``mu = 0``
 for time-invariant systems), its knot value the same weighted average.  Then,
 exactly,
@@ -44,6 +50,15 @@ plus its ``regularizer`` gradient ((37), (48)-(50) with the sign of (49) correct
 As ``h -> 0`` these are the paper's continuous costates and gradients; at any
 finite ``h`` they are the gradient of the discrete cost to rounding, which the
 tests check against central finite differences.
+
+Bounds on ``theta`` are the warp's answer, ``time_warp.theta_bounds(tau, v_min, v_max)``
+(:class:`~workbench.warps.time.WarpBounds`), the same rows the transcription imposes.  The
+projected descent clips ``theta`` onto their ``inner_box`` when the warp has one: that box
+equals the feasible set ``v_min <= B theta <= v_max`` when ``.box`` (nonparametric, linear, a
+b-spline whose nodes are knots) and is a subset of it otherwise (a b-spline with a node between
+knots); a warp without one (polynomial) is not projected (see :meth:`CostateSolver.active_mask`).
+No code here tests a warp's class: the metric on ``theta`` is the warp's
+``parameter_metric``, Theorem 2.2's ``nu`` route asks for ``polynomial_degree``.
 """
 
 from __future__ import annotations
@@ -55,9 +70,9 @@ import numpy as np
 
 from workbench.errors import DimensionError, InputError, SolverError
 from workbench.optim.problem import TrackingProblem
+from workbench.optim.schemes import TRAPEZOID, StageNotConverged, TrapezoidScheme
 from workbench.optim.solution import InitialGuess
 from workbench.systems.base import format_vector
-from workbench.warps.time import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
 
 __all__ = [
     "Trajectory",
@@ -69,14 +84,6 @@ __all__ = [
     "gradient_norm",
     "polynomial_gradient_via_nu",
 ]
-
-#: Newton on the implicit trapezoid stage stops when ``||c_k||_inf <= NEWTON_RTOL (1 + ||x||_inf)``:
-#: a few hundred ulps, so finite differences of the cost with steps ~1e-6 see no solver noise
-#: (their own truncation error is ~1e-12 relative).
-NEWTON_RTOL = 1e-13
-NEWTON_MAX_ITERATIONS = 30
-#: what a Newton solve that has stalled at its roundoff floor may end at and still count as converged.
-NEWTON_STALL_RTOL = 1e-9
 
 
 @dataclass
@@ -148,19 +155,31 @@ class CostateGradient:
 
 
 class CostateSolver:
-    """Forward pass, costates and gradients for one :class:`TrackingProblem`; cheap to build."""
+    """Forward pass, costates and gradients for one :class:`TrackingProblem`; cheap to build.
 
-    def __init__(self, problem: TrackingProblem):
+    Attributes read by the descent: ``scheme`` (the collocation scheme of the forward pass and
+    the adjoint: ``scheme`` if given, else the problem's ``scheme`` if it names one, else
+    :data:`~workbench.optim.schemes.TRAPEZOID`), ``theta_bounds`` (the warp's
+    :class:`~workbench.warps.time.WarpBounds` for ``v_min``, ``v_max``) and ``projects_theta``
+    (whether ``theta`` is clipped onto ``theta_bounds``' inner box, see :meth:`active_mask`).
+    """
+
+    def __init__(self, problem: TrackingProblem, scheme: TrapezoidScheme | None = None):
         self.problem = problem
         pb = problem
+        self.scheme = scheme or getattr(pb, "scheme", None) or TRAPEZOID
         self.system = pb.system
         self.tau = pb.tau
         self.h = np.diff(self.tau)
+        #: ``(a, b)`` (N-1,) each: the scheme's defect weights, ``d_k = x_{k+1} - x_k - a_k v_k f_k - b_k v_{k+1} f_{k+1}``
+        self.defect_weights = self.scheme.weights(self.tau)
         self.weights = pb.quadrature_weights
         self.B, self.D = pb.time_warp.matrices(self.tau)
         self.r_bar = pb.reference_on_knots()
         self.tracking_scale = pb.tracking_scale
-        self.nonparametric = isinstance(pb.time_warp, NonparametricWarp)
+        self.theta_bounds = pb.time_warp.theta_bounds(self.tau, pb.v_min, pb.v_max)
+        self.projects_theta = self.theta_bounds.inner_box
+        self.theta_metric = np.asarray(pb.time_warp.parameter_metric(self.tau), dtype=float)
         n, m = self.system.num_states, self.system.num_inputs
         self.shape_u = (pb.num_knots, m)
         self.num_theta = self.B.shape[1]
@@ -187,9 +206,18 @@ class CostateSolver:
 
     # ----------------------------------------------------------- forward pass
     def simulate(self, point: Point) -> Trajectory:
-        """The trapezoid forward pass of (3) and the discrete cost; raises :class:`SolverError` if Newton fails."""
+        """The scheme's forward pass of (3) and the discrete cost; raises :class:`SolverError` if a stage fails.
+
+        Knot ``k+1`` solves the defect ``d_k = 0`` of :attr:`scheme` (the trapezoid:
+        ``x_{k+1} - x_k - a_k v_k f_k - b_k v_{k+1} f_{k+1}``) for ``x_{k+1}`` by
+        :meth:`~workbench.optim.schemes.TrapezoidScheme.solve_stage`, from explicit Euler; the
+        residual closure keeps the ``f, f_x, f_u, f_t`` of its last evaluation, which is the
+        returned state's, so each stage evaluates the Jacobians once per Newton iterate and no more.
+        A stage that fails raises :class:`~workbench.optim.schemes.StageNotConverged` (a
+        :class:`SolverError`) naming the knot.
+        """
         point = self.check_point(point)
-        pb, system = self.problem, self.system
+        pb, system, scheme = self.problem, self.system, self.scheme
         u, theta, c = point.u, point.theta, point.c
         N, n, m = pb.num_knots, system.num_states, system.num_inputs
         v = self.B @ theta
@@ -201,36 +229,27 @@ class CostateSolver:
         f_t = np.empty((N, n))
         x[0] = pb.x0
         f[0], f_x[0], f_u[0], f_t[0] = _jacobians(system, x[0], u[0], t[0], n, m)
+        a_w, b_w = self.defect_weights
         eye = self.eye
         for k in range(N - 1):
-            known = x[k] + 0.5 * self.h[k] * v[k] * f[k]
-            a = 0.5 * self.h[k] * v[k + 1]
-            z = x[k] + self.h[k] * v[k] * f[k]
-            for _ in range(NEWTON_MAX_ITERATIONS):
-                fz, fxz, fuz, ftz = _jacobians(system, z, u[k + 1], t[k + 1], n, m)
-                residual = z - known - a * fz
-                error = abs(residual).max()
-                if error <= NEWTON_RTOL * (1.0 + abs(z).max()):
-                    break
-                if not error < np.inf:  # NaN or inf: a diverged trial step
-                    raise SolverError(f"forward pass of {system.name}: non-finite state at knot {k + 1}")
-                step = np.linalg.solve(eye - a * fxz, residual)
-                z = z - step
-            else:
-                # Velocities of tens of rad/s and stiff strings put the roundoff floor of the stage
-                # residual (through f = M^-1 (...)) above the tolerance: Newton then stalls there, converged
-                # as far as double precision allows (measured on the puppet: 2.1e-13 against 1e-13 (1 + |x|),
-                # 1.0e-10 on a CMU clip).  A stalled residual below 1e-9 (1 + |x|) is accepted.
-                fz, fxz, fuz, ftz = _jacobians(system, z, u[k + 1], t[k + 1], n, m)
-                error = abs(z - known - a * fz).max()
-                if error <= NEWTON_STALL_RTOL * (1.0 + abs(z).max()):
-                    x[k + 1], f[k + 1], f_x[k + 1], f_u[k + 1], f_t[k + 1] = z, fz, fxz, fuz, ftz
-                    continue
-                raise SolverError(
-                    f"forward pass of {system.name}: Newton on the trapezoid stage did not converge at knot {k + 1} "
-                    f"(residual {error:.3g}); the step h v f_x is too stiff"
-                )
-            x[k + 1], f[k + 1], f_x[k + 1], f_u[k + 1], f_t[k + 1] = z, fz, fxz, fuz, ftz
+            known = x[k] + a_w[k] * v[k] * f[k]
+            a = b_w[k] * v[k + 1]
+            last: list = [None, None]  # [z, (f, f_x, f_u, f_t)] of the last evaluation
+
+            def residual(z, k=k, known=known, a=a, last=last):
+                values = _jacobians(system, z, u[k + 1], t[k + 1], n, m)
+                last[0], last[1] = z, values
+                return z - known - a * values[0], eye - a * values[1]
+
+            start = x[k] + self.h[k] * v[k] * f[k]  # explicit Euler
+            try:
+                z, _ = scheme.solve_stage(residual, start)
+            except StageNotConverged as failure:
+                raise _at_knot(failure, system.name, scheme.name, k + 1) from failure
+            if last[0] is not z:  # solve_stage returns the iterate it evaluated last; this is a safety net
+                residual(z)
+            x[k + 1] = z
+            f[k + 1], f_x[k + 1], f_u[k + 1], f_t[k + 1] = last[1]
         y, h_x = self._outputs(x)
         target = self.r_bar.copy() if c is None else pb.output_warp.apply(c, self.r_bar)
         terms = self._cost_terms(y, target, u, v, c)
@@ -275,6 +294,7 @@ class CostateSolver:
         u, c = point.u, point.c
         N, n = traj.x.shape
         h, w, v = self.h, self.weights, traj.v
+        a, b = self.defect_weights
         scale = self.tracking_scale
         e = traj.y - traj.target
         L_x = 2.0 * scale * np.einsum("kpn,kp->kn", traj.h_x, e @ pb.Q)  # (N, n); Q symmetric
@@ -283,17 +303,20 @@ class CostateSolver:
             Aj = traj.f_x[j]
             rhs = w[j] * L_x[j]
             if j < N - 1:
-                rhs = rhs + p[j] + 0.5 * h[j] * v[j] * (Aj.T @ p[j])
-            p[j - 1] = np.linalg.solve(self.eye - 0.5 * h[j - 1] * v[j] * Aj.T, rhs)
+                rhs = rhs + p[j] + a[j] * v[j] * (Aj.T @ p[j])
+            p[j - 1] = np.linalg.solve(self.eye - b[j - 1] * v[j] * Aj.T, rhs)
         p_int = p[:-1]
-        # Knot averages: lambda_j = (h_{j-1} p_{j-1} + h_j p_j) / (2 w_j).
+        # Knot averages: lambda_j = (b_{j-1} p_{j-1} + a_j p_j) / w_j, the defects' weights on x_j's rate.
         left = np.zeros((N, n))
         right = np.zeros((N, n))
-        left[1:] = 0.5 * h[:, None] * p_int
-        right[:-1] = 0.5 * h[:, None] * p_int
+        left[1:] = b[:, None] * p_int
+        right[:-1] = a[:, None] * p_int
         lam = (left + right) / w[:, None]
         dL_dt = w * v * np.einsum("kn,kn->k", traj.f_t, lam)  # (N,)
         mu_int = np.cumsum(dL_dt[::-1])[::-1][1:]  # mu_k = sum_{j > k} dL/dt_j, (N-1,)
+        # Knot mu: the same average with the clock's weights.  t_{k+1} - t_k = D_k theta is the warp's,
+        # not the scheme's: for the nonparametric warp D is the trapezoid of v, so (D^T mu_int)_j =
+        # w_j mu_j, which makes grad_theta = w H_v (13) exactly.
         mu = (np.concatenate([[0.0], 0.5 * h * mu_int]) + np.concatenate([0.5 * h * mu_int, [0.0]])) / w
         lam_f = np.einsum("kn,kn->k", lam, traj.f)
         if pb.effort == "system_time_average":
@@ -335,16 +358,25 @@ class CostateSolver:
         Parametric ``theta`` and ``c`` are finite-dimensional: Euclidean (weight 1).
         """
         M_u = self.weights
-        M_theta = self.weights.copy() if self.nonparametric else np.ones(self.num_theta)
+        M_theta = self.theta_metric.copy()
         return M_u, M_theta
 
     def active_mask(self, point: Point, gradient: CostateGradient, tol: float = 1e-9):
         """``(mask_u (N, m), mask_theta (nθ,))``: True where a bound is active and the gradient pushes outward.
 
-        The bounds are the box ones: ``u_min <= u <= u_max`` and, for warps whose
-        ``v`` is a convex combination of ``theta`` (nonparametric, linear,
-        b-spline), ``v_min <= theta <= v_max``.  A polynomial warp's
-        ``B theta >= v_min`` is not a box and is not projected.
+        The bounds are the box ones: ``u_min <= u <= u_max`` and, when the warp's
+        :class:`~workbench.warps.time.WarpBounds` has an ``inner_box`` (each knot's ``v`` a
+        convex combination of ``theta``: nonparametric, linear, b-spline),
+        ``theta_lower <= theta <= theta_upper`` (``v_min``, ``v_max`` on every parameter).
+        That box *is* the feasible set ``v_min <= B theta <= v_max`` when ``theta_bounds.box``
+        (nonparametric, linear, a b-spline whose nodes are all knots) and a subset of it
+        otherwise (a b-spline with a node between knots, where ``theta_i`` may go below
+        ``v_min`` while every knot's ``v`` stays above it): there the projected descent stays in
+        the inner box, and a parameter on its face with the gradient pushing outward counts as
+        active although the rows would let it move; the transcription, which keeps the rows
+        unless ``box``, can find a lower cost.  A warp without an inner box (polynomial,
+        ``B theta >= v_min`` general rows) is not projected: the descent rejects infeasible
+        trials (:meth:`feasible`), and no ``theta`` component is masked.
         """
         pb = self.problem
         mask_u = np.zeros(point.u.shape, bool)
@@ -353,32 +385,27 @@ class CostateSolver:
         if pb.u_max is not None:
             mask_u |= (point.u >= pb.u_max - tol) & (gradient.grad_u < 0)
         mask_theta = np.zeros(self.num_theta, bool)
-        if self.box_theta:
-            mask_theta |= (point.theta <= pb.v_min + tol) & (gradient.grad_theta > 0)
-            if pb.v_max is not None:
-                mask_theta |= (point.theta >= pb.v_max - tol) & (gradient.grad_theta < 0)
+        lower, upper = self.theta_bounds.theta_lower, self.theta_bounds.theta_upper
+        if self.projects_theta and lower is not None and upper is not None:  # both set exactly when inner_box
+            mask_theta |= (point.theta <= lower + tol) & (gradient.grad_theta > 0)
+            mask_theta |= (point.theta >= upper - tol) & (gradient.grad_theta < 0)
         return mask_u, mask_theta
 
-    @property
-    def box_theta(self) -> bool:
-        return isinstance(self.problem.time_warp, (NonparametricWarp, LinearWarp, BSplineWarp))
-
     def project(self, point: Point) -> Point:
-        """Clip onto the box bounds (see :meth:`active_mask`)."""
+        """Clip onto the box bounds: ``u``'s, and ``theta``'s inner box when there is one (see :meth:`active_mask`)."""
         pb = self.problem
         u = point.u
         if pb.u_min is not None or pb.u_max is not None:
             u = np.clip(u, pb.u_min if pb.u_min is not None else -np.inf, pb.u_max if pb.u_max is not None else np.inf)
         theta = point.theta
-        if self.box_theta:
-            theta = np.clip(theta, pb.v_min, np.inf if pb.v_max is None else pb.v_max)
+        if self.projects_theta:
+            theta = self.theta_bounds.clip(theta)
         return Point(u, theta, point.c)
 
     def feasible(self, point: Point) -> bool:
-        """``v_min <= B theta (<= v_max)`` at every knot (the transcription's constraint)."""
-        v = self.B @ point.theta
-        pb = self.problem
-        return bool(np.all(v >= pb.v_min - 1e-12) and (pb.v_max is None or np.all(v <= pb.v_max + 1e-12)))
+        """``lower <= A theta <= upper``, the rows of :attr:`theta_bounds` (``v_min <= B theta (<= v_max)``
+        at every knot, the transcription's constraint), to 1e-12."""
+        return self.theta_bounds.feasible(point.theta, slack=1e-12)
 
     def norm(self, point: Point, gradient: CostateGradient, projected: bool = True) -> float:
         """The L2 norm of the (projected) gradient: ``sqrt(sum g_u^2 / w + sum g_theta^2 / M_theta + |g_c|^2)``."""
@@ -392,6 +419,19 @@ class CostateSolver:
         if gradient.grad_c is not None:
             total += float(gradient.grad_c @ gradient.grad_c)
         return float(np.sqrt(total))
+
+
+def _at_knot(failure: StageNotConverged, system: str, scheme: str, knot: int) -> StageNotConverged:
+    """The stage solver's failure, said with the system, the knot and what to do about it."""
+    if failure.reason == "non-finite":
+        message = f"forward pass of {system}: non-finite state at knot {knot} (a diverged Newton step)"
+    else:
+        detail = "; singular stage Jacobian" if failure.reason == "singular" else ""
+        message = (
+            f"forward pass of {system}: Newton on the {scheme} stage did not converge at knot {knot} "
+            f"(residual {failure.error:.3g}{detail}); the step h v f_x is too stiff"
+        )
+    return StageNotConverged(message, failure.error, failure.reason)
 
 
 def _jacobians(system, x, u, t, n, m):
@@ -482,10 +522,14 @@ def polynomial_gradient_via_nu(problem: TrackingProblem, gradient: CostateGradie
     Equal to :attr:`CostateGradient.grad_theta` for time-invariant systems; for
     time-varying ones the ``mu`` part differs by the O(h^2) quadrature error of ``D``.
     """
-    if not isinstance(problem.time_warp, PolynomialWarp):
-        raise InputError(f"polynomial_gradient_via_nu needs a PolynomialWarp, got {problem.time_warp.name}")
+    degree = getattr(problem.time_warp, "polynomial_degree", None)
+    if degree is None:
+        raise InputError(
+            f"polynomial_gradient_via_nu needs a warp of the form (26), theta the monomial coefficients of w "
+            f"(a PolynomialWarp), got {problem.time_warp.name}"
+        )
     tau, w = problem.tau, problem.quadrature_weights
-    i = np.arange(1, problem.time_warp.degree + 1)
+    i = np.arange(1, int(degree) + 1)
     kernel = tau[:, None] ** (i[None, :] - 1) / np.array([factorial(k - 1) for k in i])[None, :]
     nu0 = kernel.T @ (w * gradient.H_v)
     return np.array([factorial(k) for k in i]) * nu0

@@ -1,8 +1,21 @@
-"""Forward simulation of the reference-time system (3) on a grid of knots.
+"""Accurate re-simulation of the reference-time system (3) on a grid of knots: the continuous ODE, not the scheme.
 
-``dx/dtau = v(tau) f(x, u(tau), t)``, ``dt/dtau = v(tau)``, with ``u`` and ``v``
-linear between knots.  Used for dynamically consistent initial guesses and by the
-paper's indirect method (forward pass).
+``dx/dtau = v(tau) f(x, u(tau), t)``, ``dt/dtau = v(tau)``, with ``u`` and ``v`` linear
+between knots, integrated by an adaptive Runge-Kutta method (scipy's ``solve_ivp``) to
+:data:`ROLLOUT_RTOL` / :data:`ROLLOUT_ATOL`, sampled on the knots.
+
+How it relates to the collocation scheme (:mod:`workbench.optim.schemes`): the scheme is the
+*discrete* dynamics every optimiser solves (the transcription's defects, the costate solver's
+forward pass and its adjoint, Gauss-Newton's rollout), with its own Newton tolerances on each
+stage.  This module solves the *continuous* dynamics instead, to the integrator's tolerances,
+so its knot states differ from the scheme's by the scheme's discretisation error (for the
+trapezoid ``O(h^2)`` globally, ``O(h^3)`` per interval): they do not satisfy the scheme's
+defects, and no gradient of this module's output is exact for the discretised cost.  It is
+used where the continuous dynamics are wanted, or as the fallback where the scheme's implicit
+stage cannot be solved: an initial guess's states (the transcription's
+``rollout="continuous"``, or when its discrete rollout fails) and the puppet's DTW warm start.
+For states on the scheme's own discrete trajectory use
+:meth:`workbench.optim.costate.CostateSolver.simulate`.
 """
 
 from __future__ import annotations
@@ -13,7 +26,17 @@ from scipy.integrate import solve_ivp
 from workbench.errors import SolverError
 from workbench.systems.base import ControlSystem, format_vector
 
-__all__ = ["simulate_on_knots"]
+__all__ = ["simulate_on_knots", "ROLLOUT_RTOL", "ROLLOUT_ATOL", "ROLLOUT_METHOD"]
+
+#: The continuous integrator's tolerances (``solve_ivp``'s per-step error control, relative and
+#: absolute), not the scheme's (those are :class:`~workbench.optim.schemes.TrapezoidScheme`'s
+#: ``newton_rtol``/``stall_rtol``, on the discrete defects).  The values this module has always
+#: used: the integration error is then far below the trapezoid's ``O(h^2)`` discretisation error
+#: at the workbench's knot spacings, so the difference to the scheme's states is the scheme's.
+ROLLOUT_RTOL = 1e-8
+ROLLOUT_ATOL = 1e-10
+#: ``solve_ivp``'s method: explicit Runge-Kutta 4(5) (scipy's default).
+ROLLOUT_METHOD = "RK45"
 
 
 class _NonFinite(Exception):
@@ -35,14 +58,16 @@ def simulate_on_knots(
     tau: np.ndarray,
     u: np.ndarray,
     v: np.ndarray,
-    rtol: float = 1e-8,
-    atol: float = 1e-10,
-    method: str = "RK45",
+    rtol: float = ROLLOUT_RTOL,
+    atol: float = ROLLOUT_ATOL,
+    method: str = ROLLOUT_METHOD,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate (3) from ``(x0, 0)``; returns ``x`` (N, n) and ``t`` (N,) on the knots.
+    """Integrate the continuous (3) from ``(x0, 0)``; returns ``x`` (N, n) and ``t`` (N,) on the knots.
 
-    Shapes: ``tau`` (N,), ``u`` (N, m), ``v`` (N,).  Raises :class:`SolverError` if the
-    integrator fails, saying where, and whether ``f`` returned NaN or inf.
+    Shapes: ``tau`` (N,), ``u`` (N, m), ``v`` (N,).  ``rtol``, ``atol``, ``method`` are the
+    continuous integrator's (see the module docstring: these states are not the scheme's).
+    Raises :class:`SolverError` if the integrator fails, saying where, and whether ``f``
+    returned NaN or inf.
     """
     tau = np.asarray(tau, float)
     u = np.asarray(u, float).reshape(tau.size, system.num_inputs)

@@ -40,11 +40,18 @@ __all__ = ["TrapezoidScheme", "StageNotConverged", "TRAPEZOID"]
 
 
 class StageNotConverged(SolverError):
-    """Newton on a stage did not reach the scheme's tolerances; ``error`` is the residual it ended at."""
+    """Newton on a stage did not reach the scheme's tolerances.
 
-    def __init__(self, message: str, error: float):
+    ``error`` is the residual ``|r|_inf`` it ended at; ``reason`` one of ``"non-finite"`` (a
+    diverged step: the residual is NaN or inf), ``"singular"`` (the stage Jacobian is singular)
+    or ``"not converged"`` (above ``stall_rtol`` after ``max_newton`` iterations), so that a
+    caller can say what happened with its own context (the knot, the system).
+    """
+
+    def __init__(self, message: str, error: float, reason: str = "not converged"):
         super().__init__(message)
         self.error = error
+        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -91,18 +98,19 @@ class TrapezoidScheme:
             r, jacobian = residual(z)
             error = float(np.max(np.abs(r), initial=0.0))
             if not np.isfinite(error):
-                raise StageNotConverged("non-finite residual (a diverged step)", error)
+                raise StageNotConverged("non-finite residual (a diverged step)", error, "non-finite")
             if error <= self.newton_rtol * (1.0 + size(z)):
                 return z, error
             try:
                 z = z - np.linalg.solve(jacobian, r)
             except np.linalg.LinAlgError:
-                raise StageNotConverged("singular stage Jacobian", error) from None
+                raise StageNotConverged("singular stage Jacobian", error, "singular") from None
         r, _ = residual(z)
         error = float(np.max(np.abs(r), initial=0.0))
         if np.isfinite(error) and error <= self.stall_rtol * (1.0 + size(z)):
             return z, error
-        raise StageNotConverged(f"Newton did not converge (residual {error:.3g})", error)
+        reason = "not converged" if np.isfinite(error) else "non-finite"
+        raise StageNotConverged(f"Newton did not converge (residual {error:.3g})", error, reason)
 
 
 #: the scheme every solver uses today

@@ -85,6 +85,21 @@ class WarpBounds:
     theta_lower: np.ndarray | None
     theta_upper: np.ndarray | None
 
+    def feasible(self, theta: np.ndarray, slack: float = 1e-12) -> bool:
+        """``lower - slack <= A theta <= upper + slack``: the rows, with room for the roundoff of ``A theta``.
+
+        A convex combination of parameters on a bound can exceed it by an ulp (``0.3 v + 0.7 v``
+        need not be ``v``), so a ``theta`` clipped onto the inner box needs the slack to pass.
+        """
+        rows = self.A @ np.asarray(theta, dtype=float)
+        return bool(np.all(rows >= self.lower - slack) and np.all(rows <= self.upper + slack))
+
+    def clip(self, theta: np.ndarray) -> np.ndarray:
+        """``theta`` clipped onto the inner box (a point of the feasible set); only when ``inner_box``."""
+        if not self.inner_box:
+            raise InputError("these bounds have no inner box on theta (general rows): clipping is not a projection")
+        return np.clip(np.asarray(theta, dtype=float), self.theta_lower, self.theta_upper)
+
 
 class TimeWarp:
     """Interface: ``num_parameters(N)``, ``matrices(tau) -> (B, D)``, ``identity(tau) -> theta``, ``theta_bounds``."""
@@ -111,6 +126,16 @@ class TimeWarp:
         """Least-squares parameters whose ``v`` on the knots is closest to ``v`` (for initial guesses)."""
         B, _ = self.matrices(tau)
         return np.linalg.lstsq(B, np.asarray(v, dtype=float), rcond=None)[0]
+
+    def parameter_metric(self, tau: np.ndarray) -> np.ndarray:
+        """(nθ,) diagonal of the inner product in which a gradient in ``theta`` is measured.
+
+        Finite-dimensional parameters (the default): Euclidean, ones.  A warp whose parameters
+        are the values of ``v`` on the knots overrides it with the trapezoid weights, so that
+        ``grad / weights`` is the L2 (function-space) gradient and its norm reads the same on
+        every knot count (see :meth:`workbench.optim.costate.CostateSolver.metric`).
+        """
+        return np.ones(self.num_parameters(np.asarray(tau).size))
 
     def theta_bounds(self, tau: np.ndarray, v_min: float, v_max: float | None = None) -> WarpBounds:
         """``v_min <= B theta <= v_max`` on the knots ``tau``, and whether it is a box on ``theta``.
@@ -177,6 +202,14 @@ class NonparametricWarp(TimeWarp):
     def fit(self, v, tau):
         return np.asarray(v, dtype=float).copy()
 
+    def parameter_metric(self, tau):
+        """The trapezoid weights on the knots: ``theta = v`` is a function sampled there (its L2 inner product)."""
+        h = np.diff(_check_knots(tau))
+        weights = np.zeros(h.size + 1)
+        weights[:-1] += h / 2
+        weights[1:] += h / 2
+        return weights
+
 
 @dataclass(frozen=True)
 class LinearWarp(TimeWarp):
@@ -220,6 +253,15 @@ class PolynomialWarp(TimeWarp):
         B = i[None, :] * tau[:, None] ** (i[None, :] - 1)
         W = tau[:, None] ** i[None, :]
         return B, np.diff(W, axis=0)
+
+    @property
+    def polynomial_degree(self) -> int:
+        """``N_v`` of (26): ``theta`` are the monomial coefficients ``xi_i`` of ``w``, ``i = 1..N_v``.
+
+        What :func:`~workbench.optim.costate.polynomial_gradient_via_nu` (Theorem 2.2, whose
+        ``nu`` costates (29) exist only for this parametrisation) asks a warp for.
+        """
+        return int(self.degree)
 
     def identity(self, tau):
         theta = np.zeros(self.degree)
