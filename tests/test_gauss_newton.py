@@ -2,7 +2,8 @@
 
 Cross-checks: constraint values against Drake's own evaluation of the ``MathematicalProgram``;
 Jacobian and gradient against central differences (fixed seeds); the rollout against the costate
-solver's forward pass; optima against closed forms and against SNOPT on the same program.
+solver's forward pass; optima against closed forms and against SNOPT and IPOPT on the same program,
+with active input, state, ``F`` and time-warp bounds (a box on theta, and general rows).
 """
 
 import numpy as np
@@ -12,12 +13,13 @@ from tests.test_transcription import oscillator_problem, ramp_generator
 from workbench.errors import InputError, SolverError
 from workbench.mocap.builtin import builtin_dancer
 from workbench.optim.costate import CostateSolver, Point
-from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
+from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonRun, GaussNewtonSQP
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
+from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription, solve
 from workbench.puppet.problem import build_puppet_problem, random_start
-from workbench.warps.time import LinearWarp, PolynomialWarp
+from workbench.warps.time import BSplineWarp, LinearWarp, PolynomialWarp
 
 
 @pytest.fixture(scope="module")
@@ -165,11 +167,15 @@ def test_linear_warp_matches_its_closed_form():
     reference = Reference.from_function(lambda tau: 2 * tau, T, 5)
     problem = TrackingProblem(ramp_generator(), reference, x0=[0.0], R_v=R_v, time_warp=LinearWarp(), num_knots=21)
     S = np.sum(problem.quadrature_weights * problem.tau**2)
-    solution = solve(problem, solver="gauss_newton", tolerance=1e-12)
+    tolerance = 1e-12
+    solution = solve(problem, solver="gauss_newton", tolerance=tolerance)
     assert solution.success, solution.message
     xi_closed = (2 * S + R_v * T) / (S + R_v * T)
-    # A quadratic program: the first full step is exact up to the damping, which then decays.
-    assert solution.theta[0] == pytest.approx(xi_closed, abs=1e-8)
+    # A quadratic in xi with Hessian H = 2 (S + R_v T): at an error e the step's predicted decrease is
+    # g^2 / (H + delta) ~ H e^2, and convergence is declared once it is below tolerance (1 + J), so
+    # |e| <= sqrt(tolerance (1 + J) / H) (5e-7 here; measured 7e-8).
+    H = 2 * (S + R_v * T)
+    assert solution.theta[0] == pytest.approx(xi_closed, abs=np.sqrt(tolerance * (1 + solution.cost) / H))
 
 
 @pytest.mark.parametrize("v_max", [None, 1.1])
@@ -199,7 +205,8 @@ def test_agrees_with_snopt_and_ipopt_when_input_state_or_F_bounds_are_active(bou
     problem = oscillator_problem(R_v=0.2, **bounds)
     transcription = Transcription(problem)
     references = [transcription.solve(solver=name, tolerance=1e-10) for name in ("snopt", "ipopt")]
-    assert all(r.success for r in references), [r.message for r in references]
+    # IPOPT may end at its acceptable level (1e-6) rather than 1e-10: usable (stalled), not converged.
+    assert references[0].success and references[1].status.usable, [r.message for r in references]
     best = min(r.cost for r in references)
     ours = transcription.solve(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
     assert ours.success, ours.message
@@ -209,22 +216,74 @@ def test_agrees_with_snopt_and_ipopt_when_input_state_or_F_bounds_are_active(bou
     assert unbounded.cost < best - 1e-4  # the bound does bind
 
 
-def test_a_parametric_warp_on_its_v_bound_is_refused_not_reported_converged():
-    # v_min = 0.9 binds for a linear warp here (SNOPT: xi = 0.9); Gauss-Newton does not hold B theta >= v_min
-    # in its QP, so it must stop and say so rather than claim a stalled point optimal.
-    problem = oscillator_problem(R_v=0.2, time_warp=LinearWarp(), v_min=0.9)
+@pytest.mark.parametrize(
+    "warp, bounds",
+    [
+        # A box on theta (B a column of ones): v_min is a simple bound on xi, held as d_xi = 0.
+        (LinearWarp(), {"v_min": 0.9}),
+        # General rows [1, 2 tau_k, 3 tau_k^2] xi: v_min binds inside the interval (the unbounded optimum's
+        # v dips to 0.771 at tau = 1.3), v_max at the end (1.124 unbounded).
+        (PolynomialWarp(3), {"v_min": 0.8, "v_max": 1.05}),
+        # A b-spline whose nodes 4/3, 8/3 fall between the knots (step 0.1): its rows mix two parameters
+        # (not a box); v_min binds at tau = 2.6 (0.05 xi_2 + 0.95 xi_3; 0.790 unbounded), v_max at the end.
+        (BSplineWarp(4), {"v_min": 0.8, "v_max": 1.15}),
+    ],
+    ids=["linear-box", "polynomial-rows", "bspline-rows"],
+)
+def test_agrees_with_snopt_and_ipopt_when_a_time_warp_bound_is_active(warp, bounds):
+    # The warp's rate bounds v_min <= B theta <= v_max bind at the optimum (checked below) and Gauss-Newton
+    # holds them in its active set (simple bounds on theta for a box, KKT rows otherwise).
+    problem = oscillator_problem(R_v=0.2, time_warp=warp, **bounds)
+    assert warp.theta_bounds(problem.tau, problem.v_min, problem.v_max).box == isinstance(warp, LinearWarp)
     transcription = Transcription(problem)
-    snopt = transcription.solve(solver="snopt", tolerance=1e-9)
-    assert snopt.success and snopt.theta[0] == pytest.approx(0.9, abs=1e-6)
+    snopt, ipopt = (transcription.solve(solver=name, tolerance=1e-10) for name in ("snopt", "ipopt"))
+    # IPOPT may stop at its acceptable level (acceptable_tol 1e-6) short of tol = 1e-10: usable, not converged.
+    assert snopt.success and ipopt.status.usable, (snopt.message, ipopt.message)
     ours = transcription.solve(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
-    assert not ours.success
-    assert ours.status == "bound_not_supported" and "snopt or ipopt" in ours.message
+    assert ours.status is SolveStatus.CONVERGED, ours.message
+    assert ours.max_constraint_violation < 1e-8
+    # SNOPT and Gauss-Newton both end on the constraints (violations ~1e-13) at a first-order point to
+    # 1e-10: their costs agree to 1e-8 relative (measured 1e-10 at most).  IPOPT's interior-point iterate
+    # misses the constraints by ~1e-8 and may stop at its acceptable level 1e-6: 1e-6 relative there
+    # (measured 5e-9).
+    assert ours.cost == pytest.approx(snopt.cost, rel=1e-8)
+    assert ours.cost == pytest.approx(ipopt.cost, rel=1e-6)
+    np.testing.assert_allclose(ours.theta, snopt.theta, atol=1e-4)
+    # The bounds hold and bind.
+    assert np.min(ours.v) >= problem.v_min - 1e-12
+    assert np.min(ours.v) == pytest.approx(problem.v_min, abs=1e-9)
+    if problem.v_max is not None:
+        assert np.max(ours.v) <= problem.v_max + 1e-12
+        assert np.max(ours.v) == pytest.approx(problem.v_max, abs=1e-9)
+    unbounded = Transcription(oscillator_problem(R_v=0.2, time_warp=warp)).solve(solver="snopt", tolerance=1e-9)
+    assert unbounded.cost < ours.cost - 1e-4
+
+
+def test_warp_rows_enter_the_kkt_system_and_are_released():
+    # A b-spline's rows off the nodes are not simple bounds: they are KKT rows (N of them), theta has no
+    # simple bound.  From the identity warp the active set changes on the way (rows held when a step
+    # meets them; one is released again by its multiplier's sign, measured at iteration 5) and must end
+    # with exactly the rows the optimum holds: v_min at tau = 2.6 and v_max at the end.
+    problem = oscillator_problem(R_v=0.2, time_warp=BSplineWarp(4), v_min=0.8, v_max=1.15)
+    transcription = Transcription(problem)
+    gn = GaussNewtonSQP.from_transcription(transcription)
+    assert gn.num_rows == problem.num_knots and not np.isfinite(gn.lb[transcription.layout.theta]).any()
+    run = gn.solve(transcription.initial_vector(), GaussNewtonOptions(tolerance=1e-10, max_iterations=500))
+    assert run.status is SolveStatus.CONVERGED, run.message
+    v = transcription.B @ run.z[transcription.layout.theta]
+    on_bound = int(np.sum(np.isclose(v, 0.8, atol=1e-9)) + np.sum(np.isclose(v, 1.15, atol=1e-9)))
+    assert run.num_active_bounds == on_bound == 2
+
+
+def test_status_is_the_shared_enum():
+    assert GaussNewtonRun(z=np.zeros(1), status="failed", message="", iterations=0).status is SolveStatus.FAILED
+    assert not hasattr(SolveStatus, "BOUND_NOT_SUPPORTED")
 
 
 def test_time_limit_is_reported(puppet):
     setup, transcription, _ = puppet
     solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=10000, time_limit=0.05)
-    assert solution.status == "time_limit" and not solution.success
+    assert solution.status is SolveStatus.TIME_LIMIT and solution.status.usable and not solution.success
     assert "time limit" in solution.message
 
 

@@ -29,13 +29,21 @@ Globalisation: every trial point is first made feasible by :meth:`GaussNewtonSQP
 constraints are causal, so ``(u, theta)`` determine ``(x, F, t)``), else by chord corrections;
 backtracking on the l1 merit ``phi = J + mu ||c||_1`` with ``mu >= 1.1 ||lambda||_inf`` (the QP
 step is then a descent direction of ``phi``); a Levenberg-Marquardt damping ``delta`` driven by
-the ratio of actual to predicted decrease.  Simple bounds (``x_0``, ``t_0``, ``v_min <= v <= v_max`` for the nonparametric warp,
-input, state, ``F`` and output-warp bounds) are kept by a primal active set: a step is cut
-at the first bound it meets, that variable is fixed there, and it is released when its
-multiplier says the bound no longer holds it (or when the rollout has moved a held state
-off it).  A parametric warp's ``v_min <= B theta <= v_max`` is not in the QP: steps are cut
-short of it, and a solve that reaches it stops with status ``bound_not_supported`` (use SNOPT
-or IPOPT there) rather than report a stalled point as optimal.
+the ratio of actual to predicted decrease.  Bounds are kept by a primal active set: a step is
+cut at the first bound it meets, the bound is then held, and it is released when its multiplier
+says the bound no longer holds it (or when the rollout has moved a held state off it).  Simple
+bounds (``x_0``, ``t_0``, input, state, ``F`` and output-warp bounds, and the rate bounds
+``v_min <= v <= v_max`` when the time warp states them as a box on ``theta``) are held as
+``d_i = 0``.  When the warp's rate bounds are general rows ``lower <= A theta <= upper`` (a
+polynomial warp (26), a b-spline whose nodes are not knots; :meth:`~workbench.warps.time.TimeWarp.theta_bounds`),
+a held row enters the QP as one more equality row of the KKT system,
+``a_r^T (theta + d_theta) = bound_r``, and it is released when its multiplier ``lambda_r`` has the
+wrong sign (``> 0`` on a lower bound, ``< 0`` on an upper one); rows implied by the held ones are
+left out, so the KKT system stays nonsingular.
+
+The solver reads the program through a :class:`~workbench.optim.program_view.ProgramView` (layout,
+blocks, bounds, the collocation scheme), never the transcription itself; the defects' coefficients
+and the rollout's per-knot Newton are the scheme's (:mod:`workbench.optim.schemes`).
 """
 
 from __future__ import annotations
@@ -43,17 +51,19 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 
 from workbench.errors import InputError, SolverError, WorkbenchError
-from workbench.warps.time import NonparametricWarp
+from workbench.optim.program_view import ProgramView, program_view
+from workbench.optim.status import SolveStatus
+
+if TYPE_CHECKING:  # the transcription imports this module (lazily): no runtime import back
+    from workbench.optim.transcription import Transcription
 
 __all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun"]
-
-#: ``failed`` is set by :meth:`Transcription.solve` when an exception escapes the iteration.
-STATUSES = ("converged", "max_iterations", "time_limit", "line_search_failed", "bound_not_supported", "failed")
 
 
 @dataclass
@@ -105,30 +115,31 @@ class _TimeUp(Exception):
 
 
 class GaussNewtonSQP:
-    """Constraint values and Jacobians, cost gradient and Gauss-Newton Hessian of a transcription, and the solve.
+    """Constraint values and Jacobians, cost gradient and Gauss-Newton Hessian of a program, and the solve.
 
-    Shapes: ``z`` is the transcription's decision vector (``prog.num_vars()``,); constraints are
-    ordered defects ((N-1) n,), residuals (N n_F,), time recursion (N-1,).
+    Built from a :class:`~workbench.optim.program_view.ProgramView` (:meth:`from_transcription` builds
+    one; given anything else, e.g. a transcription, the constructor calls
+    :func:`~workbench.optim.program_view.program_view` on it).  Shapes: ``z`` is the program's decision
+    vector (``num_vars``,); constraints are ordered defects ((N-1) n,), residuals (N n_F,), time
+    recursion (N-1,); the KKT system appends the warp's rate-bound rows (``num_rows``, 0 for a box).
     """
 
-    def __init__(self, transcription):
-        self.transcription = transcription
-        pb = transcription.problem
-        self.problem = pb
-        system = pb.system
-        form = transcription.form
+    def __init__(self, view: ProgramView | Transcription):
+        if not isinstance(view, ProgramView):  # a transcription (Transcription._solve_gauss_newton passes itself)
+            view = program_view(view)
+        self.view = view
+        form = view.form
         self.form = form
-        L = transcription.layout
+        L = view.layout
         self.layout = L
-        N, n, m = pb.num_knots, system.num_states, system.num_inputs
-        nF = form.num_auxiliary
+        N, n, m, nF = view.N, view.n, view.m, view.nF
         self.N, self.n, self.m, self.nF = N, n, m, nF
-        self.num_vars = transcription.prog.num_vars()
-        self.h = np.diff(transcription.tau)
-        B = np.asarray(transcription.B, float)
-        D = np.asarray(transcription.D, float)
-        self.B, self.D = B, D
-        self.nonparametric = isinstance(pb.time_warp, NonparametricWarp)
+        self.num_vars = view.num_vars
+        self.tau = view.tau
+        self.scheme = view.scheme
+        # The defects' coefficients d_k = x_{k+1} - x_k - a_k v_k g_k - b_k v_{k+1} g_{k+1}.
+        self._a, self._b = (np.asarray(w, float) for w in self.scheme.weights(view.tau))
+        self.B, self.D = view.B, view.D
         self.state_indices = np.asarray(form.state_indices)
         self.uses_u = bool(form.uses_input and m)
         self.uses_t = bool(form.uses_time)
@@ -138,6 +149,11 @@ class GaussNewtonSQP:
         self._build_patterns()
         self._build_bounds()
         self._build_constant_hessian()
+
+    @classmethod
+    def from_transcription(cls, transcription: Transcription) -> GaussNewtonSQP:
+        """The solver of ``transcription``'s program (through :func:`~workbench.optim.program_view.program_view`)."""
+        return cls(program_view(transcription))
 
     # ------------------------------------------------------------ patterns
     def _build_patterns(self):
@@ -153,7 +169,7 @@ class GaussNewtonSQP:
         cols += [L.x[1:].ravel(), L.x[:-1].ravel()]
         const += [np.ones(r.size), -np.ones(r.size)]
         self._defect_const = (np.concatenate(rows), np.concatenate(cols), np.concatenate(const))
-        # -(h_k/2) v_j A[i, l] for j = k (cur) and k + 1 (next), for A = A_x, A_u, A_F
+        # -a_k v_k A[i, l] (cur) and -b_k v_{k+1} A[i, l] (next), for A = A_x, A_u, A_F
         self._defect_blocks = []
         for A, index in ((form.A_x, L.x), (form.A_u, L.u), (form.A_F, L.F)):
             A = np.asarray(A, float)
@@ -165,7 +181,7 @@ class GaussNewtonSQP:
             a = A[ii, ll]
             rr = K[:, None] * n + ii[None, :]
             self._defect_blocks.append((rr.ravel(), index[:-1][:, ll].ravel(), index[1:][:, ll].ravel(), a))
-        # theta: -(h_k/2) (g_k[i] B[k, s] + g_{k+1}[i] B[k+1, s])
+        # theta: -(a_k g_k[i] B[k, s] + b_k g_{k+1}[i] B[k+1, s])
         Bc = sp.coo_matrix(self.B)
         keep_cur = Bc.row < N - 1
         keep_next = Bc.row > 0
@@ -193,18 +209,33 @@ class GaussNewtonSQP:
         self._time_entries = (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
 
     def _build_bounds(self):
-        """Simple bounds: the program's own bounding boxes (``x_0``, ``t_0``, a nonparametric ``v``, ``u``,
-        ``x``, ``F``, ``c``), so that the two solvers hold exactly the same ones."""
-        self.lb, self.ub = self.transcription.bounds()
+        """Simple bounds: the program's own bounding boxes (``x_0``, ``t_0``, ``u``, ``x``, ``F``, ``c``, and
+        the rate bounds when the warp states them as a box on ``theta``), so that the solvers hold exactly
+        the same ones; and the warp's general rows ``lower <= A theta <= upper`` otherwise."""
+        view = self.view
+        self.lb, self.ub = np.array(view.lower, float), np.array(view.upper, float)
         self.equal = self.lb == self.ub
+        bounds = view.warp_bounds
+        if bounds.box:
+            A = np.zeros((0, view.num_theta))
+            lower = upper = np.zeros(0)
+        else:
+            A = np.asarray(bounds.A, float)
+            lower, upper = np.asarray(bounds.lower, float), np.asarray(bounds.upper, float)
+        self.row_A, self.row_lower, self.row_upper = A, lower, upper
+        self.num_rows = A.shape[0]
+        self.row_equal = lower == upper
+        # Their constant entries in the KKT system's constraint block, after the equality constraints.
+        Ac = sp.coo_matrix(A)
+        self._row_entries = (self.num_constraints + Ac.row, self.layout.theta[Ac.col], Ac.data)
 
     def _build_constant_hessian(self):
         """The time-warp term's exact Hessian ``2 R_v B^T W B`` as (rows, cols, values) in ``z``."""
-        pb, L = self.problem, self.layout
-        w = self.transcription.weights
-        if pb.R_v > 0 and pb.effort != "system_time_average":
+        view, L = self.view, self.layout
+        w = view.weights
+        if view.R_v > 0 and view.effort != "system_time_average":
             Bs = sp.csr_matrix(self.B)
-            Htheta = (2 * pb.R_v * (Bs.T @ sp.diags(w) @ Bs)).tocoo()
+            Htheta = (2 * view.R_v * (Bs.T @ sp.diags(w) @ Bs)).tocoo()
             self._hessian_const = (L.theta[Htheta.row], L.theta[Htheta.col], Htheta.data)
         else:
             self._hessian_const = (np.zeros(0, int), np.zeros(0, int), np.zeros(0))
@@ -254,27 +285,26 @@ class GaussNewtonSQP:
         x, u, F, t, theta, _ = self._split(z)
         v = self.B @ theta
         g = self._g(x, u, F)
-        h = self.h
-        defects = (x[1:] - x[:-1] - 0.5 * h[:, None] * (v[:-1, None] * g[:-1] + v[1:, None] * g[1:])).ravel()
+        defects = self.scheme.defects(self.tau, x, v[:, None] * g).ravel()
         residuals, residual_data = self._residuals(z, jacobian)
         times = t[1:] - t[:-1] - self.D @ theta
         c = np.concatenate([defects, residuals, times])
         if not jacobian:
             return c, None
         rows, cols, data = [self._defect_const[0]], [self._defect_const[1]], [self._defect_const[2]]
-        half_h = 0.5 * h
+        wa, wb = self._a, self._b
         for rr, cols_cur, cols_next, a in self._defect_blocks:
             rows += [rr, rr]
             cols += [cols_cur, cols_next]
             data += [
-                (-(half_h * v[:-1])[:, None] * a[None, :]).ravel(),
-                (-(half_h * v[1:])[:, None] * a[None, :]).ravel(),
+                (-(wa * v[:-1])[:, None] * a[None, :]).ravel(),
+                (-(wb * v[1:])[:, None] * a[None, :]).ravel(),
             ]
         n = self.n
-        for (kk, ss, bb), offset in ((self._theta_cur, 0), (self._theta_next, 1)):
+        for (kk, ss, bb), offset, weight in ((self._theta_cur, 0, wa), (self._theta_next, 1, wb)):
             rr = (kk[:, None] * n + np.arange(n)[None, :]).ravel()
             cc = np.repeat(self.layout.theta[ss], n)
-            dd = (-(half_h[kk] * bb)[:, None] * g[kk + offset]).ravel()
+            dd = (-(weight[kk] * bb)[:, None] * g[kk + offset]).ravel()
             rows.append(rr)
             cols.append(cc)
             data.append(dd)
@@ -293,7 +323,7 @@ class GaussNewtonSQP:
         if not np.all(np.isfinite(z)):
             return np.inf
         try:
-            return self.transcription.cost(z)
+            return self.view.cost(z)
         except WorkbenchError:  # e.g. a singular output warp at a trial point
             return np.inf
 
@@ -303,18 +333,18 @@ class GaussNewtonSQP:
         return value, grad, sp.csr_matrix((data, (rows, cols)), shape=(self.num_vars, self.num_vars))
 
     def _cost_derivatives(self, z: np.ndarray):
-        pb, L, tr = self.problem, self.layout, self.transcription
-        system = pb.system
+        view, L = self.view, self.layout
+        system = view.system
         x, u, F, t, theta, c = self._split(z)
         N = self.N
-        w = tr.weights
+        w = view.weights
         v = self.B @ theta
         grad = np.zeros(self.num_vars)
         rows, cols, data = [self._hessian_const[0]], [self._hessian_const[1]], [self._hessian_const[2]]
-        Q = pb.Q
-        omega = pb.tracking_scale * w
-        A_out = tr.A_out
-        target = tr.target(c)
+        Q = view.Q
+        omega = view.tracking_scale * w
+        A_out = view.A_out
+        target = view.target(c)
         C_lin = system.output_matrix
         if C_lin is not None:
             out_idx = np.flatnonzero(np.any(np.asarray(C_lin) != 0, axis=0))
@@ -357,27 +387,27 @@ class GaussNewtonSQP:
             grad[L.c] += reg_grad
         else:
             value = 0.0
-        R_u = pb.R_u
+        R_u = view.R_u
         if self.m and np.any(R_u != 0):
             uR = u @ R_u
             uRu = np.einsum("km,km->k", uR, u)
-            scale = w / pb.duration if pb.effort == "system_time_average" else w * v
+            scale = w / view.duration if view.effort == "system_time_average" else w * v
             grad[L.u] += 2 * scale[:, None] * uR
-            if pb.effort != "system_time_average":
+            if view.effort != "system_time_average":
                 grad[L.theta] += self.B.T @ (w * uRu)
             Huu = 2 * scale[:, None, None] * R_u[None]
             m = self.m
             rows.append(np.repeat(L.u, m, axis=1).ravel())
             cols.append(np.tile(L.u, (1, m)).ravel())
             data.append(Huu.ravel())
-        if pb.R_v > 0 and pb.effort != "system_time_average":
-            grad[L.theta] += 2 * pb.R_v * self.B.T @ (w * (v - 1))
+        if view.R_v > 0 and view.effort != "system_time_average":
+            grad[L.theta] += 2 * view.R_v * self.B.T @ (w * (v - 1))
         # The value by the problem's one quadrature (the transcription's and the costate solver's too).
-        value += sum(pb.quadrature_cost_terms(e, u, v).values())
+        value += sum(view.cost_terms(e, u, v).values())
         return value, grad, (np.concatenate(rows), np.concatenate(cols), np.concatenate(data))
 
     def _regularizer(self, c):
-        warp = self.problem.output_warp
+        warp = self.view.output_warp
         try:
             value, gradient = warp.regularizer(c)
         except InputError as error:
@@ -401,22 +431,22 @@ class GaussNewtonSQP:
         return float(value), gradient, hessian
 
     # --------------------------------------------------------------- solve
-    def rollout(self, z: np.ndarray, max_newton: int = 20) -> np.ndarray | None:
+    def rollout(self, z: np.ndarray) -> np.ndarray | None:
         """``z`` with ``x``, ``F``, ``t`` replaced by the exact solution of the constraints for its ``(u, theta)``.
 
         The constraints are causal: ``t`` follows from ``theta``, ``F_0`` from ``R(x_0, ...) = 0`` (affine
         in ``F``), and interval ``k``'s defect with knot ``k+1``'s residual fix ``(x_{k+1}, F_{k+1})``
-        given knot ``k``.  Newton on that ``n + n_F`` system starts from ``z``'s own values (the QP's
-        prediction, usually one or two iterations from the answer) and stops at a residual of
-        ``1e-12 (1 + |x|)``, accepting after ``max_newton`` iterations a residual stalled below
-        ``1e-10 (1 + |x|)`` (roundoff of the stiff strings' forces).  Returns None when a Newton solve
-        fails (a stiff or diverging trial point, a non-finite value, a singular step).
+        given knot ``k``.  That ``n + n_F`` system is one stage of the scheme, solved by its
+        :meth:`~workbench.optim.schemes.TrapezoidScheme.solve_stage` (Newton from ``z``'s own values, the
+        QP's prediction, usually one or two iterations from the answer; the scheme's tolerances, relative
+        to ``1 + |x_{k+1}|_inf``).  Returns None when a stage fails (a stiff or diverging trial point, a
+        non-finite value, a singular step).
         """
         L, form = self.layout, self.form
         N, n, m = self.N, self.n, self.m
         z = z.copy()
         x, u, F = z[L.x].copy(), z[L.u], z[L.F].copy()
-        x[0] = self.problem.x0
+        x[0] = self.view.x0
         theta = z[L.theta]
         v = self.B @ theta
         t = np.concatenate([[0.0], np.cumsum(self.D @ theta)])
@@ -429,44 +459,39 @@ class GaussNewtonSQP:
             return form.residual(xk[idx], u[k] if m else zero_u, t[k], Fk)
 
         try:
-            return self._rollout(z, x, u, F, t, v, A_x, A_F, Au_u, residual, max_newton)
+            return self._rollout(z, x, F, t, v, A_x, A_F, Au_u, residual)
         except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError):  # a diverged trial: say so
             return None
 
-    def _rollout(self, z, x, u, F, t, v, A_x, A_F, Au_u, residual, max_newton):
+    def _rollout(self, z, x, F, t, v, A_x, A_F, Au_u, residual):
         L, n, nF, N = self.layout, self.n, self.nF, self.N
         idx = self.state_indices
+        wa, wb = self._a, self._b
+        scheme = self.scheme
 
         R, _, _, _, R_F = residual(0, x[0], F[0])
         F[0] = F[0] - np.linalg.solve(R_F, R)
         g_prev = A_x @ x[0] + A_F @ F[0] + Au_u[0]
-        top_left_base = np.eye(n)
+        identity = np.eye(n)
         R_full = np.zeros((nF, n))
+
+        def state_size(zk):  # the tolerances are relative to |x_{k+1}|, not to the forces F
+            return float(np.max(np.abs(zk[:n])))
+
         for k in range(N - 1):
-            a = 0.5 * self.h[k] * v[k + 1]
-            known = x[k] + 0.5 * self.h[k] * v[k] * g_prev + a * Au_u[k + 1]
-            xk, Fk = x[k + 1], F[k + 1]
-            for _ in range(max_newton):
+            b = wb[k] * v[k + 1]
+            known = x[k] + wa[k] * v[k] * g_prev + b * Au_u[k + 1]
+
+            def stage(zk, k=k, b=b, known=known):
+                xk, Fk = zk[:n], zk[n:]
                 R, R_x, _, _, R_F = residual(k + 1, xk, Fk)
-                defect = xk - known - a * (A_x @ xk + A_F @ Fk)
-                error = max(float(np.max(np.abs(defect))), float(np.max(np.abs(R))))
-                if not np.isfinite(error):
-                    return None
-                if error <= 1e-12 * (1.0 + float(np.max(np.abs(xk)))):
-                    break
+                defect = xk - known - b * (A_x @ xk + A_F @ Fk)
                 R_full[:, idx] = R_x
-                jacobian = np.block([[top_left_base - a * A_x, -a * A_F], [R_full, R_F]])
-                step = np.linalg.solve(jacobian, np.concatenate([defect, R]))
-                xk, Fk = xk - step[:n], Fk - step[n:]
-            else:
-                # Out of iterations: accept a residual at the roundoff floor of the stiff strings' forces,
-                # refuse anything else.
-                R = residual(k + 1, xk, Fk)[0]
-                defect = xk - known - a * (A_x @ xk + A_F @ Fk)
-                if max(float(np.max(np.abs(defect))), float(np.max(np.abs(R)))) > 1e-10 * (
-                    1.0 + float(np.max(np.abs(xk)))
-                ):
-                    return None
+                jacobian = np.block([[identity - b * A_x, -b * A_F], [R_full, R_F]])
+                return np.concatenate([defect, R]), jacobian
+
+            zk, _ = scheme.solve_stage(stage, np.concatenate([x[k + 1], F[k + 1]]), scale=state_size)
+            xk, Fk = zk[:n], zk[n:]
             x[k + 1], F[k + 1] = xk, Fk
             g_prev = A_x @ xk + A_F @ Fk + Au_u[k + 1]
         z[L.x], z[L.F], z[L.t] = x, F, t
@@ -479,27 +504,85 @@ class GaussNewtonSQP:
             return None
         return rolled
 
-    def _warp_step_limit(self, theta, d_theta) -> float:
-        """Largest ``a <= 1`` keeping ``v_min <= B (theta + a d) <= v_max`` (parametric warps), with a margin."""
-        pb = self.problem
-        v, dv = self.B @ theta, self.B @ d_theta
-        limit = 1.0
-        low = dv < 0
-        if np.any(low):
-            limit = min(limit, float(np.min((pb.v_min - v[low]) / dv[low])))
-        if pb.v_max is not None:
-            high = dv > 0
-            if np.any(high):
-                limit = min(limit, float(np.min((pb.v_max - v[high]) / dv[high])))
-        return max(0.0, 0.99 * limit)
+    # ------------------------------------------------------- warp rows
+    def _row_rhs(self, theta, row_side):
+        """The held rows' right-hand sides ``bound_r - a_r^T theta`` (0 for the others): the QP lands on them."""
+        if not self.num_rows:
+            return np.zeros(0)
+        Av = self.row_A @ theta
+        return np.where(row_side < 0, self.row_lower - Av, np.where(row_side > 0, self.row_upper - Av, 0.0))
 
-    def _restore(self, z, kkt, active, tolerance, max_steps: int = 10):
+    def _row_basis(self, row_side):
+        """An orthonormal basis (nθ, r) of the held rows' span."""
+        held = self.row_A[row_side != 0]
+        if held.shape[0] == 0:
+            return np.zeros((self.row_A.shape[1], 0))
+        q, r = np.linalg.qr(held.T)
+        keep = np.abs(np.diag(r)) > 1e-10 * max(1.0, float(np.max(np.abs(r))))
+        return q[:, keep]
+
+    def _independent(self, rows, basis):
+        """Mask of ``rows`` (r, nθ) not in the span of ``basis`` (relative 1e-10)."""
+        residual = rows - (rows @ basis) @ basis.T
+        return np.linalg.norm(residual, axis=1) > 1e-10 * np.maximum(np.linalg.norm(rows, axis=1), 1e-300)
+
+    def _row_step_limit(self, theta, d_theta, row_side):
+        """``(limit, blocking rows, sides)``: the largest ``a <= 1`` keeping the free rows within their bounds.
+
+        Rows in the span of the held ones are left out (they are fixed while those are held); a row is
+        moving only if ``|a_r^T d|`` exceeds the roundoff of its products.
+        """
+        empty = np.zeros(0, int)
+        if not self.num_rows:
+            return 1.0, empty, empty
+        A = self.row_A
+        free = row_side == 0
+        if not np.any(free):
+            return 1.0, empty, empty
+        free[free] = self._independent(A[free], self._row_basis(row_side))
+        Av, Ad = A @ theta, A @ d_theta
+        noise = 1e-13 * (np.abs(A) @ np.abs(d_theta)) + 1e-300
+        down = free & (Ad < -noise)
+        up = free & (Ad > noise) & np.isfinite(self.row_upper)
+        limits = np.full(self.num_rows, np.inf)
+        limits[down] = np.maximum(Av[down] - self.row_lower[down], 0.0) / -Ad[down]
+        limits[up] = np.maximum(self.row_upper[up] - Av[up], 0.0) / Ad[up]
+        limit = float(np.min(limits))
+        if limit >= 1.0:
+            return 1.0, empty, empty
+        limit = max(0.0, limit)
+        blocking = np.flatnonzero(limits <= limit * (1 + 1e-12) + 1e-15)
+        return limit, blocking, np.where(Ad[blocking] < 0, -1, 1)
+
+    def _hold_rows(self, row_side, blocking, sides):
+        """Hold the blocking rows one at a time, skipping those in the span of the rows already held."""
+        for r, side in zip(blocking, sides):
+            if self._independent(self.row_A[r : r + 1], self._row_basis(row_side))[0]:
+                row_side[r] = side
+
+    def _rows_hold(self, theta, reference_theta):
+        """Whether ``theta`` keeps every row within its bounds, or at most as far out as ``reference_theta``."""
+        if not self.num_rows:
+            return True
+        A = self.row_A
+        slack = 1e-12 * (1.0 + np.abs(self.row_lower))
+        Av, Av0 = A @ theta, A @ reference_theta
+        low_floor = np.minimum(Av0 - self.row_lower, 0.0) - slack
+        ok = np.all(Av - self.row_lower >= low_floor)
+        finite = np.isfinite(self.row_upper)
+        if np.any(finite):
+            high_floor = np.minimum(self.row_upper[finite] - Av0[finite], 0.0) - slack[finite]
+            ok = ok and bool(np.all(self.row_upper[finite] - Av[finite] >= high_floor))
+        return bool(ok)
+
+    def _restore(self, z, kkt, active, row_side, tolerance, max_steps: int = 10):
         """Chord steps back onto the constraints from a trial point (second-order corrections).
 
         Used when :meth:`rollout` fails.  Each chord step is the least-``H``-norm move onto the
         constraints linearised at the iterate, ``[H J^T; J 0] [s; .] = [0; -c(z)]``, with the
-        iteration's factorisation (a few milliseconds each).  Stops at ``tolerance``, when a step no
-        longer halves the violation, or after ``max_steps``; returns ``(z, c(z))``, ``c`` None when the
+        iteration's factorisation (a few milliseconds each; held warp rows kept on their bounds).
+        Stops at ``tolerance``, when a step no longer halves the violation or would push ``theta``
+        across a warp row, or after ``max_steps``; returns ``(z, c(z))``, ``c`` None when the
         constraints are not finite.
         """
         c = self.constraints(z)
@@ -510,9 +593,12 @@ class GaussNewtonSQP:
         for _ in range(max_steps):
             if violation <= tolerance:
                 break
-            correction = kkt.solve(np.concatenate([np.zeros(nz), -c]))[:nz]
+            theta = z[self.layout.theta]
+            correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)]))[:nz]
             correction[active] = 0.0
             candidate = np.clip(z + correction, self.lb, self.ub)
+            if not self._rows_hold(candidate[self.layout.theta], theta):
+                break
             candidate_c = self.constraints(candidate)
             if not np.all(np.isfinite(candidate_c)):
                 break
@@ -541,6 +627,7 @@ class GaussNewtonSQP:
         or a backtracked step doubles it, and a failed line search quadruples it and solves the QP again.
         Convergence is declared only at the initial damping (a heavily damped step is short whatever
         the gradient).  Releases, holds and retries count against ``10 max_iterations + 100`` QPs.
+        A held warp row is one more row of the KKT system (``a_r^T d_theta = bound_r - a_r^T theta``).
         """
         options.check()
         start = time.perf_counter()
@@ -550,6 +637,9 @@ class GaussNewtonSQP:
             if rolled is not None:
                 z = rolled
         active = self.equal.copy()
+        # The warp's rate-bound rows: -1 held at the lower bound, +1 at the upper one, 0 free.
+        row_side = np.where(self.row_equal, -1, 0)
+        num_eq = self.num_constraints
         delta = float(options.damping)
         mu = 0.0
         nz = self.num_vars
@@ -559,12 +649,13 @@ class GaussNewtonSQP:
         # The answer is the last iterate if it satisfies the constraints, else the best one that did
         # (a held state bound can leave the last steps' chord corrections slightly off the dynamics).
         best_feasible = (cost, z.copy()) if history[0][1] <= options.feasibility_tolerance else None
-        status, message = "max_iterations", f"stopped after {options.max_iterations} iterations"
+        status, message = SolveStatus.MAX_ITERATIONS, f"stopped after {options.max_iterations} iterations"
         last_report = 0.0
         iteration = factorisations = 0
         # Releases, holds and damping retries solve the QP again without a step: bound them too.
         max_factorisations = 10 * options.max_iterations + 100
-        kkt = _KKT(nz, self.num_constraints)
+        kkt = _KKT(nz, num_eq + self.num_rows)
+        J_all = self._kkt_entries(J_entries)
 
         def elapsed():
             return time.perf_counter() - start
@@ -582,20 +673,22 @@ class GaussNewtonSQP:
                     raise _TimeUp
                 if factorisations >= max_factorisations:
                     status, message = (
-                        "line_search_failed",
+                        SolveStatus.LINE_SEARCH_FAILED,
                         (f"{factorisations} QPs solved for {iteration} steps: the active set or the damping cycles"),
                     )
                     break
                 free = ~active
+                theta = z[self.layout.theta]
+                rows_on = np.concatenate([np.ones(num_eq, bool), row_side != 0])
                 try:
                     factorisations += 1
-                    kkt.factor(H_entries, J_entries, active, delta)
-                    solution = kkt.solve(np.concatenate([-grad * free, -c]))
+                    kkt.factor(H_entries, J_all, active, delta, rows_on)
+                    solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     delta *= 10
                     if delta > 1e8:
                         status, message = (
-                            "line_search_failed",
+                            SolveStatus.LINE_SEARCH_FAILED,
                             f"KKT matrix singular even with damping {delta:g}: {error}",
                         )
                         break
@@ -604,16 +697,26 @@ class GaussNewtonSQP:
                 d[active] = 0.0
                 # Release the bounds whose multiplier has the wrong sign (the QP wants to leave them).
                 held = active & ~self.equal
+                held_rows = (row_side != 0) & ~self.row_equal
                 release = np.zeros_like(held)
+                release_rows = np.zeros_like(held_rows)
+                # A multiplier within roundoff of zero does not release (a degenerate bound would cycle).
+                threshold = 1e-10 * (1.0 + float(np.max(np.abs(grad), initial=0.0)))
                 if np.any(held):
-                    reduced = kkt.bound_multipliers(grad, d, lam, H_entries, J_entries)
+                    reduced = kkt.bound_multipliers(grad, d, lam, H_entries, J_all)
                     at_lower = held & (np.abs(z - self.lb) <= np.abs(z - self.ub))
-                    # A multiplier within roundoff of zero does not release (a degenerate bound would cycle).
-                    threshold = 1e-10 * (1.0 + float(np.max(np.abs(grad))))
                     release = (at_lower & (reduced < -threshold)) | (held & ~at_lower & (reduced > threshold))
-                if np.any(release):
+                if np.any(held_rows):
+                    # g + H d + J^T lambda = 0 with lambda_r a_r: a lower bound holds while lambda_r <= 0, an
+                    # upper one while lambda_r >= 0.
+                    lam_rows = lam[num_eq:]
+                    release_rows = held_rows & (
+                        ((row_side < 0) & (lam_rows > threshold)) | ((row_side > 0) & (lam_rows < -threshold))
+                    )
+                if np.any(release) or np.any(release_rows):
                     active &= ~release
-                    say(f"released {int(np.sum(release))} bounds")
+                    row_side[release_rows] = 0
+                    say(f"released {int(np.sum(release))} bounds and {int(np.sum(release_rows))} warp rows")
                     continue
                 predicted = -float(grad @ d)  # first-order decrease of the cost along d
                 violation = float(np.max(np.abs(c), initial=0.0))
@@ -623,11 +726,11 @@ class GaussNewtonSQP:
                         delta = float(options.damping)
                         continue
                     status, message = (
-                        "converged",
+                        SolveStatus.CONVERGED,
                         (f"converged: predicted decrease {predicted:.2e}, largest violation {violation:.2e}"),
                     )
                     break
-                mu = max(mu, 1.1 * float(np.max(np.abs(lam), initial=0.0)) + 1e-8)
+                mu = max(mu, 1.1 * float(np.max(np.abs(lam[:num_eq]), initial=0.0)) + 1e-8)
                 # The step goes at most to the first bound it meets; that variable is then held there.
                 with np.errstate(divide="ignore", invalid="ignore"):
                     to_lower = np.where(free & (d < 0), (self.lb - z) / d, np.inf)
@@ -637,25 +740,21 @@ class GaussNewtonSQP:
                 if limits.size and float(np.min(limits)) < 1.0:
                     step_limit = max(0.0, float(np.min(limits)))
                     blocking = np.flatnonzero(limits <= step_limit * (1 + 1e-12) + 1e-15)
-                if not self.nonparametric:
-                    warp_limit = self._warp_step_limit(z[self.layout.theta], d[self.layout.theta])
-                    if warp_limit < step_limit:
-                        step_limit, blocking = warp_limit, None
-                    if step_limit <= 1e-12:
-                        # B theta >= v_min is not in the QP: on that bound no step is possible.
-                        status, message = (
-                            "bound_not_supported",
-                            (
-                                "the step would cross v_min or v_max of the parametric time warp, a bound this "
-                                "solver does not hold (it cuts steps short of it): solve with snopt or ipopt"
-                            ),
-                        )
-                        break
-                if blocking is not None and step_limit <= 1e-12:
+                # The free warp rows the step meets first (general rows lower <= A theta <= upper).
+                row_limit, blocking_rows, blocking_sides = self._row_step_limit(theta, d[self.layout.theta], row_side)
+                if row_limit < step_limit * (1 - 1e-12) - 1e-15:
+                    step_limit, blocking = row_limit, None
+                elif step_limit < row_limit * (1 - 1e-12) - 1e-15:
+                    blocking_rows = blocking_sides = blocking_rows[:0]
+                else:  # both within roundoff of the same step: both block
+                    step_limit = min(step_limit, row_limit)
+                if step_limit <= 1e-12 and (blocking is not None or blocking_rows.size):
                     # Already on the bound it would cross: hold it there and solve the QP again.
-                    active[blocking] = True
-                    z[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
-                    say(f"holding {blocking.size} bounds")
+                    if blocking is not None:
+                        active[blocking] = True
+                        z[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
+                    self._hold_rows(row_side, blocking_rows, blocking_sides)
+                    say(f"holding {0 if blocking is None else blocking.size} bounds, {blocking_rows.size} warp rows")
                     continue
                 phi0 = merit(cost, c)
                 slope = -predicted - mu * float(np.sum(np.abs(c)))
@@ -670,7 +769,7 @@ class GaussNewtonSQP:
                     if rolled is not None:
                         trial, trial_c = rolled, self.constraints(rolled)
                     else:
-                        trial, trial_c = self._restore(trial, kkt, active, options.feasibility_tolerance)
+                        trial, trial_c = self._restore(trial, kkt, active, row_side, options.feasibility_tolerance)
                     trial_cost = self.cost(trial) if trial_c is not None else np.inf
                     if np.isfinite(trial_cost) and merit(trial_cost, trial_c) <= phi0 + options.armijo * alpha * min(
                         slope, 0.0
@@ -683,13 +782,15 @@ class GaussNewtonSQP:
                     delta *= 4
                     if delta > 1e8:
                         status, message = (
-                            "line_search_failed",
+                            SolveStatus.LINE_SEARCH_FAILED,
                             f"no step lowered the merit function (damping {delta:g})",
                         )
                         break
                     continue
                 if alpha == step_limit and blocking is not None:
                     active[blocking] = True
+                if alpha == step_limit and blocking_rows.size:
+                    self._hold_rows(row_side, blocking_rows, blocking_sides)
                 curvature = float(d @ kkt.hessian_times(d))
                 model_at_alpha = alpha * predicted - 0.5 * alpha**2 * curvature  # the QP model's decrease at alpha
                 rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
@@ -704,6 +805,7 @@ class GaussNewtonSQP:
                 iteration += 1
                 cost, grad, H_entries = self._cost_derivatives(z)
                 c, J_entries = self._constraints(z, jacobian=True)
+                J_all = self._kkt_entries(J_entries)
                 seconds = elapsed()
                 history.append((cost, float(np.max(np.abs(c), initial=0.0)), seconds))
                 if history[-1][1] <= options.feasibility_tolerance and (
@@ -719,7 +821,7 @@ class GaussNewtonSQP:
                     progress(iteration, cost, seconds)
         except _TimeUp:
             status, message = (
-                "time_limit",
+                SolveStatus.TIME_LIMIT,
                 f"stopped by the {options.time_limit:g} s time limit after {iteration} iterations",
             )
         if history[-1][1] > options.feasibility_tolerance and best_feasible is not None:
@@ -739,8 +841,14 @@ class GaussNewtonSQP:
             seconds=elapsed(),
             factorisations=factorisations,
             damping=delta,
-            num_active_bounds=int(np.sum(active & ~self.equal)),
+            num_active_bounds=int(np.sum(active & ~self.equal)) + int(np.sum((row_side != 0) & ~self.row_equal)),
         )
+
+    def _kkt_entries(self, J_entries):
+        """The equality constraints' Jacobian entries with the warp rows' appended (the KKT constraint block)."""
+        if not self.num_rows:
+            return J_entries
+        return tuple(np.concatenate([a, b]) for a, b in zip(J_entries, self._row_entries))
 
 
 class _KKT:
@@ -749,7 +857,9 @@ class _KKT:
     The pattern (every entry the Jacobian and Hessian builders can produce, and the diagonal) is
     fixed at the first factorisation, so later ones reuse QDLDL's ordering and symbolic analysis
     (``update``: 0.11 s instead of 0.15 s at 201 puppet knots).  Held variables (bounds in the active
-    set, and ``x_0``, ``t_0``) get a unit diagonal and zero rows and columns, so ``d_i = 0``.
+    set, and ``x_0``, ``t_0``) get a unit diagonal and zero rows and columns, so ``d_i = 0``; constraint
+    rows that are switched off (warp rows not held) get a zero row and a ``-1`` diagonal, so their
+    multiplier is 0.
 
     The factorised matrix carries ``-REGULARISATION`` on the constraint block: with ``H + delta I``
     positive definite that makes it quasi-definite, so ``L D L^T`` exists in any symmetric order and
@@ -779,7 +889,8 @@ class _KKT:
         self._indices = (unique % size).astype(np.int32)
         self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
 
-    def factor(self, H_entries, J_entries, active, delta):
+    def factor(self, H_entries, J_entries, active, delta, rows_on=None):
+        """Factorise with the variables ``active`` held and only the constraint rows ``rows_on`` (default all)."""
         import qdldl
 
         hr, hc, hd = H_entries
@@ -796,10 +907,17 @@ class _KKT:
             self._factor = None
         nz, nc = self.nz, self.nc
         hd = np.where(active[hr] | active[hc], 0.0, hd)
-        jd = np.where(active[jc], 0.0, jd)
+        if rows_on is None or np.all(rows_on):
+            jd = np.where(active[jc], 0.0, jd)
+            self.off = None
+            constraint_diagonal = -self.REGULARISATION * np.ones(nc)
+        else:
+            jd = np.where(active[jc] | ~rows_on[jr], 0.0, jd)
+            self.off = np.where(rows_on, 0.0, -1.0)
+            constraint_diagonal = np.where(rows_on, -self.REGULARISATION, -1.0)
         # The constraint block's -REGULARISATION goes straight into the data: sparse arithmetic would
         # drop entries that happen to be zero and change the pattern QDLDL's update relies on.
-        diagonal = np.concatenate([np.where(active, 1.0, delta), -self.REGULARISATION * np.ones(nc)])
+        diagonal = np.concatenate([np.where(active, 1.0, delta), constraint_diagonal])
         data = np.concatenate([hd, jd, diagonal])[self._upper]
         values = np.bincount(self._inverse, weights=data, minlength=self._indices.size)
         regularised = sp.csc_matrix((values, self._indices, self._indptr), shape=(self.size, self.size))
@@ -824,7 +942,8 @@ class _KKT:
 
     def _times(self, x):
         top, bottom = x[: self.nz], x[self.nz :]
-        return np.concatenate([self.H @ top + self.J.T @ bottom, self.J @ top])
+        lower = self.J @ top if self.off is None else self.J @ top + self.off * bottom
+        return np.concatenate([self.H @ top + self.J.T @ bottom, lower])
 
     def solve(self, rhs):
         """``K^-1 rhs``, refined against the unregularised ``K``; raises ValueError if not finite."""
@@ -844,14 +963,16 @@ class _KKT:
 class GaussNewtonRun:
     """What :meth:`GaussNewtonSQP.solve` returns (the transcription turns it into a TrackingSolution).
 
-    Fields: ``z`` the final decision vector; ``status`` one of :data:`STATUSES`; ``iterations`` accepted
+    Fields: ``z`` the final decision vector; ``status`` a :class:`~workbench.optim.status.SolveStatus`
+    (``converged``, ``max_iterations``, ``time_limit``, ``line_search_failed``; ``failed`` when
+    :meth:`Transcription.solve` caught an exception; a string is converted); ``iterations`` accepted
     steps; ``cost_history``/``violation_history``/``seconds_history`` at the start and after each step
     (cost, largest constraint violation, wall seconds); ``factorisations`` KKT factorisations;
-    ``damping`` the final ``delta``; ``num_active_bounds`` inequality bounds held at the end.
+    ``damping`` the final ``delta``; ``num_active_bounds`` inequality bounds (and warp rows) held at the end.
     """
 
     z: np.ndarray
-    status: str
+    status: SolveStatus
     message: str
     iterations: int
     cost_history: list = field(default_factory=list)
@@ -861,3 +982,6 @@ class GaussNewtonRun:
     factorisations: int = 0
     damping: float = 0.0
     num_active_bounds: int = 0
+
+    def __post_init__(self):
+        self.status = SolveStatus(self.status)
