@@ -45,7 +45,7 @@ def bench_one(config: Ex24Config, N: int, solver: str, descent_time_limit: float
         from workbench.optim.descent import descend
 
         result = descend(problem, tolerance=1e-6, max_iterations=100000, time_limit=descent_time_limit)
-        seconds, iterations, cost, status = result.seconds, result.iterations, result.cost, result.status
+        seconds, iterations, cost, status = result.solve_seconds, result.iterations, result.cost, result.status
         build = 0.0
     else:
         start = time.perf_counter()

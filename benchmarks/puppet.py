@@ -88,7 +88,7 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
     )
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)
     descent_final = float(descent.cost_history[-1])
-    descent_seconds = float(descent.time_history[-1])
+    descent_seconds = float(descent.cost_history_seconds[-1])
     reach = first_time_at_or_below(
         solution.cost_history, solution.cost_history_seconds, descent_final, solution.violation_history
     )

@@ -179,7 +179,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         except SolverError as error:  # the forward pass of a stiff start can fail: go on without warm-up
             print(f"  {label}: descent warm-up skipped: {error}", flush=True)
         if warm is not None:
-            descent_history, descent_times = list(warm.cost_history), list(warm.time_history)
+            descent_history, descent_times = list(warm.cost_history), list(warm.cost_history_seconds)
             print(
                 f"  {label}: descent warm-up {warm.initial_cost:.3f} -> {warm.cost:.4f} in "
                 f"{descent_times[-1]:.1f} s ({warm.iterations} steps)",
@@ -220,35 +220,23 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "max_constraint_violation": solution.max_constraint_violation,
         "cost_history": solution.cost_history,
     }
-    # The start's answer is the better of the two stages, and the summary says which: a time-limited
-    # interior-point solve can end above the feasible point it started from.
-    if warm is not None and warm.cost < solution.cost:
-        target = setup.problem.output_warp.apply(warm.c, transcription.r_bar)
-        record.update(
-            final_source="descent warm-up",
-            final_cost=warm.cost,
-            cost_terms=warm.cost_terms,
-            x=warm.x,
-            u=warm.u,
-            v=warm.v,
-            w=warm.t,
-            theta=warm.theta,
-            c=warm.c,
-            target=target,
-        )
-    else:
-        record.update(
-            final_source="transcription",
-            final_cost=solution.cost,
-            cost_terms=solution.cost_terms,
-            x=solution.x,
-            u=solution.u,
-            v=solution.v,
-            w=solution.w,
-            theta=solution.theta,
-            c=solution.c,
-            target=solution.target,
-        )
+    # The start's answer is the better of the two stages (both TrackingSolutions), and the summary says
+    # which: a time-limited interior-point solve can end above the feasible point it started from.
+    final, source = (
+        (warm, "descent warm-up") if warm is not None and warm.cost < solution.cost else (solution, "transcription")
+    )
+    record.update(
+        final_source=source,
+        final_cost=final.cost,
+        cost_terms=final.cost_terms,
+        x=final.x,
+        u=final.u,
+        v=final.v,
+        w=final.w,
+        theta=final.theta,
+        c=final.c,
+        target=final.target,
+    )
     record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
     record["tau"] = setup.problem.tau
     return record

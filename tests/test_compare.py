@@ -1,10 +1,14 @@
 """Properties of workbench.compare.distances: self-distance ~0, symmetry where the formulation is symmetric, warping helps."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from workbench.compare.distances import distance, dtw_distance, euclidean_distance, warped_distance
 from workbench.errors import DimensionError, InputError
+from workbench.optim.status import SolveStatus
+from workbench.optim.transcription import Transcription
 
 #: 49 samples and 25 knots: every knot is a sample, so the reference is exact on the knots.
 T = np.linspace(0.0, 1.0, 49)
@@ -71,3 +75,38 @@ def test_bad_input_messages():
         distance(A, B, method="cosine")
     with pytest.raises(InputError, match="not finite"):
         euclidean_distance(A, np.where(T > 0.5, np.nan, A))
+
+
+def counted_solves(monkeypatch, fail_first=False):
+    """Count Transcription.solve's calls (and their guesses); ``fail_first``: report the first one failed."""
+    calls = []
+    original = Transcription.solve
+
+    def solve(self, guess=None, **options):
+        solution = original(self, guess, **options)
+        calls.append(guess)
+        if fail_first and len(calls) == 1:
+            solution = dataclasses.replace(solution, status=SolveStatus.FAILED, message="forced")
+        return solution
+
+    monkeypatch.setattr(Transcription, "solve", solve)
+    return calls
+
+
+@pytest.mark.parametrize("solver", ["gauss_newton", "snopt"])
+def test_a_usable_dtw_started_solve_is_not_solved_again(monkeypatch, solver):
+    """Usable is the status's own judgement, for every solver: Gauss-Newton's "converged" (or
+    "max_iterations") from the DTW start is kept, not taken for a failure and solved again from the identity."""
+    calls = counted_solves(monkeypatch)
+    result = warped_distance(A, B, solver=solver, **FAST)
+    assert len(calls) == 1 and calls[0] is not None  # one solve, from the DTW start
+    assert not result.extra["restarted"]
+    assert SolveStatus(result.status).usable and result.message
+    assert result.success == (result.status == "converged")
+
+
+def test_an_unusable_dtw_started_solve_is_retried_from_the_identity(monkeypatch):
+    calls = counted_solves(monkeypatch, fail_first=True)
+    result = warped_distance(A, B, **FAST)
+    assert len(calls) == 2 and calls[0] is not None and calls[1] is None
+    assert result.extra["restarted"] and SolveStatus(result.status).usable  # the identity start's answer

@@ -5,10 +5,11 @@ import pytest
 
 from workbench.errors import InputError
 from workbench.optim.costate import fonc_residual
-from workbench.optim.descent import STATUSES, descend
+from workbench.optim.descent import DescentResult, descend
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.solution import InitialGuess, TrackingSolution
+from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription
 from workbench.systems.examples import DampedOscillator, SignalGenerator, VanDerPol
 from workbench.warps.piecewise_affine import PiecewiseAffineWarp
@@ -42,7 +43,8 @@ def assert_monotone(result):
     history = np.asarray(result.cost_history)
     assert history.size == result.iterations + 1
     assert np.all(np.diff(history) < 0)
-    assert len(result.time_history) == history.size and np.all(np.diff(result.time_history) >= 0)
+    seconds = result.cost_history_seconds
+    assert len(seconds) == history.size and np.all(np.diff(seconds) >= 0)
 
 
 def test_descent_reaches_transcription_optimum_ex21():
@@ -50,14 +52,14 @@ def test_descent_reaches_transcription_optimum_ex21():
     problem = ex21_problem()
     reference = Transcription(problem).solve()
     result = descend(problem, max_iterations=1000, tolerance=1e-6)
-    assert result.status == "converged", result.message
+    assert result.status is SolveStatus.CONVERGED, result.message
     assert_monotone(result)
     # At a gradient norm 1e-6 x initial the cost is within ~||g||^2 / curvature of the optimum
     # (observed 3e-8 relative); SNOPT's own tolerance is 1e-6.  1e-5 leaves margin for both.
     assert result.cost == pytest.approx(reference.cost, rel=1e-5)
     # v is determined less sharply than J (flat directions near tau = 0 where v sits on v_min): observed 3e-4.
     assert np.max(np.abs(result.v - reference.v)) < 1e-3
-    assert result.residual <= 1e-6
+    assert result.fonc_residual <= 1e-6
 
 
 def test_descent_reaches_transcription_optimum_ex22():
@@ -65,7 +67,7 @@ def test_descent_reaches_transcription_optimum_ex22():
     problem = ex22_problem()
     reference = Transcription(problem).solve()
     result = descend(problem, max_iterations=2000, tolerance=1e-6)
-    assert result.status == "converged", result.message
+    assert result.status is SolveStatus.CONVERGED, result.message
     assert_monotone(result)
     assert result.cost == pytest.approx(reference.cost, rel=1e-5)  # observed 8e-9
     assert result.theta[0] == pytest.approx(reference.theta[0], rel=1e-4)  # observed 2e-5
@@ -89,7 +91,7 @@ def test_descent_is_monotone_with_pwa_output_warp_and_input_bounds():
         u_max=0.5,
     )
     result = descend(problem, max_iterations=40)
-    assert result.status in STATUSES
+    assert isinstance(result.status, SolveStatus) and result.status.usable
     assert_monotone(result)
     assert result.cost < 0.5 * result.initial_cost
     assert np.all(result.u <= 0.5) and np.all(result.u >= -0.5)
@@ -98,20 +100,28 @@ def test_descent_is_monotone_with_pwa_output_warp_and_input_bounds():
     assert np.all(result.v >= problem.v_min)
 
 
-def test_result_as_tracking_solution_and_fonc_residual_agree():
-    """The descent's own residual is fonc_residual from the same (default) initial guess."""
+def test_result_is_a_tracking_solution_and_fonc_residual_agrees():
+    """The descent returns the solution type of every solver; its own residual is fonc_residual from the
+    same (default) initial guess, and its cost is the transcription's cost of the same point."""
     problem = ex21_problem(num_knots=21)
     result = descend(problem, max_iterations=30)
-    solution = result.as_tracking_solution(problem)
-    assert isinstance(solution, TrackingSolution) and solution.solver == "descent"
-    assert solution.fonc_residual == pytest.approx(fonc_residual(problem, result), rel=1e-10)
-    assert solution.max_constraint_violation == 0.0
-    assert solution.cost == pytest.approx(
+    assert isinstance(result, DescentResult) and isinstance(result, TrackingSolution)
+    assert result.solver == "descent" and isinstance(result.status, SolveStatus)
+    assert result.success == result.status.converged
+    assert result.fonc_residual == pytest.approx(fonc_residual(problem, result), rel=1e-10)
+    assert result.max_constraint_violation == 0.0
+    np.testing.assert_array_equal(result.tau, problem.tau)
+    assert result.w[0] == 0.0 and np.all(np.diff(result.w) > 0)
+    assert result.cost == pytest.approx(
         Transcription(problem).cost_terms(result.x, result.u, result.theta, None)["tracking"]
         + result.cost_terms["time_warp"],
         rel=1e-12,
     )
-    assert set(result.summary()) >= {"status", "iterations", "cost", "fonc_residual", "solve_seconds"}
+    assert len(result.gradient_norm_history) == len(result.cost_history)
+    assert result.gradient_norm_history[0] == result.initial_gradient_norm
+    summary = result.summary()
+    assert set(summary) >= {"status", "iterations", "cost", "fonc_residual", "solve_seconds", "forward_passes"}
+    assert summary["status"] == str(result.status) and type(summary["status"]) is str
 
 
 def test_polynomial_warp_steps_stay_feasible():
@@ -136,9 +146,9 @@ def test_polynomial_warp_steps_stay_feasible():
 
 def test_stopping_rules_and_bad_arguments():
     problem = ex21_problem(num_knots=21)
-    assert descend(problem, max_iterations=3).status == "max_iterations"
+    assert descend(problem, max_iterations=3).status is SolveStatus.MAX_ITERATIONS
     assert descend(problem, max_iterations=0).iterations == 0
-    assert descend(problem, max_iterations=10_000, time_limit=0.0).status == "time_limit"
+    assert descend(problem, max_iterations=10_000, time_limit=0.0).status is SolveStatus.TIME_LIMIT
     start = descend(problem, guess=InitialGuess(v=np.full(21, 2.0)), max_iterations=0)
     assert start.initial_cost == pytest.approx(start.cost)
     with pytest.raises(InputError, match="armijo"):

@@ -7,6 +7,7 @@ from workbench.errors import DimensionError, InputError, SolverError
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.solution import InitialGuess
+from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription, solve
 from workbench.systems.examples import DampedOscillator, SignalGenerator
 from workbench.warps.time import BSplineWarp, LinearWarp, NonparametricWarp, PolynomialWarp
@@ -120,7 +121,9 @@ def test_bad_inputs_are_refused():
 def test_a_failed_solve_is_reported_not_raised():
     solution = Transcription(oscillator_problem(R_v=1.0)).solve(max_iterations=1)
     assert not solution.success
-    assert solution.status != "kSolutionFound" and solution.message
+    # One status for every solver; Drake's own code name heads the message.
+    assert solution.status is SolveStatus.MAX_ITERATIONS and solution.status.usable
+    assert solution.message.startswith("kIterationLimit: SNOPTA EXIT")
 
 
 def test_discrete_rollout_starts_exactly_feasible():
@@ -139,7 +142,82 @@ def test_discrete_rollout_starts_exactly_feasible():
 def test_time_limit_stops_the_solve_and_returns_the_last_iterate():
     problem = oscillator_problem(R_v=1.0, num_knots=201)
     solution = Transcription(problem).solve(time_limit=0.3, tolerance=1e-12)
-    assert solution.status == "kTimeLimit" and not solution.success
+    assert solution.status is SolveStatus.TIME_LIMIT and not solution.success and solution.status.usable
     assert "time limit" in solution.message
     # The returned point is a real iterate of the solve: finite, with its own cost no worse than a blow-up.
     assert np.isfinite(solution.cost) and solution.cost <= 10 * solution.initial_cost
+
+
+def rate_bound_bindings(transcription):
+    """The program's constraints on ``theta`` alone: the rate bounds ``v_min <= B theta <= v_max``."""
+    theta = {v.get_id() for v in transcription.theta}
+    return [
+        binding
+        for binding in transcription.prog.GetAllConstraints()
+        if all(v.get_id() in theta for v in binding.variables())
+    ]
+
+
+@pytest.mark.parametrize(
+    "warp, box",
+    [
+        (NonparametricWarp(), True),
+        (LinearWarp(), True),
+        (BSplineWarp(5), True),  # nodes 0, 5, 10, 15, 20 of 21 knots: all knots
+        (BSplineWarp(4), False),  # nodes at knots 0, 6.67, ...: not all knots
+        (PolynomialWarp(3), False),
+    ],
+    ids=lambda value: value if isinstance(value, bool) else repr(value),
+)
+def test_rate_bounds_are_what_the_warp_states(warp, box):
+    """The transcription asks the warp (theta_bounds), never its class: one box on theta where the rows of B
+    are equivalent to one, else one row per knot over its support, and either way the same feasible set:
+    at random theta the program's rate constraints hold exactly when v_min <= B theta <= v_max does."""
+    problem = oscillator_problem(time_warp=warp, num_knots=21, v_min=0.5, v_max=2.0)
+    transcription = Transcription(problem)
+    bindings = rate_bound_bindings(transcription)
+    B = transcription.B
+    if box:
+        assert len(bindings) == 1
+        (binding,) = bindings
+        assert type(binding.evaluator()).__name__ == "BoundingBoxConstraint"
+        assert [v.get_id() for v in binding.variables()] == [v.get_id() for v in transcription.theta]
+        np.testing.assert_array_equal(binding.evaluator().lower_bound(), 0.5)
+        np.testing.assert_array_equal(binding.evaluator().upper_bound(), 2.0)
+        lower, upper = transcription.bounds()
+        np.testing.assert_array_equal(lower[transcription.layout.theta], 0.5)
+    else:
+        assert len(bindings) == problem.num_knots
+        for k, binding in enumerate(bindings):
+            support = np.flatnonzero(B[k])
+            A = binding.evaluator().GetDenseA()
+            np.testing.assert_array_equal(A, B[k, support].reshape(1, -1))
+            assert [v.get_id() for v in binding.variables()] == [transcription.theta[s].get_id() for s in support]
+    rng = np.random.default_rng(3)
+    z = np.zeros(transcription.prog.num_vars())
+    agree = 0
+    identity = warp.identity(problem.tau)
+    for i in range(200):
+        # Near the identity warp (mostly inside) and far from it (mostly outside).
+        theta = identity + rng.normal(0.0, 0.02 if i % 2 else 0.6, identity.size)
+        z[transcription.layout.theta] = theta
+        v = B @ theta
+        inside = bool(np.all(v >= 0.5) and np.all(v <= 2.0))
+        holds = all(
+            np.all(transcription.prog.EvalBinding(b, z) >= b.evaluator().lower_bound())
+            and np.all(transcription.prog.EvalBinding(b, z) <= b.evaluator().upper_bound())
+            for b in bindings
+        )
+        assert holds == inside
+        agree += inside
+    assert 0 < agree < 200  # both outcomes were checked
+
+
+def test_gauss_newton_status_strings_become_the_enum():
+    """Gauss-Newton's status (a SolveStatus, or a string of one's value) passes through; anything else fails."""
+    from workbench.optim.transcription import _gauss_newton_status
+
+    assert _gauss_newton_status(SolveStatus.CONVERGED, "ok") == (SolveStatus.CONVERGED, "ok")
+    assert _gauss_newton_status("max_iterations", "m") == (SolveStatus.MAX_ITERATIONS, "m")
+    status, message = _gauss_newton_status("bound_not_supported", "use snopt")
+    assert status is SolveStatus.FAILED and message == "bound_not_supported: use snopt"

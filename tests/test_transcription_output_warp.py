@@ -122,12 +122,15 @@ def test_fonc_35_holds_at_the_joint_solution(name):
     """At the solved joint problem, (40)-(41) / (51) + the regulariser gradient ~ 0 given the solved y.
 
     c enters no constraint, so the KKT conditions reduce to this for the c-block.  SNOPT at
-    optimality tolerance 1e-9 scales its test by the multipliers' size; 1e-6 times the
-    gradient's scale at the start (the tracking part alone, O(1)) is comfortably above that.
+    optimality tolerance 1e-8 scales its test by the multipliers' size; 1e-6 times the
+    gradient's scale at the start (the tracking part alone, O(1)) is comfortably above that
+    (measured 4.5e-8 for the piecewise-affine warp).  At 1e-9, with the linear warp's rate bound a
+    box on xi, SNOPT stops on the piecewise-affine warp with "current point cannot be improved"
+    (EXIT 40) at the same point (cost equal to 1e-13, this residual 3.6e-8).
     """
     warp = _warps()[name]
     transcription = Transcription(_problem(warp))
-    solution = transcription.solve(solver="snopt", tolerance=1e-9)
+    solution = transcription.solve(solver="snopt", tolerance=1e-8)
     assert solution.success, solution.message
     pb = transcription.problem
     start = warp.tracking_gradient(

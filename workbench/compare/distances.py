@@ -43,6 +43,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from workbench.errors import DimensionError, InputError
+from workbench.optim.problem import TrackingProblem
+from workbench.optim.reference import Reference
+from workbench.optim.solution import InitialGuess, TrackingSolution
+from workbench.optim.transcription import Transcription
+from workbench.systems.examples import SignalGenerator
+from workbench.warps.affine import AffineWarp
 
 __all__ = [
     "Motion",
@@ -127,7 +133,9 @@ class DistanceResult:
         method: ``warped``, ``dtw`` or ``euclidean``.
         tracking: its tracking part; time_warp: the ``R_v (v-1)^2`` part; output_warp: (37).
         exact: warped only, the cost with ``b`` evaluated exactly at the solved ``w``.
-        success, status, iterations: the solver's report (warped only; True/"ok"/None otherwise).
+        success, status, message, iterations: the solver's report (warped only: ``success`` its
+            ``status.converged``, ``status`` the :class:`~workbench.optim.status.SolveStatus` value, or
+            both directions' joined by ``/`` when they differ; True/"ok"/""/None otherwise).
         seconds: wall time of the computation.
         symmetric: whether value averages both directions.
     """
@@ -140,6 +148,7 @@ class DistanceResult:
     exact: float | None = None
     success: bool = True
     status: str = "ok"
+    message: str = ""
     iterations: int | None = None
     seconds: float = 0.0
     symmetric: bool = False
@@ -203,18 +212,13 @@ def dtw_warp_rate(a: Motion, b: Motion, tau: np.ndarray, v_min: float, v_max: fl
     return np.clip(v, v_min * (1 + 1e-6) + 1e-9, upper)
 
 
-#: Solver results whose point is a usable (feasible) warp: optimal, or stopped by the iteration/time limit.
-_USABLE_STATUS = ("kSolutionFound", "kIterationLimit")
+def _usable(solution: TrackingSolution) -> bool:
+    """Whether a solve's point is a warp worth keeping: its status is usable (converged, or stopped by a
+    limit or a stall while descending; :attr:`~workbench.optim.status.SolveStatus.usable`)."""
+    return solution.status.usable
 
 
 def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> DistanceResult:
-    from workbench.optim.problem import TrackingProblem
-    from workbench.optim.reference import Reference
-    from workbench.optim.solution import InitialGuess
-    from workbench.optim.transcription import Transcription
-    from workbench.systems.examples import SignalGenerator
-    from workbench.warps.affine import AffineWarp
-
     start = time.perf_counter()
     generator = SignalGenerator.from_samples(b.times, b.values, name=f"{b.name} (signal)")
     output_warp = (
@@ -234,6 +238,7 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
         v_max=settings.v_max,
     )
     transcription = Transcription(problem)
+    guess: InitialGuess | None
     if settings.warm_start == "dtw":
         guess = InitialGuess(v=dtw_warp_rate(a, b, problem.tau, settings.v_min, settings.v_max))
         # DTW's staircase can be a worse start than no warp at all (a nearly aligned pair, noise):
@@ -259,12 +264,12 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
 
     solution = solve(guess)
     restarted = False
-    if guess is not None and solution.status not in _USABLE_STATUS:
+    if guess is not None and not _usable(solution):
         # SNOPT can stop on numerical trouble from the DTW start (seen with the affine warp, where the
         # identity start converges): try the identity too and keep the better feasible answer.
         restarted = True
         second = solve(None)
-        if second.status in _USABLE_STATUS or second.cost < solution.cost:
+        if _usable(second) or second.cost < solution.cost:
             solution = second
     terms = solution.cost_terms
     y_exact = np.atleast_2d(generator.value(solution.w)).reshape(problem.num_knots, a.dimension)
@@ -281,7 +286,8 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
         output_warp=terms["output_warp"],
         exact=exact,
         success=bool(solution.success),
-        status=solution.status,
+        status=str(solution.status),
+        message=solution.message,
         iterations=solution.iterations,
         seconds=time.perf_counter() - start,
         extra={
@@ -306,6 +312,7 @@ def _average(first: DistanceResult, second: DistanceResult) -> DistanceResult:
         exact=mean(first.exact, second.exact),
         success=first.success and second.success,
         status=first.status if first.status == second.status else f"{first.status}/{second.status}",
+        message=first.message if first.message == second.message else f"{first.message} / {second.message}",
         iterations=None
         if first.iterations is None or second.iterations is None
         else first.iterations + second.iterations,

@@ -65,7 +65,7 @@ def pairwise_distances(
         raise InputError(f"unknown distance method {method!r}; choose one of {list(METHODS)}")
     refs = [np.asarray(r, float) for r in references]
     square = signals is None
-    sigs = refs if square else [np.asarray(s, float) for s in signals]
+    sigs = refs if signals is None else [np.asarray(s, float) for s in signals]
     if not refs or not sigs:
         raise InputError("pairwise_distances needs at least one motion on each side")
     mirrored = square and (symmetric or method == "euclidean")

@@ -24,7 +24,10 @@ picks where the backtracking starts.
 Stops when the projected gradient norm falls to ``tolerance`` times its initial
 value (``status="converged"``: the FONC residual of :func:`~workbench.optim.costate.fonc_residual`
 measured from this run's initial guess), or at ``max_iterations``, ``time_limit``,
-a cost decrease below ``cost_tolerance`` (``"stalled"``) or a failed line search.
+a cost decrease below ``cost_tolerance`` (``"stalled"``) or a failed line search
+(``"line_search_failed"``).  :func:`descend` returns a :class:`DescentResult`, the
+:class:`~workbench.optim.solution.TrackingSolution` every solver returns (its status a
+:class:`~workbench.optim.status.SolveStatus`), with the descent's own counts added.
 """
 
 from __future__ import annotations
@@ -39,111 +42,53 @@ from workbench.errors import InputError, SolverError
 from workbench.optim.costate import CostateGradient, CostateSolver, Point, Trajectory, initial_point
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.solution import InitialGuess, TrackingSolution
+from workbench.optim.status import SolveStatus
 
-__all__ = ["DescentResult", "descend", "STATUSES"]
-
-STATUSES = ("converged", "max_iterations", "time_limit", "stalled", "line_search_failed")
+__all__ = ["DescentResult", "descend"]
 
 
 @dataclass
-class DescentResult:
-    """What :func:`descend` returns.
+class DescentResult(TrackingSolution):
+    """What :func:`descend` returns: a :class:`~workbench.optim.solution.TrackingSolution` (``solver="descent"``)
+    with the descent's own counts.
 
-    Fields:
-        status: one of :data:`STATUSES`; success: ``status == "converged"``.
-        iterations: accepted steps.
-        cost_history: cost before the first and after each accepted step (iterations + 1,).
-        time_history: wall seconds since the start at each entry of ``cost_history``.
-        gradient_norm_history: projected L2 gradient norm at each entry.
-        u (N, m), theta (nθ,), c (nc,) or None: the final point.
-        x (N, n), t (N,) system time [s], v (N,): the final trajectory.
-        cost, cost_terms, initial_cost: final and initial cost (5)/(34)/(7).
-        residual: final projected gradient norm / initial (the FONC residual).
-        initial_gradient_norm: the denominator of ``residual``.
+    The common fields read as for every solver: ``status`` a :class:`~workbench.optim.status.SolveStatus`
+    (``converged``, ``max_iterations``, ``time_limit``, ``stalled`` or ``line_search_failed``),
+    ``iterations`` accepted steps, ``cost_history`` the cost before the first and after each accepted
+    step (iterations + 1,), ``cost_history_seconds`` wall seconds since the start at each entry,
+    ``w`` (N,) the system time ``t = w(tau)`` [s], ``fonc_residual`` the final projected gradient norm
+    over the initial one (the FONC residual), ``solve_seconds`` the wall time of the whole run,
+    ``max_constraint_violation`` the largest bound violation of ``v`` and ``u`` on the knots (the
+    trapezoid defects hold to the Newton tolerance by construction).
+
+    Fields added:
+        gradient_norm_history: projected L2 gradient norm at each entry of ``cost_history``.
+        initial_gradient_norm: the denominator of ``fonc_residual``.
         forward_passes: forward simulations (including rejected trials); gradients: backward passes.
-        seconds: wall time of the whole run; message: a human-readable reason for stopping.
+        trajectory: the forward pass at the final point.
     """
 
-    status: str
-    iterations: int
-    cost_history: list
-    time_history: list
-    gradient_norm_history: list
-    u: np.ndarray
-    theta: np.ndarray
-    c: np.ndarray | None
-    x: np.ndarray
-    t: np.ndarray
-    v: np.ndarray
-    cost: float
-    cost_terms: dict
-    initial_cost: float
-    residual: float
-    initial_gradient_norm: float
-    forward_passes: int
-    gradients: int
-    seconds: float
-    message: str
+    gradient_norm_history: list = field(default_factory=list)
+    initial_gradient_norm: float = float("nan")
+    forward_passes: int = 0
+    gradients: int = 0
     trajectory: Trajectory | None = field(default=None, repr=False)
 
-    @property
-    def success(self) -> bool:
-        return self.status == "converged"
-
     def summary(self) -> dict:
-        """The scalar facts, JSON-ready."""
-        return {
-            "solver": "descent",
-            "status": self.status,
-            "success": self.success,
-            "iterations": int(self.iterations),
-            "cost": float(self.cost),
-            "cost_terms": {k: float(v) for k, v in self.cost_terms.items()},
-            "initial_cost": float(self.initial_cost),
-            "fonc_residual": float(self.residual),
-            "forward_passes": int(self.forward_passes),
-            "gradients": int(self.gradients),
-            "solve_seconds": float(self.seconds),
-            "message": self.message,
-        }
+        """The scalar facts, JSON-ready: :meth:`TrackingSolution.summary` and the descent's counts."""
+        return {**super().summary(), "forward_passes": int(self.forward_passes), "gradients": int(self.gradients)}
 
-    def as_tracking_solution(self, problem: TrackingProblem) -> TrackingSolution:
-        """The result as a :class:`TrackingSolution` (``solver="descent"``), for code that compares solvers.
 
-        ``max_constraint_violation`` is the largest bound violation of ``v`` and ``u``
-        on the knots; the trapezoid defects hold to the Newton tolerance by construction.
-        """
-        traj = self.trajectory
-        violation = max(0.0, float(np.max(problem.v_min - self.v)))
-        if problem.v_max is not None:
-            violation = max(violation, float(np.max(self.v - problem.v_max)))
-        if problem.u_min is not None and self.u.size:
-            violation = max(violation, float(np.max(problem.u_min - self.u)))
-        if problem.u_max is not None and self.u.size:
-            violation = max(violation, float(np.max(self.u - problem.u_max)))
-        return TrackingSolution(
-            tau=problem.tau,
-            x=self.x,
-            u=self.u,
-            v=self.v,
-            w=self.t,
-            theta=self.theta,
-            c=self.c,
-            y=traj.y,
-            target=traj.target,
-            cost=self.cost,
-            cost_terms=dict(self.cost_terms),
-            initial_cost=self.initial_cost,
-            solver="descent",
-            success=self.success,
-            status=self.status,
-            message=self.message,
-            iterations=self.iterations,
-            solve_seconds=self.seconds,
-            cost_history=list(self.cost_history),
-            max_constraint_violation=violation,
-            fonc_residual=self.residual,
-        )
+def _bound_violation(problem: TrackingProblem, v: np.ndarray, u: np.ndarray) -> float:
+    """The largest violation of ``v_min <= v <= v_max`` and of the input bounds on the knots."""
+    violation = max(0.0, float(np.max(problem.v_min - v)))
+    if problem.v_max is not None:
+        violation = max(violation, float(np.max(v - problem.v_max)))
+    if problem.u_min is not None and u.size:
+        violation = max(violation, float(np.max(problem.u_min - u)))
+    if problem.u_max is not None and u.size:
+        violation = max(violation, float(np.max(u - problem.u_max)))
+    return violation
 
 
 class _Packing:
@@ -156,19 +101,19 @@ class _Packing:
         self.has_c = point.c is not None
         M_u, M_theta = solver.metric()
         parts = [np.repeat(M_u, self.shape_u[1]), M_theta]
-        if self.has_c:
+        if point.c is not None:
             parts.append(np.ones(point.c.size))
         self.metric = np.concatenate(parts)
 
     def pack(self, point: Point) -> np.ndarray:
         parts = [point.u.ravel(), point.theta]
-        if self.has_c:
+        if point.c is not None:
             parts.append(point.c)
         return np.concatenate(parts)
 
     def pack_gradient(self, gradient: CostateGradient) -> np.ndarray:
         parts = [gradient.grad_u.ravel(), gradient.grad_theta]
-        if self.has_c:
+        if self.has_c and gradient.grad_c is not None:
             parts.append(gradient.grad_c)
         return np.concatenate(parts)
 
@@ -227,11 +172,11 @@ def descend(
     z = packing.pack(point)
     g_sq = float(g @ (g / metric))
     alpha = cost / g_sq if g_sq > 0 and cost > 0 else 1.0
-    status, message = "max_iterations", f"reached max_iterations = {max_iterations}"
+    status, message = SolveStatus.MAX_ITERATIONS, f"reached max_iterations = {max_iterations}"
     iterations = 0
     if norm0 == 0.0:
-        status, message = "converged", "the projected gradient vanishes at the initial guess"
-    while status != "converged" and iterations < max_iterations:
+        status, message = SolveStatus.CONVERGED, "the projected gradient vanishes at the initial guess"
+    while status is not SolveStatus.CONVERGED and iterations < max_iterations:
         direction = -g / metric
         accepted = None
         trial_alpha = alpha
@@ -254,7 +199,7 @@ def descend(
                 break
             trial_alpha *= shrink
         if accepted is None:
-            status = "line_search_failed"
+            status = SolveStatus.LINE_SEARCH_FAILED
             message = f"no Armijo decrease after {max_backtracks} backtracks (step down to {trial_alpha:.3g})"
             break
         trial_point, trajectory, z_trial = accepted
@@ -278,34 +223,42 @@ def descend(
         else:
             alpha = 2.0 * trial_alpha
         if norm <= tolerance * norm0:
-            status, message = "converged", f"projected gradient norm {norm:.3g} <= {tolerance:g} x initial {norm0:.3g}"
+            status, message = (
+                SolveStatus.CONVERGED,
+                f"projected gradient norm {norm:.3g} <= {tolerance:g} x initial {norm0:.3g}",
+            )
         elif decrease <= cost_tolerance * max(1.0, abs(cost)):
-            status, message = "stalled", f"cost decrease {decrease:.3g} below cost_tolerance"
+            status, message = SolveStatus.STALLED, f"cost decrease {decrease:.3g} below cost_tolerance"
             break
         elif time_limit is not None and elapsed >= time_limit:
-            status, message = "time_limit", f"time limit {time_limit} s reached"
+            status, message = SolveStatus.TIME_LIMIT, f"time limit {time_limit} s reached"
             break
     traj = gradient.trajectory
     return DescentResult(
-        status=status,
-        iterations=iterations,
-        cost_history=costs,
-        time_history=times,
-        gradient_norm_history=norms,
+        tau=problem.tau,
+        x=traj.x,
         u=point.u,
+        v=traj.v,
+        w=traj.t,
         theta=point.theta,
         c=point.c,
-        x=traj.x,
-        t=traj.t,
-        v=traj.v,
+        y=traj.y,
+        target=traj.target,
         cost=cost,
-        cost_terms=traj.cost_terms,
+        cost_terms=dict(traj.cost_terms),
         initial_cost=initial_cost,
-        residual=norm / norm0 if norm0 > 0 else 0.0,
+        solver="descent",
+        status=status,
+        message=message,
+        iterations=iterations,
+        solve_seconds=time.perf_counter() - start_clock,
+        cost_history=costs,
+        cost_history_seconds=times,
+        max_constraint_violation=_bound_violation(problem, traj.v, point.u),
+        fonc_residual=norm / norm0 if norm0 > 0 else 0.0,
+        gradient_norm_history=norms,
         initial_gradient_norm=norm0,
         forward_passes=forward_passes,
         gradients=gradients,
-        seconds=time.perf_counter() - start_clock,
-        message=message,
         trajectory=traj,
     )

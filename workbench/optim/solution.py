@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from workbench.optim.status import SolveStatus
+
 __all__ = ["TrackingSolution", "InitialGuess"]
 
 
@@ -37,12 +39,17 @@ class TrackingSolution:
         y: (N, p) outputs; target: (N, p) the (warped) reference ``s(r_bar)`` on the knots.
         cost: total cost; cost_terms: ``{"tracking", "effort", "time_warp", "output_warp"}``.
         initial_cost: the cost of the initial guess.
-        solver, success, status, message: the solver's name, whether it reported
-            success, its result code name and a human-readable message.
+        solver: ``"snopt"``, ``"ipopt"``, ``"gauss_newton"`` or ``"descent"``.
+        status: how the solve ended, one :class:`~workbench.optim.status.SolveStatus` for every
+            solver (a string is converted; its ``usable`` says whether the point is worth reporting).
+        message: the solver's own code and words (for SNOPT and IPOPT, Drake's ``SolutionResult``
+            name first).
+        success (property): ``status.converged``, the solver certified a first-order point.
         iterations: major iterations (None if the solver did not report them).
         solve_seconds: wall time of the solver call.
         cost_history: the cost after each major iteration where the solver reports
-            iterations (SNOPT, IPOPT); the first entry is the initial guess.
+            iterations (SNOPT, IPOPT; every step of Gauss-Newton and the descent); the first
+            entry is the initial guess.
         cost_history_seconds: wall seconds since the solve started at each entry (SNOPT: measured;
             IPOPT: the iterations spread evenly over the solve, which it does not time one by one).
         violation_history: the largest constraint violation at each entry of ``cost_history``, where
@@ -65,8 +72,7 @@ class TrackingSolution:
     cost_terms: dict
     initial_cost: float
     solver: str
-    success: bool
-    status: str
+    status: SolveStatus
     message: str
     iterations: int | None
     solve_seconds: float
@@ -77,12 +83,20 @@ class TrackingSolution:
     F: np.ndarray | None = None
     violation_history: list = field(default_factory=list)
 
+    def __post_init__(self):
+        self.status = SolveStatus(self.status)
+
+    @property
+    def success(self) -> bool:
+        """Whether the solver certified a first-order point of its program (``status.converged``)."""
+        return self.status.converged
+
     def summary(self) -> dict:
         """The scalar facts, JSON-ready."""
         return {
             "solver": self.solver,
             "success": bool(self.success),
-            "status": self.status,
+            "status": str(self.status),
             "message": self.message,
             "cost": float(self.cost),
             "cost_terms": {k: float(v) for k, v in self.cost_terms.items()},

@@ -24,46 +24,40 @@ classes run in C++ inside the solver.  So:
 * the effort ``v ||u||_R^2`` is a symbolic cubic per knot (``ExpressionCost``, C++);
 * every binding is kept small: the solver wrapper differentiates each binding
   with dense AutoDiff over that binding's own variables.
+
+The rate bounds ``v_min <= B theta <= v_max`` are what the time warp states
+(:meth:`~workbench.warps.time.TimeWarp.theta_bounds`): one bounding box on ``theta`` when its rows
+are equivalent to one (nonparametric, linear, a b-spline whose nodes are knots), else one row per
+knot.  :meth:`Transcription.solve` picks the engine: SNOPT and IPOPT through
+:func:`~workbench.optim.drake_solvers.solve_with_drake` (options, time limit, logs, status), or
+Gauss-Newton (:mod:`workbench.optim.gauss_newton`, on :func:`~workbench.optim.program_view.program_view`);
+every one returns a :class:`~workbench.optim.solution.TrackingSolution` with a
+:class:`~workbench.optim.status.SolveStatus`.
 """
 
 from __future__ import annotations
 
-import collections
-import os
-import re
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.solvers import (
-    CommonSolverOption,
-    IpoptSolver,
-    MathematicalProgram,
-    QuadraticConstraint,
-    SnoptSolver,
-    SolverOptions,
-)
+from pydrake.solvers import MathematicalProgram, QuadraticConstraint
 
 from workbench.errors import InputError, SolverError
+from workbench.optim.costate import CostateSolver, Point
+from workbench.optim.drake_solvers import EvaluationTap, solve_with_drake
+from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonRun, GaussNewtonSQP
 from workbench.optim.problem import TrackingProblem
+from workbench.optim.program_view import program_view
 from workbench.optim.rollout import simulate_on_knots
 from workbench.optim.solution import InitialGuess, TrackingSolution
-from workbench.warps.time import NonparametricWarp
+from workbench.optim.status import SolveStatus
 
 __all__ = ["Transcription", "solve", "SOLVERS"]
 
 SOLVERS = ("snopt", "ipopt", "gauss_newton")
-
-#: how many recent evaluation points a time-limited SNOPT solve keeps, to return the last major iterate.
-_RECENT_POINTS = 64
-
-
-class _TimeLimitReached(Exception):
-    """Raised inside a solver callback to stop a solve at the workbench's time limit."""
-
 
 #: the cost reported where a term is undefined (a singular output warp): large but finite, so that the
 #: solvers' line searches treat it as a very bad trial point.
@@ -161,85 +155,113 @@ class Transcription:
             raise InputError(f"rollout must be 'continuous' or 'discrete', got {rollout!r}")
         self.rollout = rollout
         self.problem = problem
+        self._gauss_newton: GaussNewtonSQP | None = None  # built on the first gauss_newton solve
         build_start = time.perf_counter()
         self._build()
         self.build_seconds = time.perf_counter() - build_start
 
     # ------------------------------------------------------------------ build
     def _build(self):
+        """The program, in the order its constraints and costs are added (the solvers' row order)."""
         pb = self.problem
-        system = pb.system
-        form = system.transcription_form()
-        self.form = form
-        n, m, p = system.num_states, system.num_inputs, system.num_outputs
-        nF = form.num_auxiliary
-        N = pb.num_knots
-        tau = pb.tau
-        self.tau = tau
-        h = np.diff(tau)
-        weights = pb.quadrature_weights
-        self.weights = weights
-        B, D = pb.time_warp.matrices(tau)
-        self.B, self.D = B, D
-        ntheta = B.shape[1]
-        r_bar = pb.reference_on_knots()
-        self.r_bar = r_bar
+        self.form = pb.system.transcription_form()
+        self.tau = pb.tau
+        self.weights = pb.quadrature_weights
+        self.B, self.D = pb.time_warp.matrices(self.tau)
+        self.r_bar = pb.reference_on_knots()
+        self.prog = MathematicalProgram()
+        self._add_variables()
+        self._add_boundary_and_warp_constraints()
+        self._add_variable_bounds()
+        self._add_collocation_defects()
+        self._add_residuals()
+        self._add_tracking_cost()
+        self._add_effort_cost()
+        self._add_time_warp_cost()
+        self._add_output_warp_cost()
+        # One callback for the program's lifetime (Drake cannot remove one); each Drake solve listens to it.
+        self._tap = EvaluationTap.attach(self.prog)
+        find = self.prog.FindDecisionVariableIndices
+        N, n, m, nF = pb.num_knots, pb.system.num_states, pb.system.num_inputs, self.form.num_auxiliary
+        self.layout = _Layout(
+            x=np.array(find(self.X.reshape(-1))).reshape(N, n),
+            u=np.array(find(self.U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
+            F=np.array(find(self.F.reshape(-1))).reshape(N, nF),
+            t=np.array(find(self.T)),
+            theta=np.array(find(self.theta)),
+            c=None if self.C_vars is None else np.array(find(self.C_vars)),
+        )
 
-        prog = MathematicalProgram()
-        self.prog = prog
-        X = prog.NewContinuousVariables(N, n, "x")
-        U = prog.NewContinuousVariables(N, m, "u") if m else np.zeros((N, 0), dtype=object)
-        F = prog.NewContinuousVariables(N, nF, "F")
-        T = prog.NewContinuousVariables(N, "t")
-        theta = prog.NewContinuousVariables(ntheta, "theta")
-        self.X, self.U, self.F, self.T, self.theta = X, U, F, T, theta
+    def _add_variables(self):
+        """``X`` (N, n), ``U`` (N, m), ``F`` (N, nF), ``T`` (N,), ``theta`` (nθ,), ``C_vars`` (nc,) or None;
+        and the output warp's affine map ``target_k = A_out[k] c + b_out[k]``."""
+        pb, prog = self.problem, self.prog
+        system = pb.system
+        N, n, m, p = pb.num_knots, system.num_states, system.num_inputs, system.num_outputs
+        self.X = prog.NewContinuousVariables(N, n, "x")
+        self.U = prog.NewContinuousVariables(N, m, "u") if m else np.zeros((N, 0), dtype=object)
+        self.F = prog.NewContinuousVariables(N, self.form.num_auxiliary, "F")
+        self.T = prog.NewContinuousVariables(N, "t")
+        self.theta = prog.NewContinuousVariables(self.B.shape[1], "theta")
         warp = pb.output_warp
         if warp is not None:
-            C_vars = prog.NewContinuousVariables(warp.num_parameters, "c")
-            A_out, b_out = warp.linear_map(r_bar)
+            self.C_vars = prog.NewContinuousVariables(warp.num_parameters, "c")
+            self.A_out, self.b_out = warp.linear_map(self.r_bar)
         else:
-            C_vars = None
-            A_out, b_out = np.zeros((N, p, 0)), r_bar
-        self.C_vars = C_vars
-        self.A_out, self.b_out = A_out, b_out
+            self.C_vars = None
+            self.A_out, self.b_out = np.zeros((N, p, 0)), self.r_bar
 
-        # Boundary conditions and the warp's own constraints.
-        prog.AddBoundingBoxConstraint(pb.x0, pb.x0, X[0])
+    def _add_boundary_and_warp_constraints(self):
+        """``x_0 = x0``, ``t_0 = 0``; the rate bounds ``v_min <= B theta <= v_max`` as the time warp states
+        them (:meth:`~workbench.warps.time.TimeWarp.theta_bounds`: a box on ``theta``, else one row per
+        knot over its support); ``t_{k+1} - t_k = D_k theta``."""
+        pb, prog, theta, T = self.problem, self.prog, self.theta, self.T
+        prog.AddBoundingBoxConstraint(pb.x0, pb.x0, self.X[0])
         prog.AddBoundingBoxConstraint(0.0, 0.0, T[0])
-        v_max = np.inf if pb.v_max is None else pb.v_max
-        nonparametric = isinstance(pb.time_warp, NonparametricWarp)
-        if nonparametric:
-            prog.AddBoundingBoxConstraint(pb.v_min, v_max, theta)
+        rates = pb.time_warp.theta_bounds(self.tau, pb.v_min, pb.v_max)
+        if rates.box:
+            prog.AddBoundingBoxConstraint(rates.theta_lower, rates.theta_upper, theta)
         else:
-            for k in range(N):
-                support = np.flatnonzero(B[k])
-                prog.AddLinearConstraint(B[k, support].reshape(1, -1), [pb.v_min], [v_max], theta[support])
-        for k in range(N - 1):
+            for row, lower, upper in zip(rates.A, rates.lower, rates.upper):
+                support = np.flatnonzero(row)
+                prog.AddLinearConstraint(row[support].reshape(1, -1), [lower], [upper], theta[support])
+        D = self.D
+        for k in range(pb.num_knots - 1):
             support = np.flatnonzero(D[k])
             coefficients = np.concatenate([[1.0, -1.0], -D[k, support]])
             prog.AddLinearEqualityConstraint(
                 coefficients.reshape(1, -1), [0.0], np.concatenate([[T[k + 1], T[k]], theta[support]])
             )
+
+    def _add_variable_bounds(self):
+        """The problem's bounds on the inputs, the states after ``x_0``, ``c`` and ``|F| <= F_max``."""
+        pb, prog = self.problem, self.prog
+        N, n, m = pb.num_knots, pb.system.num_states, pb.system.num_inputs
         if m and (pb.u_min is not None or pb.u_max is not None):
             lower = -np.inf * np.ones(m) if pb.u_min is None else pb.u_min
             upper = np.inf * np.ones(m) if pb.u_max is None else pb.u_max
             for k in range(N):
-                prog.AddBoundingBoxConstraint(lower, upper, U[k])
-
+                prog.AddBoundingBoxConstraint(lower, upper, self.U[k])
         if pb.x_min is not None or pb.x_max is not None:
             lower = -np.inf * np.ones(n) if pb.x_min is None else pb.x_min
             upper = np.inf * np.ones(n) if pb.x_max is None else pb.x_max
             for k in range(1, N):
-                prog.AddBoundingBoxConstraint(lower, upper, X[k])
+                prog.AddBoundingBoxConstraint(lower, upper, self.X[k])
+        C_vars = self.C_vars
         if C_vars is not None and (pb.c_min is not None or pb.c_max is not None):
             lower = -np.inf * np.ones(C_vars.size) if pb.c_min is None else pb.c_min
             upper = np.inf * np.ones(C_vars.size) if pb.c_max is None else pb.c_max
             prog.AddBoundingBoxConstraint(lower, upper, C_vars)
         if pb.F_max is not None:
             for k in range(N):
-                prog.AddBoundingBoxConstraint(-pb.F_max, pb.F_max, F[k])
+                prog.AddBoundingBoxConstraint(-pb.F_max, pb.F_max, self.F[k])
 
-        # Collocation defects: one bilinear row per state and interval.
+    def _add_collocation_defects(self):
+        """The trapezoid defects (3): one bilinear row in ``(theta, x, u, F)`` per state and interval."""
+        pb, prog, form, B = self.problem, self.prog, self.form, self.B
+        X, U, F, theta = self.X, self.U, self.F, self.theta
+        N, n, m = pb.num_knots, pb.system.num_states, pb.system.num_inputs
+        h = np.diff(self.tau)
         A_x, A_u, A_F = form.A_x, form.A_u, form.A_F
         rows = []
         for i in range(n):
@@ -268,7 +290,13 @@ class Transcription:
                 Q, b, variables = row.matrices()
                 prog.AddQuadraticConstraint(Q, b, 0.0, 0.0, variables, indefinite)
 
-        # The residual R(x, u, t, F) = 0 at every knot: the one Python callback per knot.
+    def _add_residuals(self):
+        """``R(x_k, u_k, t_k, F_k) = 0`` at every knot: symbolic ``F = f`` for an explicit system, else the
+        one Python callback per knot (value and Jacobian by the chain rule)."""
+        pb, prog, form = self.problem, self.prog, self.form
+        system = pb.system
+        X, U, F, T = self.X, self.U, self.F, self.T
+        m, nF = system.num_inputs, form.num_auxiliary
         idx = np.asarray(form.state_indices)
         n_sub = idx.size
         uses_u = bool(form.uses_input and m)
@@ -297,7 +325,7 @@ class Transcription:
         if system.implicit_form() is None:
             with np.errstate(all="ignore"):
                 symbolic = system.f_symbolic(X[0], U[0], T[0])
-        for k in range(N):
+        for k in range(pb.num_knots):
             if symbolic is not None:
                 with np.errstate(all="ignore"):  # numpy flags object-array arithmetic spuriously
                     expressions = F[k] - system.f_symbolic(X[k], U[k], T[k])
@@ -311,7 +339,13 @@ class Transcription:
             parts.append(F[k])
             prog.AddConstraint(residual_callback, zeros, zeros, np.concatenate(parts), description=f"residual[{k}]")
 
-        # Costs.
+    def _add_tracking_cost(self):
+        """``omega_k ||h(x_k) - A_out[k] c - b_out[k]||_Q^2`` per knot: a ``QuadraticCost`` for a linear ``h``,
+        else a Python cost over the states ``h`` reads."""
+        pb, prog = self.problem, self.prog
+        system = pb.system
+        X, C_vars, A_out, b_out, weights = self.X, self.C_vars, self.A_out, self.b_out, self.weights
+        N, n = pb.num_knots, system.num_states
         tracking_scale = pb.tracking_scale
         Qw = pb.Q
         C_lin = system.output_matrix
@@ -331,86 +365,83 @@ class Transcription:
                     variables,
                     is_convex=True,
                 )
-        else:
-            out_idx = np.asarray(system.output_state_indices)
+            return
+        out_idx = np.asarray(system.output_state_indices)
 
-            def make_tracking(k):
-                omega = tracking_scale * weights[k]
-                A_k, b_k = A_out[k], b_out[k]
-                n_out = out_idx.size
+        def make_tracking(k):
+            omega = tracking_scale * weights[k]
+            A_k, b_k = A_out[k], b_out[k]
+            n_out = out_idx.size
 
-                def tracking(z):
-                    x = np.zeros(n)
-                    x[out_idx] = z[:n_out]
-                    y, h_x = system.h_jacobian(x)
-                    e = y - A_k @ z[n_out:] - b_k
-                    Qe = Qw @ e
-                    gradient = np.concatenate([2 * omega * (h_x[:, out_idx].T @ Qe), -2 * omega * (A_k.T @ Qe)])
-                    return omega * float(e @ Qe), gradient
+            def tracking(z):
+                x = np.zeros(n)
+                x[out_idx] = z[:n_out]
+                y, h_x = system.h_jacobian(x)
+                e = y - A_k @ z[n_out:] - b_k
+                Qe = Qw @ e
+                gradient = np.concatenate([2 * omega * (h_x[:, out_idx].T @ Qe), -2 * omega * (A_k.T @ Qe)])
+                return omega * float(e @ Qe), gradient
 
-                return tracking
+            return tracking
 
-            for k in range(N):
-                if weights[k] == 0:
-                    continue
-                variables = X[k, out_idx] if C_vars is None else np.concatenate([X[k, out_idx], C_vars])
-                prog.AddCost(_scalar_autodiff(make_tracking(k)), variables, description=f"tracking[{k}]")
+        for k in range(N):
+            if weights[k] == 0:
+                continue
+            variables = X[k, out_idx] if C_vars is None else np.concatenate([X[k, out_idx], C_vars])
+            prog.AddCost(_scalar_autodiff(make_tracking(k)), variables, description=f"tracking[{k}]")
 
+    def _add_effort_cost(self):
+        """The effort: ``w_k v_k u_k' R_u u_k`` (5) per knot as a symbolic cubic, or the averaged (7) quadratic."""
+        pb, prog, B, theta, U, weights = self.problem, self.prog, self.B, self.theta, self.U, self.weights
+        m = pb.system.num_inputs
         R_u = pb.R_u
-        if m and np.any(R_u != 0):
-            for k in range(N):
-                if pb.effort == "system_time_average":
-                    omega = weights[k] / pb.duration
-                    prog.AddQuadraticCost(2 * omega * R_u, np.zeros(m), U[k], is_convex=True)
-                else:
-                    support = np.flatnonzero(B[k])
-                    v_k = sum(B[k, s] * theta[s] for s in support)
-                    with np.errstate(all="ignore"):
-                        prog.AddCost(weights[k] * v_k * (U[k] @ R_u @ U[k]))
-
-        if pb.R_v > 0 and pb.effort != "system_time_average":
-            if nonparametric:
-                for k in range(N):
-                    omega = pb.R_v * weights[k]
-                    prog.AddQuadraticCost(
-                        np.array([[2 * omega]]), np.array([-2 * omega]), omega, theta[k : k + 1], is_convex=True
-                    )
+        if not (m and np.any(R_u != 0)):
+            return
+        for k in range(pb.num_knots):
+            if pb.effort == "system_time_average":
+                omega = weights[k] / pb.duration
+                prog.AddQuadraticCost(2 * omega * R_u, np.zeros(m), U[k], is_convex=True)
             else:
-                Wd = weights[:, None] * B
+                support = np.flatnonzero(B[k])
+                v_k = sum(B[k, s] * theta[s] for s in support)
+                with np.errstate(all="ignore"):
+                    prog.AddCost(weights[k] * v_k * (U[k] @ R_u @ U[k]))
+
+    def _add_time_warp_cost(self):
+        """``R_v sum_k w_k (v_k - 1)^2``: one small cost per knot where ``theta`` is ``v`` (``B = I``), else one
+        quadratic in ``theta``."""
+        pb, prog, B, theta, weights = self.problem, self.prog, self.B, self.theta, self.weights
+        if not (pb.R_v > 0 and pb.effort != "system_time_average"):
+            return
+        N = pb.num_knots
+        if B.shape == (N, N) and np.array_equal(B, np.eye(N)):
+            for k in range(N):
+                omega = pb.R_v * weights[k]
                 prog.AddQuadraticCost(
-                    2 * pb.R_v * B.T @ Wd, -2 * pb.R_v * Wd.sum(axis=0), pb.R_v * weights.sum(), theta, is_convex=True
+                    np.array([[2 * omega]]), np.array([-2 * omega]), omega, theta[k : k + 1], is_convex=True
                 )
+        else:
+            Wd = weights[:, None] * B
+            prog.AddQuadraticCost(
+                2 * pb.R_v * B.T @ Wd, -2 * pb.R_v * Wd.sum(axis=0), pb.R_v * weights.sum(), theta, is_convex=True
+            )
 
-        if C_vars is not None:
+    def _add_output_warp_cost(self):
+        """The output warp's regulariser (37) over ``c`` (a Python cost; huge at a singular warp)."""
+        if self.C_vars is None:
+            return
+        warp = self.problem.output_warp
 
-            def regularizer(z):
-                try:
-                    value, gradient = warp.regularizer(z)
-                except InputError:
-                    # A trial step reached a singular warp, where (37) is infinite: report a huge cost
-                    # so that the solver's line search backs off, instead of aborting the solve.
-                    return _UNDEFINED_COST, np.zeros(z.size)
-                return float(value), np.asarray(gradient, float)
+        def regularizer(z):
+            try:
+                value, gradient = warp.regularizer(z)
+            except InputError:
+                # A trial step reached a singular warp, where (37) is infinite: report a huge cost
+                # so that the solver's line search backs off, instead of aborting the solve.
+                return _UNDEFINED_COST, np.zeros(z.size)
+            return float(value), np.asarray(gradient, float)
 
-            prog.AddCost(_scalar_autodiff(regularizer), C_vars, description="output_warp")
-
-        # One callback for the program's lifetime (Drake cannot remove one); each solve sets its recorder.
-        self._recorder = None
-        prog.AddVisualizationCallback(self._on_evaluation, prog.decision_variables())
-
-        find = prog.FindDecisionVariableIndices
-        self.layout = _Layout(
-            x=np.array(find(X.reshape(-1))).reshape(N, n),
-            u=np.array(find(U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
-            F=np.array(find(F.reshape(-1))).reshape(N, nF),
-            t=np.array(find(T)),
-            theta=np.array(find(theta)),
-            c=None if C_vars is None else np.array(find(C_vars)),
-        )
-
-    def _on_evaluation(self, z):
-        if self._recorder is not None:
-            self._recorder(np.asarray(z))
+        self.prog.AddCost(_scalar_autodiff(regularizer), self.C_vars, description="output_warp")
 
     # ------------------------------------------------------------ evaluation
     def unpack(self, z: np.ndarray) -> dict:
@@ -437,11 +468,12 @@ class Transcription:
         """The cost (5)/(34)/(7) split into its terms, by the same quadrature as the program."""
         pb = self.problem
         terms = pb.quadrature_cost_terms(self.outputs(x) - self.target(c), u, self.B @ theta)
-        if c is None:
+        warp = pb.output_warp
+        if c is None or warp is None:
             output_warp = 0.0
         else:
             try:
-                output_warp = float(pb.output_warp.regularizer(c)[0])
+                output_warp = float(warp.regularizer(c)[0])
             except InputError:
                 output_warp = _UNDEFINED_COST
         return {**terms, "output_warp": output_warp}
@@ -504,8 +536,6 @@ class Transcription:
         first iterations on the cost rather than on restoring feasibility.  Falls back to an
         accurate ODE solution if the implicit trapezoid step fails to converge.
         """
-        from workbench.optim.costate import CostateSolver, Point
-
         pb = self.problem
         try:
             return (
@@ -525,10 +555,8 @@ class Transcription:
 
     # ------------------------------------------------------------------ solve
     def _solve_gauss_newton(
-        self, guess, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
-    ) -> TrackingSolution:
-        from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
-
+        self, z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
+    ) -> GaussNewtonRun:
         fields = dict(max_iterations=int(max_iterations), tolerance=float(tolerance), time_limit=time_limit)
         known = set(GaussNewtonOptions.__dataclass_fields__)
         for key, value in (solver_options or {}).items():
@@ -537,20 +565,17 @@ class Transcription:
             fields[key] = value
         options = GaussNewtonOptions(**fields)
         options.check()
-        if getattr(self, "_gauss_newton", None) is None:
-            self._gauss_newton = GaussNewtonSQP(self)
-        z0 = self.initial_vector(guess)
-        initial_cost = self.cost(z0)
+        if self._gauss_newton is None:
+            self._gauss_newton = GaussNewtonSQP(program_view(self))
+        engine = self._gauss_newton
         started = time.perf_counter()
         try:
-            run = self._gauss_newton.solve(z0, options, progress=progress, progress_seconds=progress_seconds)
+            return engine.solve(z0, options, progress=progress, progress_seconds=progress_seconds)
         except (SolverError, RuntimeError, np.linalg.LinAlgError) as error:
             # Reported, not raised (as for SNOPT and IPOPT): the guess comes back with the reason.
-            from workbench.optim.gauss_newton import GaussNewtonRun
-
-            run = GaussNewtonRun(
+            return GaussNewtonRun(
                 z=z0,
-                status="failed",
+                status=SolveStatus.FAILED,
                 message=f"{type(error).__name__}: {error}",
                 iterations=0,
                 cost_history=[initial_cost],
@@ -558,25 +583,11 @@ class Transcription:
                 seconds_history=[0.0],
                 seconds=time.perf_counter() - started,
             )
-        return self._solution(
-            run.z,
-            "gauss_newton",
-            run.status == "converged",
-            run.status,
-            run.message,
-            run.iterations,
-            run.seconds,
-            initial_cost,
-            list(run.cost_history),
-            list(run.seconds_history),
-            list(run.violation_history),
-        )
 
     def _solution(
         self,
         z,
         solver,
-        success,
         status,
         message,
         iterations,
@@ -603,7 +614,6 @@ class Transcription:
             cost_terms=terms,
             initial_cost=initial_cost,
             solver=solver,
-            success=success,
             status=status,
             message=message,
             iterations=iterations,
@@ -650,177 +660,81 @@ class Transcription:
     ) -> TrackingSolution:
         """Solve from ``guess`` with ``solver`` (``"snopt"``, ``"ipopt"`` or ``"gauss_newton"``).
 
-        ``"gauss_newton"`` is the workbench's structure-exploiting SQP on this same program
-        (:mod:`workbench.optim.gauss_newton`); ``solver_options`` then names fields of
-        :class:`~workbench.optim.gauss_newton.GaussNewtonOptions`.
+        SNOPT and IPOPT run through Drake (:func:`~workbench.optim.drake_solvers.solve_with_drake`:
+        their options, the time limit and the logs); ``"gauss_newton"`` is the workbench's
+        structure-exploiting SQP on this same program (:mod:`workbench.optim.gauss_newton`), and
+        ``solver_options`` then names fields of :class:`~workbench.optim.gauss_newton.GaussNewtonOptions`
+        (for SNOPT and IPOPT they are the solver's own options, set after and over the defaults).
 
-        ``time_limit`` [s] stops the solver (status then says so); ``solver_options``
-        are passed to the solver by name, after (and over) the defaults here.
+        ``time_limit`` [s] stops the solver (status ``time_limit``).
         ``progress(count, cost, elapsed_seconds)`` (``count``: function evaluations for SNOPT and IPOPT,
-        iterations for ``gauss_newton``) is called every
-        ``progress_seconds`` of wall time at most (at the next function evaluation).  A solver failure is reported in
-        the returned solution (``success=False``, status and message), not raised.
+        iterations for ``gauss_newton``) is called every ``progress_seconds`` of wall time at most (at
+        the next function evaluation).  A solver failure is reported in the returned solution (its
+        :class:`~workbench.optim.status.SolveStatus` and message), not raised.
         """
         name = str(solver).lower()
         if name not in SOLVERS:
             raise SolverError(f"unknown solver {solver!r}; choose one of {list(SOLVERS)}")
-        if name == "gauss_newton":
-            return self._solve_gauss_newton(
-                guess, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
-            )
-        engine = SnoptSolver() if name == "snopt" else IpoptSolver()
-        if not engine.available() or not engine.enabled():
-            raise SolverError(f"solver {name} is not available in this Drake build")
         z0 = self.initial_vector(guess)
         initial_cost = self.cost(z0)
-
-        records = []
-        # SNOPT checks its own "Time limit" only between major iterations, and its first, cold-start
-        # QP can take minutes on a large problem: the workbench enforces the limit at every function
-        # evaluation instead, keeping the recent evaluation points to return the last iterate.
-        recent = collections.OrderedDict()
-        start = time.perf_counter()
-        enforce_limit = name == "snopt" and time_limit is not None
-        if record_history or progress is not None or enforce_limit:
-            last_report = [0.0]
-
-            def recorder(z):
-                cost = self.cost(z)
-                elapsed = time.perf_counter() - start
-                records.append((cost, elapsed))
-                if enforce_limit:
-                    recent[len(records)] = z.copy()
-                    while len(recent) > _RECENT_POINTS:
-                        recent.popitem(last=False)
-                    if elapsed > time_limit:
-                        raise _TimeLimitReached(f"{elapsed:.1f} s")
-                if progress is not None and elapsed - last_report[0] >= progress_seconds:
-                    last_report[0] = elapsed
-                    progress(len(records), cost, elapsed)
-
-            self._recorder = recorder
-
-        options = SolverOptions()
-        fd, log_path = tempfile.mkstemp(prefix=f"workbench_{name}_", suffix=".log")
-        os.close(fd)
-        if name == "snopt":
-            sid = engine.solver_id()
-            options.SetOption(CommonSolverOption.kPrintFileName, log_path)
-            options.SetOption(sid, "Major iterations limit", int(max_iterations))
-            options.SetOption(sid, "Iterations limit", int(max(10000, 50 * max_iterations)))
-            options.SetOption(sid, "Major optimality tolerance", float(tolerance))
-            options.SetOption(sid, "Major feasibility tolerance", float(tolerance))
-            # Free degrees of freedom (inputs and warp on every knot) all become superbasic; SNOPT's
-            # default limit (500) is too small for long horizons, and so is its default workspace.
-            free = self.problem.num_knots * (self.problem.system.num_inputs + 1) + (
-                0 if self.C_vars is None else self.C_vars.size
+        if name == "gauss_newton":
+            run = self._solve_gauss_newton(
+                z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
             )
-            options.SetOption(sid, "Superbasics limit", int(max(500, free + 100)))
-            options.SetOption(sid, "Total integer workspace", int(max(5_000_000, 200 * self.prog.num_vars())))
-            options.SetOption(sid, "Total real workspace", int(max(5_000_000, 200 * self.prog.num_vars())))
-        else:
-            sid = engine.solver_id()
-            options.SetOption(sid, "print_level", 0)
-            options.SetOption(sid, "output_file", log_path)
-            options.SetOption(sid, "file_print_level", 5)
-            options.SetOption(sid, "max_iter", int(max_iterations))
-            options.SetOption(sid, "tol", float(tolerance))
-            if time_limit is not None:
-                options.SetOption(sid, "max_wall_time", float(time_limit))
-        for key, value in (solver_options or {}).items():
-            options.SetOption(sid, key, value)
-        start = time.perf_counter()
-        result = None
-        try:
-            result = engine.Solve(self.prog, z0, options)
-        except RuntimeError as error:
-            if _TimeLimitReached.__name__ not in str(error):
-                raise
-        finally:
-            self._recorder = None
-        seconds = time.perf_counter() - start
-        with open(log_path, errors="replace") as handle:
-            log = handle.read()
-        os.unlink(log_path)
-        iterations, history, history_seconds = _parse_log(name, log, records, initial_cost)
-        if result is not None:
-            z = np.asarray(result.GetSolution(self.prog.decision_variables()), float)
-            success = bool(result.is_success())
-            status = result.get_solution_result().name
-            message = _message(name, result, log)
-        else:
-            # Stopped by the time limit: return the iterate of the last completed major iteration.
-            majors = _snopt_majors(log)
-            last_major = majors[-1][1] if majors else 0
-            z = recent.get(last_major, next(reversed(recent.values())) if recent else z0)
-            success, status = False, "kTimeLimit"
-            message = (
-                f"stopped by the {time_limit:g} s time limit after {iterations or 0} major iterations; "
-                "the last major iterate is returned"
+            status, message = _gauss_newton_status(run.status, run.message)
+            return self._solution(
+                run.z,
+                name,
+                status,
+                message,
+                run.iterations,
+                run.seconds,
+                initial_cost,
+                list(run.cost_history),
+                list(run.seconds_history),
+                list(run.violation_history),
             )
+        report = solve_with_drake(
+            self.prog,
+            z0,
+            name,
+            tap=self._tap,
+            cost=self.cost,
+            initial_cost=initial_cost,
+            max_iterations=max_iterations,
+            tolerance=tolerance,
+            time_limit=time_limit,
+            solver_options=solver_options,
+            free_variables=self._free_variables(),
+            progress=progress,
+            progress_seconds=progress_seconds,
+            record_history=record_history,
+        )
         return self._solution(
-            z, name, success, status, message, iterations, seconds, initial_cost, history, history_seconds
+            report.z,
+            name,
+            report.status,
+            report.message,
+            report.iterations,
+            report.seconds,
+            initial_cost,
+            report.cost_history,
+            report.cost_history_seconds,
         )
 
-
-_SNOPT_ROW = re.compile(r"^\s*(\d+)\s+(\d+)\s+(\d+)\s+(?:[0-9.E+-]+\s+)?(\d+)\s+[\(]?[0-9.E+-]+")
-
-
-def _snopt_majors(log: str) -> list:
-    """``(major iteration, function evaluations so far)`` for each row of SNOPT's major-iteration table."""
-    majors = []
-    in_table = False
-    for line in log.splitlines():
-        if "Itns Major Minors" in line:
-            in_table = True
-            continue
-        if in_table:
-            match = _SNOPT_ROW.match(line)
-            if match:
-                majors.append((int(match.group(2)), int(match.group(4))))
-            elif line.strip() == "":
-                in_table = False
-    return majors
+    def _free_variables(self) -> int:
+        """The program's free degrees of freedom: inputs and warp on every knot, and ``c``."""
+        pb = self.problem
+        return pb.num_knots * (pb.system.num_inputs + 1) + (0 if self.C_vars is None else self.C_vars.size)
 
 
-def _parse_log(name: str, log: str, records: list, initial_cost: float):
-    """Iterations, and the cost after each major iteration with its time, from the solver's own log.
-
-    ``records`` holds ``(cost, seconds)`` of every function evaluation, in order.  SNOPT's log gives
-    each major iteration's evaluation count (``nCon``): its iterate is that evaluation.  IPOPT's log
-    gives the objective per iteration directly; its times come from the evaluation records, which
-    IPOPT makes about once per iteration plus line-search trials.
-    """
-    if name == "snopt":
-        majors = _snopt_majors(log)
-        iterations = majors[-1][0] if majors else None
-        history, seconds = [initial_cost], [0.0]
-        if records:
-            for _, evaluations in majors[1:]:
-                cost, elapsed = records[min(evaluations, len(records)) - 1]
-                history.append(cost)
-                seconds.append(elapsed)
-        return iterations, history, seconds
-    rows = re.findall(r"^\s*(\d+)r?\s+([-+0-9.eE]+)\s+[-+0-9.eE]+\s+[-+0-9.eE]+", log, flags=re.M)
-    iterations = int(rows[-1][0]) if rows else None
-    history = [float(value) for _, value in rows]
-    if history:
-        history[0] = initial_cost
-    if records:
-        total = records[-1][1]
-        seconds = [total * i / max(1, len(history) - 1) for i in range(len(history))]
-    else:
-        seconds = []
-    return iterations, history, seconds
-
-
-def _message(name: str, result, log: str) -> str:
-    if name == "snopt":
-        lines = [line.strip() for line in log.splitlines() if "SNOPTA INFO" in line or "SNOPTA EXIT" in line]
-        info = result.get_solver_details().info
-        return "; ".join(lines[-2:]) if lines else f"SNOPT info {info}"
-    found = re.findall(r"^EXIT: (.*)$", log, flags=re.M)
-    return found[-1] if found else f"IPOPT status {result.get_solver_details().status}"
+def _gauss_newton_status(status, message: str) -> tuple[SolveStatus, str]:
+    """Gauss-Newton's status as a :class:`SolveStatus` (a string of one's value is accepted); an
+    unknown one is ``failed``, its name kept at the head of the message."""
+    try:
+        return SolveStatus(str(status)), message
+    except ValueError:
+        return SolveStatus.FAILED, f"{status}: {message}"
 
 
 def solve(problem: TrackingProblem, guess: InitialGuess | None = None, **options) -> TrackingSolution:
