@@ -25,7 +25,17 @@ EXTRA = {"compare_gunpoint": "--test-subset 1 --train-subset 2 --workers 1"}
 
 
 def test_the_readme_names_the_studies_and_benchmarks():
-    for target in ("study", "test", "lint", "ex21", "dancer", "bench-core", "bench-marionette", "bench-puppet", "bench-sweep"):
+    for target in (
+        "study",
+        "test",
+        "lint",
+        "ex21",
+        "dancer",
+        "bench-core",
+        "bench-marionette",
+        "bench-puppet",
+        "bench-sweep",
+    ):
         assert target in README_TARGETS, target
 
 

@@ -251,7 +251,7 @@ class CostateSolver:
             x[k + 1] = z
             f[k + 1], f_x[k + 1], f_u[k + 1], f_t[k + 1] = last[1]
         y, h_x = self._outputs(x)
-        target = self.r_bar.copy() if c is None else pb.output_warp.apply(c, self.r_bar)
+        target = self.r_bar.copy() if c is None else self._output_warp().apply(c, self.r_bar)
         terms = self._cost_terms(y, target, u, v, c)
         return Trajectory(
             x=x,
@@ -276,10 +276,17 @@ class CostateSolver:
         pairs = [system.h_jacobian(xk) for xk in x]
         return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
+    def _output_warp(self):
+        """The problem's output warp; only asked for where ``check_point`` has seen ``c`` with one."""
+        warp = self.problem.output_warp
+        if warp is None:
+            raise InputError("c (output-warp parameters) given but the problem has no output warp")
+        return warp
+
     def _cost_terms(self, y, target, u, v, c) -> dict:
         """The problem's quadrature (:meth:`TrackingProblem.quadrature_cost_terms`) plus the regulariser."""
         pb = self.problem
-        output_warp = 0.0 if c is None else float(pb.output_warp.regularizer(c)[0])
+        output_warp = 0.0 if c is None else float(self._output_warp().regularizer(c)[0])
         return {**pb.quadrature_cost_terms(y - target, u, v), "output_warp": output_warp}
 
     def cost(self, point: Point) -> float:
@@ -333,7 +340,7 @@ class CostateSolver:
         H_v = H_v_direct + lam_f + mu
         grad_c = None
         if c is not None:
-            warp = pb.output_warp
+            warp = self._output_warp()
             grad_c = warp.tracking_gradient(c, self.r_bar, traj.y, pb.Q, scale * w) + warp.regularizer(c)[1]
         return CostateGradient(
             trajectory=traj,
