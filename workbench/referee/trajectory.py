@@ -1,0 +1,160 @@
+"""An answer between its knots, as the transcription assumes it: the inputs every re-simulation applies.
+
+The trapezoid scheme (:mod:`workbench.optim.schemes`) uses the answer only on its knots
+``tau_k``: ``x_{k+1} - x_k = h_k/2 (v_k g_k + v_{k+1} g_{k+1})``, ``g = f(x, u, t)``.  The
+continuous motion it stands for, and the one the referee simulates, is:
+
+* ``u(tau)`` and ``v(tau)`` piecewise linear in reference time between the knots' values
+  (what the trapezoid rule integrates exactly);
+* ``t = W(tau) = int_0^tau v``, hence piecewise quadratic, and its inverse ``tau(t)`` (``v > 0``)
+  for simulators that run in system time;
+* the nominal state between knots, for the closed loop's feedback, the cubic Hermite
+  interpolant of ``x_k`` with slopes ``dx/dtau = v_k f(x_k, u_k, t_k)``: for an answer that
+  satisfies the trapezoid defects it is the trapezoid's own quadratic interpolant
+  (piecewise-linear ``dx/dtau``).
+
+:data:`INTERPOLATION` says this in one line for results and summaries.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from workbench.errors import DimensionError, InputError
+from workbench.systems.base import ControlSystem, check_finite
+
+__all__ = ["AnswerTrajectory", "INTERPOLATION"]
+
+#: the interpolation every re-simulation assumes between knots (stated in its result).
+INTERPOLATION = (
+    "u and v piecewise linear in reference time tau between knots (as the trapezoid rule assumes); "
+    "t = int v dtau; nominal state between knots: cubic Hermite with slopes v f(x, u, t)"
+)
+
+
+class AnswerTrajectory:
+    """An answer's knots ``tau`` (N,), states ``x`` (N, n), inputs ``u`` (N, m), rates ``v`` (N,), interpolated.
+
+    ``subdivisions`` (even, >= 2): each knot interval is split into that many equal steps for the
+    fine grid :attr:`fine_tau` (``(N-1) subdivisions + 1`` points, knot ``k`` at index
+    ``k * subdivisions``), on which results are sampled and the cost is integrated by Simpson's rule.
+    """
+
+    def __init__(self, tau, x, u, v, system: ControlSystem, subdivisions: int = 10):
+        tau = check_finite("tau", tau).reshape(-1)
+        N = tau.size
+        if N < 2 or np.any(np.diff(tau) <= 0):
+            raise InputError("the answer's knots tau must be strictly increasing, at least two")
+        n, m = system.num_states, system.num_inputs
+        x = check_finite("x", x)
+        u = check_finite("u", np.asarray(u, float).reshape(N, m) if np.size(u) == N * m else np.asarray(u, float))
+        v = check_finite("v", v).reshape(-1)
+        if x.shape != (N, n) or u.shape != (N, m) or v.shape != (N,):
+            raise DimensionError(
+                f"the answer has x {x.shape}, u {u.shape}, v {v.shape} on {N} knots; "
+                f"{system.name} needs ({N}, {n}), ({N}, {m}), ({N},)"
+            )
+        if np.any(v <= 0):
+            raise InputError(f"the answer's rate v must be > 0 on every knot (min {v.min():g})")
+        if not isinstance(subdivisions, (int, np.integer)) or subdivisions < 2 or subdivisions % 2:
+            raise InputError(f"subdivisions must be an even integer >= 2 (Simpson's rule), got {subdivisions!r}")
+        self.system = system
+        self.tau, self.x, self.u, self.v = tau, x, u, v
+        self.h = np.diff(tau)
+        self.subdivisions = int(subdivisions)
+        # W at the knots: the exact integral of the piecewise-linear v
+        self.t_knots = np.concatenate([[0.0], np.cumsum(0.5 * self.h * (v[:-1] + v[1:]))])
+        # slopes dx/dtau at the knots, for the Hermite nominal state
+        self.slopes = np.array([v[k] * np.asarray(system.f(x[k], u[k], self.t_knots[k]), float) for k in range(N)])
+        # increments per interval (the last row repeated, for the right end) and Python lists for scalar look-ups
+        self.du = np.vstack([np.diff(u, axis=0), np.zeros((1, m))])
+        self.dv = np.concatenate([np.diff(v), [0.0]])
+        self._tau_list, self._h_list = tau.tolist(), self.h.tolist()
+        self._t_list, self._v_list, self._dv_list = self.t_knots.tolist(), v.tolist(), self.dv.tolist()
+        steps = np.linspace(0.0, 1.0, self.subdivisions + 1)[:-1]
+        self.fine_tau = np.concatenate([(tau[:-1, None] + self.h[:, None] * steps[None, :]).ravel(), tau[-1:]])
+
+    # -- sizes ---------------------------------------------------------------
+    @property
+    def num_knots(self) -> int:
+        return int(self.tau.size)
+
+    @property
+    def duration(self) -> float:
+        """Reference-time horizon ``T`` [s]."""
+        return float(self.tau[-1] - self.tau[0])
+
+    @property
+    def system_duration(self) -> float:
+        """System-time horizon ``W(T)`` [s]."""
+        return float(self.t_knots[-1])
+
+    def fine_index(self, k: int) -> int:
+        """Index of knot ``k`` on the fine grid."""
+        return int(k) * self.subdivisions
+
+    # -- evaluation ----------------------------------------------------------
+    def _locate(self, s):
+        """``(k, theta)``: the knot interval of ``s`` and the fraction of it (scalar fast path, or arrays)."""
+        if np.ndim(s) == 0:
+            s = float(s)
+            k = min(max(bisect.bisect_right(self._tau_list, s) - 1, 0), self.num_knots - 2)
+            return k, (s - self._tau_list[k]) / self._h_list[k]
+        k = np.clip(np.searchsorted(self.tau, s, side="right") - 1, 0, self.num_knots - 2)
+        return k, (np.asarray(s, float) - self.tau[k]) / self.h[k]
+
+    def u_at(self, s):
+        """``u(s)`` (m,) for a scalar ``s``, or (K, m) for (K,) reference times."""
+        k, th = self._locate(s)
+        if np.ndim(th):
+            th = th[:, None]
+        return self.u[k] + th * self.du[k]
+
+    def v_at(self, s):
+        """``v(s)``, scalar or (K,)."""
+        k, th = self._locate(s)
+        return self.v[k] + th * self.dv[k]
+
+    def t_at(self, s):
+        """``t = W(s) = int_0^s v`` [s], scalar or (K,)."""
+        k, th = self._locate(s)
+        return self.t_knots[k] + self.h[k] * th * (self.v[k] + 0.5 * self.dv[k] * th)
+
+    def tau_of_t(self, t):
+        """The reference time of system time ``t``, the inverse of :meth:`t_at` (scalar or (K,))."""
+        if np.ndim(t) == 0:
+            t = float(t)
+            k = min(max(bisect.bisect_right(self._t_list, t) - 1, 0), self.num_knots - 2)
+            h, vk = self._h_list[k], self._v_list[k]
+            a = 0.5 * h * self._dv_list[k]
+            b = h * vk
+            c = t - self._t_list[k]
+            # a th^2 + b th = c with b > 0: the root continuous in a (no cancellation as a -> 0)
+            return self._tau_list[k] + h * 2.0 * c / (b + math.sqrt(max(b * b + 4.0 * a * c, 0.0)))
+        k = np.clip(np.searchsorted(self.t_knots, t, side="right") - 1, 0, self.num_knots - 2)
+        h = self.h[k]
+        a = 0.5 * h * self.dv[k]
+        b = h * self.v[k]
+        c = np.asarray(t, float) - self.t_knots[k]
+        th = 2.0 * c / (b + np.sqrt(np.maximum(b * b + 4.0 * a * c, 0.0)))
+        return self.tau[k] + h * th
+
+    def x_nominal(self, s):
+        """The nominal state (n,) at a scalar ``s`` (or (K, n) at (K,) times): cubic Hermite on the knots."""
+        k, th = self._locate(s)
+        if np.ndim(th):
+            th = th[:, None]
+        h = self.h[k] if np.ndim(k) == 0 else self.h[k][:, None]
+        h00 = 2 * th**3 - 3 * th**2 + 1
+        h10 = th**3 - 2 * th**2 + th
+        h01 = -2 * th**3 + 3 * th**2
+        h11 = th**3 - th**2
+        return h00 * self.x[k] + h10 * h * self.slopes[k] + h01 * self.x[k + 1] + h11 * h * self.slopes[k + 1]
+
+    @property
+    def fine_t(self) -> np.ndarray:
+        """System time ``W`` on the fine grid."""
+        return self.t_at(self.fine_tau)
