@@ -520,7 +520,9 @@ def _run(
             message = str(error)
             break
         fine = traj.fine_tau[i_a : i_b + 1]
-        us = np.array([np.asarray(controller(s, xk), float).reshape(m) for s, xk in zip(fine, xs)]).reshape(-1, m)
+        # A system without inputs (the signal generator (19)-(20)) has an empty (M, 0) input array.
+        us = np.array([np.asarray(controller(s, xk), float).reshape(m) for s, xk in zip(fine, xs)])
+        us = us.reshape(len(fine), m)
         weights = _simpson_weights(traj, k_a, k_b)
         terms = _integrands(problem, ys - target[i_a : i_b + 1], us, V[i_a : i_b + 1])
         for name in totals:
