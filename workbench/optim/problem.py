@@ -25,7 +25,7 @@ import numpy as np
 from workbench.errors import DimensionError, InputError
 from workbench.optim.reference import Reference
 from workbench.systems.base import ControlSystem, check_finite, format_vector
-from workbench.warps.time import LinearWarp, NonparametricWarp, PolynomialWarp, TimeWarp
+from workbench.warps.time import NonparametricWarp, TimeWarp
 
 __all__ = ["TrackingProblem", "as_weight_matrix"]
 
@@ -207,7 +207,7 @@ class TrackingProblem:
                 raise InputError(f"F_max must be > 0, got {self.F_max}")
         if self.effort not in ("paper5", "system_time_average"):
             raise InputError(f"effort must be 'paper5' or 'system_time_average', got {self.effort!r}")
-        if self.effort == "system_time_average" and not isinstance(self.time_warp, LinearWarp):
+        if self.effort == "system_time_average" and not self.time_warp.constant_rate:
             raise InputError("effort='system_time_average' (eq. 7) is implemented for the linear time warp only")
         if self.output_warp is not None:
             nc = self.output_warp.num_parameters
@@ -284,5 +284,5 @@ class TrackingProblem:
         return self.reference(self.tau)
 
     def check_time_warp_parameters(self, theta: np.ndarray) -> None:
-        if isinstance(self.time_warp, PolynomialWarp):
-            self.time_warp.check_parameters(theta, self.tau, self.v_min)
+        # A warp whose rate bounds are not a box on its parameters checks them itself, naming the knot.
+        self.time_warp.check_parameters(theta, self.tau, self.v_min)

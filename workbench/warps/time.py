@@ -105,6 +105,12 @@ class TimeWarp:
     """Interface: ``num_parameters(N)``, ``matrices(tau) -> (B, D)``, ``identity(tau) -> theta``, ``theta_bounds``."""
 
     name = "time warp"
+    #: ``v`` is one constant over the horizon (the linear warp (9)): eq. (7)'s system-time effort needs it
+    constant_rate = False
+
+    def check_parameters(self, theta: np.ndarray, tau: np.ndarray, v_min: float) -> None:
+        """Refuse parameters this warp cannot take, with its own message (the transcription checks
+        ``B theta >= v_min`` for every warp after this; the polynomial warp (26) names the knot)."""
 
     def num_parameters(self, num_knots: int) -> int:
         raise NotImplementedError
@@ -216,6 +222,7 @@ class LinearWarp(TimeWarp):
     """``w(tau) = xi tau`` (9): one parameter, ``v = xi`` everywhere."""
 
     name = "linear"
+    constant_rate = True
 
     def num_parameters(self, num_knots: int) -> int:
         return 1
