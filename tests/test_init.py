@@ -24,7 +24,7 @@ def _exported(path: pathlib.Path) -> list:
 
 
 def test_the_library_is_in_subpackages_only():
-    assert sorted(p.stem for p in ROOT.glob("*.py")) == ["__init__", "errors"]
+    assert sorted(p.stem for p in ROOT.glob("*.py")) == ["__init__", "errors", "lazy"]
     assert {"warps", "systems", "optim", "marionette", "mocap", "puppet", "compare", "study", "plots"} <= set(PACKAGES)
 
 
