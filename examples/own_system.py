@@ -50,8 +50,11 @@ from workbench import (
     TrackingProblem,
     Transcription,
     check_output_folder,
+    faithfulness_warning,
     fonc_residual,
     option,
+    referee_report,
+    save_answers,
     study_main,
     study_output_dir,
     validate_config,
@@ -493,7 +496,8 @@ def tracking_rms(problem: TrackingProblem, solution) -> float:
 
 
 def run(config: OwnSystemConfig, out) -> dict:
-    """Simulate, build, solve, check the FONCs; ``own_system.png`` and ``summary.json`` into ``out``."""
+    """Simulate, build, solve, check the FONCs, re-simulate the answer (the referee); ``own_system.png``,
+    ``solution.npz`` and ``summary.json`` into ``out``."""
     validate_config(config)
     check_output_folder(out)
     started = time.perf_counter()
@@ -535,11 +539,26 @@ def run(config: OwnSystemConfig, out) -> dict:
     if config.warp == "polynomial":
         summary["xi"] = solution.theta.tolist()
         summary["xi_exact"] = xi_star(config)
+    # Is the answer a motion the cart-pole makes?  The referee (issue 15) integrates the continuous system
+    # (DOP853) with the answer's force and warp rate between knots as the trapezoid rule assumes: open loop,
+    # restarted every 0.5 s from the answer's states, under a time-varying LQR (also from a perturbed start).
+    referee_started = time.perf_counter()
+    referee = referee_report(problem, solution)
+    warning = faithfulness_warning(referee, "own_system", marionette=False)
+    if warning:
+        print(warning, file=sys.stderr, flush=True)
+    summary.update(referee)
+    summary["faithfulness_warning"] = warning
+    summary["referee_warnings"] = [warning] if warning else []
+    summary["referee_seconds"] = time.perf_counter() - referee_started
+    summary["solution_file"] = "solution.npz"
+    summary["solution_labels"] = ["answer"]
     # y*(tau), the recorded motion not re-timed, for the figure.
     unwarped = recorded_reference(OwnSystemConfig(**{**asdict(config), "warp_amplitude": 0.0}))
     summary["seconds"] = time.perf_counter() - started
     with study_output_dir(out, "own_system") as folder:
         plot(folder / "own_system.png", config, problem, solution, unwarped)
+        save_answers(folder / "solution.npz", [solution], ["answer"])
         write_json(folder / "summary.json", summary)
     return summary
 

@@ -11,6 +11,12 @@ whose family contains ``w*``.
 
 No solver option: IPOPT finds the optimum's neighbourhood, SNOPT polishes it (see
 ``solve_nonparametric``).
+
+Both answers are re-simulated by the referee (:mod:`workbench.referee.report`, docs/referee.md: open
+loop, in 0.5 s windows, closed loop, from a perturbed start; the generator has no input, so the closed
+loop is the open loop): ``resim_*``, ``growth_rate``, ``feedback_ratio`` (the nonparametric answer's at
+the top level, the polynomial one's under ``polynomial``), one warning line on stderr if one misses the
+bars; both answers as data in ``solution.npz`` (``interpolation`` names what lies between knots).
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.solution import InitialGuess
 from workbench.optim.transcription import Transcription
+from workbench.referee.report import refereed, save_answers
 from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.systems.examples import SignalGenerator
@@ -120,16 +127,16 @@ def plot(path, problem, solution, polynomial_solution):
 
 
 def run(config: Ex21Config, out) -> dict:
-    """Both solves, ``ex21.png`` and ``summary.json`` into ``out``; returns the summary."""
+    """Both solves and their re-simulations; ``ex21.png``, ``solution.npz`` and ``summary.json`` into ``out``;
+    returns the summary."""
     validate_config(config)
     check_output_folder(out)
     started = time.perf_counter()
     problem, solution, solve_seconds = solve_nonparametric(config)
     if not solution.success:
         raise StudyError(f"the nonparametric solve failed: {solution.status}: {solution.message}")
-    polynomial = Transcription(build_problem(config, PolynomialWarp(2))).solve(
-        solver="snopt", tolerance=config.tolerance
-    )
+    polynomial_problem = build_problem(config, PolynomialWarp(2))
+    polynomial = Transcription(polynomial_problem).solve(solver="snopt", tolerance=config.tolerance)
     if not polynomial.success:
         raise StudyError(f"the polynomial solve failed: {polynomial.status}: {polynomial.message}")
     tau = solution.tau
@@ -151,8 +158,18 @@ def run(config: Ex21Config, out) -> dict:
     solution.fonc_residual = float(fonc_residual(problem, solution))
     summary["fonc_residual"] = solution.fonc_residual
     summary["nonparametric"]["fonc_residual"] = solution.fonc_residual
+    # The referee (issue 15): both answers re-simulated by DOP853 (the generator has no input: the closed
+    # loop is the open loop); the nonparametric answer's entries at the top level.
+    warnings: list[str] = []
+    summary.update(refereed(problem, solution, "ex21 nonparametric", warnings))
+    summary["polynomial"].update(refereed(polynomial_problem, polynomial, "ex21 polynomial", warnings))
+    summary["referee_answer"] = "nonparametric"
+    summary["referee_warnings"] = warnings
+    summary["solution_file"] = "solution.npz"
+    summary["solution_labels"] = ["nonparametric", "polynomial"]
     with study_output_dir(out, "ex21") as folder:
         plot(folder / "ex21.png", problem, solution, polynomial)
+        save_answers(folder / "solution.npz", [solution, polynomial], summary["solution_labels"])
         write_json(folder / "summary.json", summary)
     summary["total_seconds"] = time.perf_counter() - started
     return summary

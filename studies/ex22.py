@@ -32,6 +32,11 @@ with each doubling of T (``horizon_rows``); 1e-4 at zeta = 0.3.
 Solver: SNOPT.  One parameter ``xi`` couples every collocation defect; on this
 problem SNOPT converges in ~25 major iterations (3 s at 401 knots) while IPOPT took
 913 iterations (69 s).
+
+Every answer (each row and horizon row) is re-simulated by the referee (:mod:`workbench.referee.report`,
+docs/referee.md): ``resim_*``, ``growth_rate``, ``feedback_ratio`` in its row, the least faithful row's
+at the top level (``referee_answer``), one warning line on stderr for a row that misses the bars; the
+answers as data in ``solution.npz`` (label ``answer_label``).
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.solution import InitialGuess
 from workbench.optim.transcription import SOLVERS, Transcription
+from workbench.referee.report import refereed, save_answers
 from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.systems.examples import DampedOscillator
@@ -148,8 +154,19 @@ class Ex22Config:
             raise InputError(f"--x0 must be 2 numbers, position and velocity (got {len(self.x0)})")
 
 
-def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: int | None = None) -> dict:
-    """Solve (7) for one ``(zeta, omega_r)``; raise :class:`StudyError` if the solver fails."""
+def solve_one(
+    config: Ex22Config,
+    zeta: float,
+    omega_r: float,
+    periods: int | None = None,
+    *,
+    label: str | None = None,
+    warnings: list | None = None,
+    answers: dict | None = None,
+) -> dict:
+    """Solve (7) for one ``(zeta, omega_r)`` and re-simulate the answer (the referee's entries in the row);
+    raise :class:`StudyError` if the solver fails.  ``label`` names the answer (``answer_label``); the
+    solution is put in ``answers[label]``, a warning line appended to ``warnings``."""
     periods = config.periods if periods is None else int(periods)
     T = periods * 2.0 * math.pi / omega_r
     N = periods * config.knots_per_period + 1
@@ -180,7 +197,7 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: int | No
     xi = float(solution.theta[0])
     h = T / (N - 1)
     solution.fonc_residual = float(fonc_residual(problem, solution))
-    return {
+    row = {
         "zeta": zeta,
         "omega0": config.omega0,
         "omega_r": omega_r,
@@ -199,6 +216,10 @@ def solve_one(config: Ex22Config, zeta: float, omega_r: float, periods: int | No
         "max_constraint_violation": solution.max_constraint_violation,
         "fonc_residual": solution.fonc_residual,
     }
+    label = label or f"zeta_{zeta:g}_omega_r_{omega_r:g}_periods_{periods}"
+    if answers is not None:
+        answers[label] = solution
+    return {**row, "answer_label": label, **refereed(problem, solution, f"ex22 {label}", warnings)}
 
 
 def run(config: Ex22Config, out, *, progress=print) -> dict:
@@ -207,10 +228,13 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
     validate_config(config)
     check_output_folder(out)
     rows = []
+    warnings: list[str] = []
+    answers: dict = {}
     start = time.perf_counter()
     for zeta in config.zetas:
         for omega_r in config.omega_rs:
-            row = solve_one(config, float(zeta), float(omega_r))
+            label = f"zeta_{float(zeta):g}_omega_r_{float(omega_r):g}"
+            row = solve_one(config, float(zeta), float(omega_r), label=label, warnings=warnings, answers=answers)
             for key in ("paper", "derived", "trapezoid"):
                 row[f"relative_error_{key}"] = row["xi"] / row[f"xi_closed_form_{key}"] - 1.0
             rows.append(row)
@@ -222,7 +246,15 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
                 )
     horizon_rows = []
     for periods in config.horizon_periods or ():
-        row = solve_one(config, float(max(config.zetas)), float(config.omega_rs[0]), periods)
+        row = solve_one(
+            config,
+            float(max(config.zetas)),
+            float(config.omega_rs[0]),
+            periods,
+            label=f"horizon_{int(periods)}",
+            warnings=warnings,
+            answers=answers,
+        )
         row["relative_error_trapezoid"] = row["xi"] / row["xi_closed_form_trapezoid"] - 1.0
         horizon_rows.append(row)
         if progress:
@@ -231,6 +263,11 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
                 f"{row['relative_error_trapezoid']:.2e}"
             )
     worst = {key: max(abs(r[f"relative_error_{key}"]) for r in rows) for key in ("paper", "derived", "trapezoid")}
+    # At the top level, the referee's entries of the least faithful answer of the sweep (largest relative
+    # windowed drift); every row has its own.
+    least = max(rows, key=lambda r: r["resim_windowed"]["rms_drift_relative"])
+    shared = ("growth_rate", "feedback_ratio", "cost_scale", "output_scale", "interpolation", "lqr_input_weight")
+    referee_keys = [key for key in least if key.startswith("resim_") or key in shared] + ["faithfulness_warning"]
     summary = {
         # no horizon check is written as an empty list of horizons, as before the config took None for it
         "config": {**asdict(config), "horizon_periods": list(config.horizon_periods or ())},
@@ -244,11 +281,20 @@ def run(config: Ex22Config, out, *, progress=print) -> dict:
         "fonc_residual": max(r["fonc_residual"] for r in rows),
         "solve_seconds": sum(r["solve_seconds"] for r in rows),
         "wall_seconds": time.perf_counter() - start,
+        **{key: least[key] for key in referee_keys},
+        "referee_answer": least["answer_label"],
+        "referee_answer_note": "the row with the largest relative windowed drift (rms_drift_relative)",
+        "referee_warnings": warnings,
+        # wall_seconds includes the referee, this much of it
+        "referee_seconds": sum(r["referee_seconds"] for r in rows + horizon_rows),
+        "solution_file": "solution.npz",
+        "solution_labels": list(answers),
     }
     from workbench.plots.examples import plot_ex22
 
     with study_output_dir(out, "ex22") as folder:
         plot_ex22(summary["rows"], folder / "ex22_xi.png")
+        save_answers(folder / "solution.npz", list(answers.values()), list(answers))
         write_json(folder / "summary.json", summary)
     return summary
 

@@ -31,6 +31,11 @@ inside it); ``max_alignment_disagreement_samples`` is its maximum over ``j``.
 
 Solver: IPOPT by default (nonparametric warp, one ``v`` per knot; similar speed to SNOPT
 at 200 knots, and the faster of the two as N grows).
+
+The warped answer is re-simulated by the referee (:mod:`workbench.referee.report`, docs/referee.md; the
+signal generator has no input, so the closed loop is the open loop): ``resim_*``, ``growth_rate``,
+``feedback_ratio`` at the top level, a warning line on stderr if it misses the bars; the answer as data
+in ``solution.npz``.
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ from workbench.errors import InputError, StudyError
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.transcription import SOLVERS, Transcription
+from workbench.referee.report import refereed, save_answers
 from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.systems.examples import SignalGenerator
@@ -141,7 +147,8 @@ def alignment_disagreement(path: np.ndarray, indices: np.ndarray) -> np.ndarray:
 
 
 def run(config: Ex23Config, out) -> dict:
-    """Solve both; writes ``ex23_alignment.png`` and ``summary.json`` into ``out``; returns the summary."""
+    """Solve both and re-simulate the warped answer; writes ``ex23_alignment.png``, ``solution.npz`` and
+    ``summary.json`` into ``out``; returns the summary."""
     validate_config(config)
     check_output_folder(out)
     t, y, r, phi = make_signals(config)
@@ -160,9 +167,17 @@ def run(config: Ex23Config, out) -> dict:
     solution = transcription.solve(
         solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False
     )
-    if not solution.success:
+    # IPOPT's "Solved To Acceptable Level" (its acceptable tolerances, 1e-6, held for 15 iterations, not
+    # `tolerance`) is a usable answer, not a converged one: the summary's solver status says which.
+    if not (solution.status.usable and solution.max_constraint_violation <= 1e-6):
         raise StudyError(
             f"{config.solver} failed on the signal-generator problem: {solution.status}: {solution.message}"
+        )
+    if not solution.success:
+        print(
+            f"ex23: note: {config.solver} ended '{solution.status}', not converged to {config.tolerance:g}: "
+            f"{solution.message}",
+            flush=True,
         )
     start = time.perf_counter()
     path, distance = dtw_alignment(y, r)
@@ -174,6 +189,10 @@ def run(config: Ex23Config, out) -> dict:
     truth_indices = phi / dt
     noise_energy = float(np.sum(weights * (r - (np.sin(phi) + config.a2 * np.sin(config.omega2 * phi))) ** 2))
     y_of_w = np.ravel(generator.value(solution.w))
+    # The referee (issue 15): the signal generator (19)-(20) re-simulated (DOP853); it has no input, so the
+    # closed loop is the open loop and the perturbed start stays an offset.
+    warnings: list[str] = []
+    referee = refereed(problem, solution, "ex23", warnings)
     summary = {
         "config": asdict(config),
         "dt_seconds": dt,
@@ -197,12 +216,18 @@ def run(config: Ex23Config, out) -> dict:
         "solver": solution.summary(),
         "solve_seconds": solution.solve_seconds,
         "dtw_seconds": dtw_seconds,
+        **referee,
+        "referee_answer": "signal generator (nonparametric warp)",
+        "referee_warnings": warnings,
+        "solution_file": "solution.npz",
+        "solution_labels": ["warp"],
     }
     cost_matrix = (y[:, None] - r[None, :]) ** 2
     from workbench.plots.examples import plot_ex23
 
     with study_output_dir(out, "ex23") as folder:
         plot_ex23(cost_matrix, path, warp_indices, folder / "ex23_alignment.png", truth_indices=truth_indices)
+        save_answers(folder / "solution.npz", [solution], ["warp"])
         write_json(folder / "summary.json", summary)
     return summary
 

@@ -16,6 +16,11 @@ trapezoid rule).  The spaces for K = 4, 8, 16, 32 are not nested (their breakpoi
 
 Solver: IPOPT (the nonparametric problem has one ``v`` per knot; IPOPT's cost per
 iteration grows more slowly with N than SNOPT's, see ``benchmarks/core.py``).
+
+Every answer is re-simulated by the referee (:mod:`workbench.referee.report`, docs/referee.md):
+``resim_*``, ``growth_rate``, ``feedback_ratio`` (the nonparametric answer's at the top level, each K's
+in its row), a warning line on stderr for an answer that misses the bars; the answers as data in
+``solution.npz``.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from workbench.errors import InputError, StudyError
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.transcription import SOLVERS, Transcription
+from workbench.referee.report import refereed, save_answers
 from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.systems.examples import DampedOscillator
@@ -97,25 +103,33 @@ def make_problem(config: Ex24Config, time_warp: TimeWarp, num_knots: int | None 
 
 
 def _solve(config: Ex24Config, warp: TimeWarp, label: str):
-    solution = Transcription(make_problem(config, warp)).solve(
+    """``(problem, solution)``; raises :class:`StudyError` if the solver fails."""
+    problem = make_problem(config, warp)
+    solution = Transcription(problem).solve(
         solver=config.solver, tolerance=config.tolerance, max_iterations=config.max_iterations, record_history=False
     )
     if not solution.success:
         raise StudyError(f"{config.solver} failed for the {label} warp: {solution.status}: {solution.message}")
-    return solution
+    return problem, solution
 
 
 def run(config: Ex24Config, out, *, progress=print) -> dict:
-    """The nonparametric solve and one b-spline solve per K; writes ``ex24_cost.png`` and ``summary.json``
-    into ``out``; returns the summary."""
+    """The nonparametric solve and one b-spline solve per K, each re-simulated (the referee, issue 15: the
+    nonparametric answer's entries at the top level, each K's in its row); writes ``ex24_cost.png``,
+    ``solution.npz`` (labels ``nonparametric``, ``K4``, ...) and ``summary.json`` into ``out``; returns
+    the summary."""
     validate_config(config)
     check_output_folder(out)
-    nonparametric = _solve(config, NonparametricWarp(), "nonparametric")
+    warnings: list[str] = []
+    problem, nonparametric = _solve(config, NonparametricWarp(), "nonparametric")
+    answers, labels = [nonparametric], ["nonparametric"]
     if progress:
         progress(f"nonparametric: cost {nonparametric.cost:.6f} [{nonparametric.solve_seconds:.1f} s]")
     rows = []
     for K in config.Ks:
-        solution = _solve(config, BSplineWarp(int(K)), f"b-spline K={K}")
+        row_problem, solution = _solve(config, BSplineWarp(int(K)), f"b-spline K={K}")
+        answers.append(solution)
+        labels.append(f"K{int(K)}")
         rows.append(
             {
                 "K": int(K),
@@ -125,6 +139,8 @@ def run(config: Ex24Config, out, *, progress=print) -> dict:
                 "cost_terms": solution.cost_terms,
                 "v_min": float(solution.v.min()),
                 "v_max": float(solution.v.max()),
+                "answer_label": labels[-1],
+                **refereed(row_problem, solution, f"ex24 K={K}", warnings),
             }
         )
         if progress:
@@ -138,11 +154,17 @@ def run(config: Ex24Config, out, *, progress=print) -> dict:
         "tau": nonparametric.tau.tolist(),
         "identity_warp_cost": nonparametric.initial_cost,
         "solve_seconds": nonparametric.solve_seconds + sum(r["solve_seconds"] for r in rows),
+        **refereed(problem, nonparametric, "ex24 nonparametric", warnings),
+        "referee_answer": "nonparametric",
+        "referee_warnings": warnings,
+        "solution_file": "solution.npz",
+        "solution_labels": labels,
     }
     from workbench.plots.examples import plot_ex24
 
     with study_output_dir(out, "ex24") as folder:
         plot_ex24(summary["rows"], summary["nonparametric_cost"], folder / "ex24_cost.png")
+        save_answers(folder / "solution.npz", answers, labels)
         write_json(folder / "summary.json", summary)
     return summary
 

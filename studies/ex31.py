@@ -19,7 +19,10 @@ towards a different, cheaper-to-regularise warp and the map is no longer identif
 
 ``python -m studies.ex31 --out results/ex31 [--knots N] [--quick]`` writes ``summary.json``
 (``max_abs_M_error``, ``max_abs_z_error``, the recovered and true ``M``, ``z``, the
-discretisation error of ``y``), ``ex31_recovery.png``.
+discretisation error of ``y``), ``ex31_recovery.png`` and ``solution.npz`` (the answers as data).  The
+answer (and the contrast's) is re-simulated by the referee (:mod:`workbench.referee.report`,
+docs/referee.md): ``resim_*``, ``growth_rate``, ``feedback_ratio``; with the input pinned no feedback
+acts, so the closed loop is the open loop.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.optim.transcription import Transcription
+from workbench.referee.report import refereed, save_answers
 from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.systems.examples import DrivenPendulum
@@ -144,7 +148,9 @@ def _reference(config: Ex31Config, num_knots: int) -> Reference:
     return Reference(times=tau, values=r_bar, name="M_true^-1 (pendulum output - z_true)")
 
 
-def _solve(config: Ex31Config, reference: Reference, warp: AffineWarp, fixed_input: bool) -> TrackingSolution:
+def _solve(
+    config: Ex31Config, reference: Reference, warp: AffineWarp, fixed_input: bool
+) -> tuple[TrackingProblem, TrackingSolution]:
     pendulum = DrivenPendulum(length=config.length, mass=config.mass, damping=config.damping)
     u0 = np.array([config.u0])
     problem = TrackingProblem(
@@ -174,7 +180,7 @@ def _solve(config: Ex31Config, reference: Reference, warp: AffineWarp, fixed_inp
     if not solution.success:
         name = "fixed-input" if fixed_input else "free-input"
         raise SolverError(f"the {name} problem did not solve: {solution.solver} {solution.status}: {solution.message}")
-    return solution
+    return problem, solution
 
 
 def run(config: Ex31Config, out) -> dict:
@@ -190,7 +196,12 @@ def run(config: Ex31Config, out) -> dict:
     y_ode = pendulum_output(config, reference.times)
     warp = AffineWarp(2, alpha=config.alpha, beta=config.beta, gamma=config.gamma)
 
-    solution = _solve(config, reference, warp, fixed_input=True)
+    problem, solution = _solve(config, reference, warp, fixed_input=True)
+    # The referee (issue 15): the answer re-simulated (DOP853).  The input is pinned to u0, so no feedback
+    # acts: the closed loop is the open loop, the perturbed one the pendulum's free response to its start.
+    warnings: list[str] = []
+    referee = refereed(problem, solution, "ex31 fixed input", warnings)
+    answers, labels = [solution], ["fixed_input"]
     M, z = warp.split(solution.c)
     errors = {
         "max_abs_M_error": float(np.abs(M - M_true).max()),
@@ -200,7 +211,9 @@ def run(config: Ex31Config, out) -> dict:
     }
     contrast = None
     if config.contrast:
-        free = _solve(config, _reference(config, config.contrast_knots), warp, fixed_input=False)
+        free_problem, free = _solve(config, _reference(config, config.contrast_knots), warp, fixed_input=False)
+        answers.append(free)
+        labels.append("free_input")
         M_free, z_free = warp.split(free.c)
         contrast = {
             "free_input_max_abs_M_error": float(np.abs(M_free - M_true).max()),
@@ -211,6 +224,7 @@ def run(config: Ex31Config, out) -> dict:
             "R_u": config.contrast_R_u,
             "free_input_max_abs_u_minus_u0": float(np.abs(free.u - config.u0).max()),
             "num_knots": config.contrast_knots,
+            **refereed(free_problem, free, "ex31 free input", warnings),
         }
     checks = {
         f"max_abs_M_error <= {config.target_error}": errors["max_abs_M_error"] <= config.target_error,
@@ -228,6 +242,11 @@ def run(config: Ex31Config, out) -> dict:
         "contrast_free_input": contrast,
         "checks": checks,
         "config": asdict(config),
+        **referee,
+        "referee_answer": "fixed_input",
+        "referee_warnings": warnings,
+        "solution_file": "solution.npz",
+        "solution_labels": labels,
     }
 
     from workbench.plots.output_warp_studies import plot_recovered_affine  # matplotlib only when writing
@@ -246,6 +265,7 @@ def run(config: Ex31Config, out) -> dict:
                 f"max |z - z_true| = {errors['max_abs_z_error']:.1e} ({config.knots} knots)"
             ),
         )
+        save_answers(folder / "solution.npz", answers, labels)
         write_json(folder / "summary.json", summary)
     failed = [name for name, ok in checks.items() if not ok]
     if failed:

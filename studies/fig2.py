@@ -18,7 +18,11 @@ Writes ``summary.json`` (the costs ``cost_no_warp``, ``cost_time_warp``,
 ``cost_time_and_output_warp``, ``bijective`` and the bijectivity report, ``xi``,
 solve seconds, the cost terms), ``fig2_signals.png`` (the signals before and after
 warping), ``fig2_plane.png`` (the warped grid over the reference plane, as in Fig. 2
-right) and ``solutions.npz``.
+right), ``solutions.npz`` (the signals of the figures) and ``solution.npz`` (the three answers as data,
+:func:`~workbench.referee.report.save_answers`).  Each answer is re-simulated by the referee
+(:mod:`workbench.referee.report`, docs/referee.md): ``resim_*``, ``growth_rate``, ``feedback_ratio`` under
+``solutions.NAME``, the time-and-output-warp answer's also at the top level, a warning line on stderr
+for an answer that misses the bars.
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.optim.transcription import Transcription
+from workbench.referee.report import refereed, save_answers
 from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.systems.examples import DrivenPendulum, VanDerPol
@@ -186,7 +191,8 @@ def run(config: Fig2Config, out) -> dict:
     options = dict(solver=config.solver, max_iterations=config.max_iterations, tolerance=config.tolerance)
 
     # 1. No warp: xi = 1 exactly, by an equality constraint on the program's only time-warp parameter.
-    fixed = Transcription(problem())
+    plain = problem()
+    fixed = Transcription(plain)
     fixed.prog.AddBoundingBoxConstraint(1.0, 1.0, fixed.theta)
     no_warp = _check("no-warp", fixed.solve(**options))
 
@@ -218,6 +224,11 @@ def run(config: Fig2Config, out) -> dict:
         <= lowered * costs["time_warp"],
         "output warp stays bijective": bool(bijectivity.bijective),
     }
+    # The referee (issue 15): each answer re-simulated (DOP853) open loop, in 0.5 s windows, under a TVLQR.
+    warnings: list[str] = []
+    answers = {"no_warp": no_warp, "time_warp": time_only, "time_and_output_warp": joint}
+    problems = {"no_warp": plain, "time_warp": plain, "time_and_output_warp": joint_transcription.problem}
+    referee = {name: refereed(problems[name], answer, f"fig2 {name}", warnings) for name, answer in answers.items()}
     summary = {
         "cost_no_warp": costs["no_warp"],
         "cost_time_warp": costs["time_warp"],
@@ -239,9 +250,9 @@ def run(config: Fig2Config, out) -> dict:
             "time_and_output_warp": joint.solve_seconds,
         },
         "solutions": {
-            "no_warp": _record(no_warp),
-            "time_warp": _record(time_only),
-            "time_and_output_warp": _record(joint),
+            "no_warp": {**_record(no_warp), **referee["no_warp"]},
+            "time_warp": {**_record(time_only), **referee["time_warp"]},
+            "time_and_output_warp": {**_record(joint), **referee["time_and_output_warp"]},
         },
         "output_warp": {
             "cells_per_axis": config.cells,
@@ -252,6 +263,11 @@ def run(config: Fig2Config, out) -> dict:
         },
         "checks": checks,
         "config": asdict(config),
+        **referee["time_and_output_warp"],
+        "referee_answer": "time_and_output_warp",
+        "referee_warnings": warnings,
+        "solution_file": "solution.npz",
+        "solution_labels": list(answers),
     }
 
     from workbench.plots.output_warp_studies import plot_fig2_plane, plot_fig2_signals  # matplotlib only when writing
@@ -274,6 +290,7 @@ def run(config: Fig2Config, out) -> dict:
             u_time_and_output_warp=joint.u,
             c=joint.c,
         )
+        save_answers(folder / "solution.npz", list(answers.values()), list(answers))
         write_json(folder / "summary.json", summary)
     failed = [name for name, ok in checks.items() if not ok]
     if failed:

@@ -21,6 +21,8 @@ PROJECT_ROOT = Path(__file__).resolve().parents[1]
 if str(PROJECT_ROOT) not in sys.path:
     sys.path.insert(0, str(PROJECT_ROOT))
 
+from test_referee_in_studies import check_refereed  # noqa: E402
+
 from examples import own_system  # noqa: E402
 from examples.own_system import (  # noqa: E402
     CartPole,
@@ -164,6 +166,11 @@ def test_quick_run_recovers_the_warp_to_the_collocation_error(quick_run):
     assert summary["fonc_residual"] < 1e-6
     # The force was never given to the solver, yet it comes back (rms over the knots; 1.2 N of 30 N).
     assert summary["rms_input_error_N"] < 3.0
+    # The referee: the answer is a motion the cart-pole makes (windowed drift 0.04 % of the outputs'
+    # variation); the servo weighs the force by Bryson's floor, not by the regulariser R_u = 1e-6.
+    check_refereed(summary, out)
+    assert summary["faithfulness_warning"] is None and summary["resim_windowed"]["rms_drift_relative"] < 1e-2
+    assert summary["lqr_input_weight"][0][0] > 1e3 * summary["settings"]["R_u"]
 
 
 def test_the_warp_error_is_second_order_in_the_knot_spacing(quick_run, tmp_path):

@@ -3,6 +3,7 @@
 import json
 
 import pytest
+from test_referee_in_studies import check_refereed
 
 from studies import ex21
 from workbench.errors import InputError
@@ -30,6 +31,15 @@ def test_quick_run_recovers_the_warp(tmp_path):
     assert summary["nonparametric"]["success"]
     assert summary["fonc_residual"] < 1e-3
     assert summary["settings"]["knots"] == 121
+    # The referee (issue 15): both answers, solution.npz.  The cost is near zero (2.1e-6), so the
+    # re-simulations' relative cost errors are large (open loop 24 %) and mean nothing: judged against the
+    # cost scale (2.4) they are 2e-7, and the answer draws no warning.
+    check_refereed(summary, out, [summary["polynomial"]])
+    assert summary["solution_labels"] == ["nonparametric", "polynomial"]
+    assert summary["cost"] < 1e-5 and summary["resim_open_loop"]["cost_relative_error"] > 0.1
+    assert summary["resim_open_loop"]["cost_scaled_error"] < 1e-5 and summary["faithfulness_warning"] is None
+    assert summary["feedback_ratio"] == 0.0 and "no inputs" in summary["resim_closed_loop"]["note"]
+    assert summary["resim_windowed"]["rms_drift_relative"] < 1e-3
 
 
 @pytest.mark.parametrize(

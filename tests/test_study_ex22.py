@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from test_referee_in_studies import check_refereed
 
 from studies import ex22
 from workbench.errors import InputError
@@ -29,6 +30,16 @@ def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("ex22") / "run"
     assert ex22.main(["--quick", "--out", str(out)]) == 0
     return out, json.loads((out / "summary.json").read_text())
+
+
+def test_every_answer_is_refereed_and_written(quick_run):
+    out, summary = quick_run
+    check_refereed(summary, out, summary["rows"])
+    assert summary["solution_labels"] == [row["answer_label"] for row in summary["rows"]]
+    assert summary["referee_answer"] in summary["solution_labels"]
+    # 20 knots per period resolve the oscillation: faithful in windows and under feedback
+    assert all(row["faithfulness_warning"] is None for row in summary["rows"])
+    assert summary["resim_closed_loop"]["feedback_ratio"] < 0.05
 
 
 def test_derived_closed_form_maximises_the_transfer_function_gain():

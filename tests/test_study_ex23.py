@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from test_referee_in_studies import check_refereed
 
 from studies import ex23
 
@@ -50,6 +51,10 @@ def test_quick_study_alignments_agree(tmp_path):
     assert 0 < summary["warp_tracking_cost"] <= summary["noise_energy"]
     assert summary["dtw_cost_integral"] > 0
     assert summary["dtw_cost_path_sum"] == pytest.approx(summary["dtw_distance"] ** 2 * summary["dt_seconds"])
+    # The referee: the signal generator has no input (the closed loop is the open loop); solution.npz.
+    check_refereed(summary, out)
+    assert summary["solution_labels"] == ["warp"] and summary["feedback_ratio"] == 0.0
+    assert summary["faithfulness_warning"] is None
 
 
 def exit_status(argv):

@@ -3,6 +3,7 @@
 import json
 
 import pytest
+from test_referee_in_studies import check_refereed
 
 from studies import ex24
 
@@ -12,11 +13,25 @@ RELATIVE_TOLERANCE = 1e-3
 
 
 @pytest.fixture(scope="module")
-def summary(tmp_path_factory):
+def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("ex24") / "run"
     assert ex24.main(["--quick", "--out", str(out)]) == 0
     assert (out / "ex24_cost.png").stat().st_size > 0
-    return json.loads((out / "summary.json").read_text())
+    return out, json.loads((out / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def summary(quick_run):
+    return quick_run[1]
+
+
+def test_every_answer_is_refereed_and_written(quick_run):
+    out, summary = quick_run
+    check_refereed(summary, out, summary["rows"])
+    assert summary["solution_labels"] == ["nonparametric", "K4", "K8", "K16", "K32"]
+    assert [row["answer_label"] for row in summary["rows"]] == summary["solution_labels"][1:]
+    # the damped oscillator is stable, and the answers need little feedback
+    assert summary["growth_rate"] < 0 and summary["feedback_ratio"] < 0.05
 
 
 def test_cost_non_increasing_in_K(summary):

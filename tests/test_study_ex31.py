@@ -4,10 +4,12 @@ import json
 
 import numpy as np
 import pytest
+from test_referee_in_studies import check_refereed
 
 from studies.ex31 import Ex31Config, main, run, true_map
 from workbench.errors import InputError
 from workbench.study.cli import build_parser, config_from_args
+from workbench.warps.affine import AffineWarp
 
 #: the issue's bar: "ex31 recovers the map within 1e-3"
 TARGET = 1e-3
@@ -31,6 +33,22 @@ def test_writes_outputs_and_recovers_the_map(quick_run):
     assert s["max_abs_M_error"] == pytest.approx(np.abs(np.array(s["M"]) - M_true).max(), rel=1e-12)
     assert s["max_abs_z_error"] == pytest.approx(np.abs(np.array(s["z"]) - z_true).max(), rel=1e-12)
     assert s["bijectivity"]["bijective"] and s["bijectivity"]["min_volume_ratio"] > 0
+
+
+def test_the_answer_is_refereed_and_written(quick_run):
+    out, s = quick_run
+    check_refereed(s, out)
+    assert s["solution_labels"] == ["fixed_input"]
+    with np.load(out / "solution.npz") as data:
+        M, z = AffineWarp(2).split(data["fixed_input/c"])
+    np.testing.assert_allclose(M, s["M"], rtol=1e-12)
+    np.testing.assert_allclose(z, s["z"], rtol=1e-12)
+    # The input is pinned to u0: no feedback acts, the closed loop is the open loop.
+    assert s["feedback_ratio"] == 0.0 and "pinned" in s["resim_closed_loop"]["note"]
+    assert s["resim_closed_loop"]["rms_drift"] == pytest.approx(s["resim_open_loop"]["rms_drift"], rel=1e-9)
+    # The reported cost is ~1e-7 (the map is exact): its relative errors are large, its scaled ones tiny.
+    assert s["resim_windowed"]["cost_relative_error"] > 1e-2 > 1e-6 > s["resim_windowed"]["cost_scaled_error"]
+    assert s["faithfulness_warning"] is None
 
 
 def test_error_left_is_the_discretisation(quick_run):

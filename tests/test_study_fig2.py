@@ -3,6 +3,7 @@
 import json
 
 import pytest
+from test_referee_in_studies import check_refereed
 
 from studies.fig2 import COMMON_TERMS, Fig2Config, main, run
 from workbench.errors import InputError
@@ -33,6 +34,21 @@ def test_writes_figures_and_keys(quick_run):
     ):
         assert key in summary
     assert all(summary["checks"].values())
+
+
+def test_every_answer_is_refereed_and_written(quick_run):
+    out, summary = quick_run
+    names = ["no_warp", "time_warp", "time_and_output_warp"]
+    check_refereed(summary, out, [summary["solutions"][name] for name in names])
+    assert summary["solution_labels"] == names and summary["referee_answer"] == "time_and_output_warp"
+    assert summary["resim_windowed"] == summary["solutions"]["time_and_output_warp"]["resim_windowed"]
+    # The pendulum's answers are faithful in 0.5 s windows (measured 0.2-0.6 % of the output's variation)
+    # and under feedback; unwarped it is the most unstable (growth 0.56 /s) and drifts by 73 % open loop.
+    for name in names:
+        assert summary["solutions"][name]["faithfulness_warning"] is None, name
+    no_warp = summary["solutions"]["no_warp"]
+    assert no_warp["growth_rate"] > summary["growth_rate"] > 0
+    assert no_warp["resim_open_loop"]["rms_drift_relative"] > 10 * no_warp["resim_windowed"]["rms_drift_relative"]
 
 
 def test_each_warping_lowers_the_cost(quick_run):
