@@ -3,7 +3,10 @@
 ``make bench-puppet OUT=DIR`` (``python -m benchmarks.puppet --out DIR``):
 
 1. runs the default puppet study (built-in dancer, 6 s, 201 knots, 4 + 1 starts) into
-   ``DIR/study`` and times it: ``total_seconds``, ``max_start_seconds``;
+   ``DIR/study`` and times it: ``total_seconds``, ``max_start_seconds`` (the solves: the referee's
+   re-simulations of every start, which the study runs after them, are timed apart,
+   ``referee_wall_seconds``, and ``study_wall_seconds`` is the study's whole wall time); with the best
+   start's re-simulations on the referee (``referee``: open loop, windowed, closed loop, ...);
 2. from start 0's initial guess, in the same run, solves the same problem once more with the
    transcription (alone on the machine) and with the paper's steepest descent
    (:func:`workbench.optim.descent.descend`, the same wall-time budget), and reports how much sooner
@@ -93,9 +96,17 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         solution.cost_history, solution.cost_history_seconds, descent_final, solution.violation_history
     )
     speedup = None if reach is None or reach <= 0 else descent_seconds / reach
+    referee_wall = float(summary.get("referee_wall_seconds", 0.0))
+    referee = None
+    if "resim_open_loop" in summary:  # the best start's verdict (the study's top-level entries)
+        keep = (*study.REFEREE_KEYS, "cost_scale", "output_scale", "faithfulness_warning", "referee_seconds")
+        referee = {"start": summary["best_start"], **{k: summary[k] for k in keep if k in summary}}
     rows = {
         "machine": _machine(),
-        "total_seconds": summary["total_seconds"],
+        # The study's time without the wall its referee added after the last solve: like with like against
+        # runs before the referee (the solves are queued first, so the referee never delays one).
+        "total_seconds": summary["total_seconds"] - referee_wall,
+        "referee_wall_seconds": referee_wall,
         "study_wall_seconds": study_seconds,
         "max_start_seconds": summary["max_start_seconds"],
         "starts": [
@@ -121,9 +132,15 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
             },
         },
         "speedup_vs_gradient_descent": speedup,
+        "referee": referee,
     }
     print(f"machine: {rows['machine']}")
-    print(f"default study: total {rows['total_seconds']:.1f} s, slowest start {rows['max_start_seconds']:.1f} s")
+    print(
+        f"default study: total {rows['total_seconds']:.1f} s without the referee's {referee_wall:.1f} s, "
+        f"slowest start {rows['max_start_seconds']:.1f} s"
+    )
+    if referee is not None:
+        print(f"referee, best start {summary['best_start']}: {study.referee_numbers(summary)}")
     print(f"{'':24s}{'transcription':>16s}{'descent':>16s}")
     print(f"{'final cost':24s}{solution.cost:16.4f}{descent_final:16.4f}")
     print(f"{'seconds':24s}{solution.solve_seconds:16.1f}{descent_seconds:16.1f}")

@@ -3,7 +3,10 @@
     python -m studies.puppet --out DIR [--quick] [--reference PATH [--asf PATH]] [options; see --help]
 
 No reference: the built-in dancer.  ``K`` random sinusoid starts plus one start warmed
-by DTW, solved independently in parallel over the machine's cores.
+by DTW, solved independently in parallel over the machine's cores.  Each start's answer is
+then re-simulated on the referee (Drake's multibody marionette, docs/referee.md: open loop,
+in 0.5 s windows, under a TVLQR, and with --plant-checks from a perturbed start and with the
+strings' k1 off by +-5 %), also in the worker processes; ``--no-referee`` skips it.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -63,13 +67,26 @@ class PuppetConfig:
     v_min: float = field(default=0.2, metadata=option("lower bound of the time-warp rate w'", above=0.0))
     v_max: float = field(default=5.0, metadata=option("upper bound of the time-warp rate w'", above=0.0))
     workers: int = field(default=0, metadata=option("worker processes (0: one per core)", minimum=0))
+    referee: bool = field(
+        default=True,
+        metadata=option(
+            "re-simulate every start's answer on Drake's multibody marionette: open loop, in 0.5 s windows, "
+            "under a TVLQR (docs/referee.md)"
+        ),
+    )
+    # Three more closed loops per start, 2 s each on the quick answer and 6-7 s on the default one: the quick
+    # run leaves them out to stay near 20 s on two cores (with them, its referee alone is 12.5 s per start).
+    plant_checks: bool = field(
+        default=True,
+        metadata=option("the referee's closed loop also from a perturbed start and with the strings' k1 +-5 %"),
+    )
     weights: PuppetWeights = field(default_factory=PuppetWeights)
 
     @classmethod
     def quick(cls) -> PuppetConfig:
         # The iteration count, not the time limit, ends the quick solves, and Gauss-Newton is deterministic
         # (QDLDL: one thread, a fixed order), so a seed gives the same numbers; IPOPT is not (SPRAL).
-        return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60)
+        return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60, plant_checks=False)
 
     def check(self) -> None:
         if self.asf is not None and self.reference is None:
@@ -226,6 +243,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         (warm, "descent warm-up") if warm is not None and warm.cost < solution.cost else (solution, "transcription")
     )
     record.update(
+        solution=final,  # a TrackingSolution: numpy arrays and numbers, so it pickles back to the parent
         final_source=source,
         final_cost=final.cost,
         cost_terms=final.cost_terms,
@@ -240,6 +258,90 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
     record["tau"] = setup.problem.tau
     return record
+
+
+#: The re-simulations and rates of a start's referee entries (with ``cost_scale``, ``output_scale``,
+#: ``faithfulness_warning`` and ``referee_seconds``; the best start's also at the top level of the summary).
+REFEREE_KEYS = (
+    "resim_open_loop",
+    "resim_windowed",
+    "resim_closed_loop",
+    "resim_closed_loop_perturbed",
+    "resim_closed_loop_k1_plus_5pct",
+    "resim_closed_loop_k1_minus_5pct",
+    "growth_rate",
+    "feedback_ratio",
+)
+REFEREE_EXTRAS = ("cost_scale", "output_scale", "faithfulness_warning", "referee_seconds", "referee_error")
+
+
+def referee_start(config: PuppetConfig, index: int, kind: str, solution) -> dict:
+    """One start's answer re-simulated on the referee, in a worker process: the summary entries and their time.
+
+    :func:`~workbench.referee.report.referee_report` on the study's problem, its verdict
+    ``faithfulness_warning`` (the line, or None; the parent prints the best start's) and
+    ``referee_seconds``, its wall time, kept apart from the start's solve ``seconds``.  A failure is
+    reported in ``referee_error``.
+    """
+    from workbench.referee.report import faithfulness_warning, referee_report
+
+    compile_kernels()  # the linearisation along the answer uses the marionette's kernels: from numba's cache
+    setup = build_setup(config)
+    started = time.perf_counter()
+    try:
+        report = referee_report(setup.problem, solution, plant_checks=config.plant_checks)
+    except Exception as error:  # noqa: BLE001 - the referee's verdict is reported, the study goes on
+        seconds = time.perf_counter() - started
+        print(f"  start {index} ({kind}): referee failed after {seconds:.1f} s: {error}", flush=True)
+        return {"referee_error": f"{type(error).__name__}: {error}", "referee_seconds": seconds}
+    seconds = time.perf_counter() - started
+    print(f"  start {index} ({kind}): referee {seconds:.1f} s: {referee_numbers(report)}", flush=True)
+    report.pop("interpolation", None)  # the same for every start: the summary states it once
+    report["faithfulness_warning"] = faithfulness_warning(report, f"puppet: start {index} ({kind})", marionette=True)
+    report["referee_seconds"] = seconds
+    return report
+
+
+def closed_loop_states(config: PuppetConfig, solution) -> dict:
+    """The closed loop of :func:`referee_start` once more, in a worker, keeping its states at the knots.
+
+    For ``puppet.html`` and Fig. 7 (the summary's numbers keep only scalars).  The referee is deterministic,
+    so these are the states of the best start's ``resim_closed_loop``.
+    """
+    from workbench.referee.resimulation import resimulate_closed_loop
+
+    compile_kernels()
+    setup = build_setup(config)
+    closed = resimulate_closed_loop(solution, setup.problem)
+    knots = slice(None, None, int(closed.settings["subdivisions"]))
+    return {"tau": closed.tau[knots], "x": closed.x[knots], "cost": closed.cost, "message": closed.message}
+
+
+def _mm(value: float) -> str:
+    return f"{1e3 * value:.3g} mm" if np.isfinite(value) else "inf"
+
+
+def referee_numbers(report: dict) -> str:
+    """The three re-simulations of one answer in one line: cost (relative error), drift RMS / max, and more."""
+    parts = []
+    for key, name in (
+        ("resim_open_loop", "open loop"),
+        ("resim_windowed", "windowed"),
+        ("resim_closed_loop", "closed loop"),
+    ):
+        entry = report.get(key)
+        if entry is None:
+            continue
+        text = (
+            f"{name} cost {entry['cost']:.4g} ({entry['cost_relative_error']:.2%} off), "
+            f"drift {_mm(entry['rms_drift'])} RMS / {_mm(entry['max_drift'])} max"
+        )
+        if key == "resim_open_loop" and report.get("growth_rate") is not None:
+            text += f", growth {report['growth_rate']:.3g} /s"
+        if key == "resim_closed_loop" and report.get("feedback_ratio") is not None:
+            text += f", feedback {report['feedback_ratio']:.1%}"
+        parts.append(text)
+    return "; ".join(parts)
 
 
 def check_answer(config: PuppetConfig, setup, best: dict):
@@ -295,30 +397,61 @@ def run(config: PuppetConfig, out) -> dict:
         f"{config.knots} knots over {config.seconds} s of {setup.source}",
         flush=True,
     )
-    results = []
+    results: list[dict] = [{} for _ in jobs]
     # One thread per worker process: the starts already fill the cores, and IPOPT's linear solver (SPRAL)
     # sums in a thread-dependent order, so a seed gives the same numbers only single-threaded.
     os.environ["OMP_NUM_THREADS"] = "1"
+    closed_loop = None
+    referee_wall = 0.0
     with process_pool(workers) as pool:
-        futures = [pool.submit(solve_start, config, i, kind) for i, kind in jobs]
-        for future in futures:
+        solves = {pool.submit(solve_start, config, i, kind): (i, kind) for i, kind in jobs}
+        referees = {}
+        # Every solve is queued before any re-simulation, so the referee never delays a solve; a start's
+        # re-simulations are queued as soon as it is solved and run beside the solves still going.
+        for future in as_completed(solves):
+            i, kind = solves[future]
             try:
-                results.append(future.result())
+                results[i] = future.result()
             except Exception as error:  # noqa: BLE001 - a failed start is reported; the others go on
-                results.append(
-                    {
-                        "index": len(results),
-                        "status": f"failed: {type(error).__name__}",
-                        "message": str(error),
-                        "final_cost": float("inf"),
-                        "success": False,
-                    }
-                )
-    usable = [r for r in results if np.isfinite(r.get("final_cost", np.inf)) and "x" in r]
-    if not usable:
-        raise WorkbenchError("every start failed: " + "; ".join(r["message"] for r in results))
-    best = min(usable, key=lambda r: r["final_cost"])
+                results[i] = {
+                    "index": i,
+                    "kind": kind,
+                    "status": f"failed: {type(error).__name__}",
+                    "message": str(error),
+                    "final_cost": float("inf"),
+                    "success": False,
+                }
+                continue
+            if config.referee and _usable(results[i]):
+                referees[pool.submit(referee_start, config, i, kind, results[i]["solution"])] = i
+        usable = [r for r in results if _usable(r)]
+        if not usable:
+            raise WorkbenchError("every start failed: " + "; ".join(r["message"] for r in results))
+        best = min(usable, key=lambda r: r["final_cost"])
+        solved = time.perf_counter()
+        if config.referee:
+            states = pool.submit(closed_loop_states, config, best["solution"])
+            for future in as_completed(referees):
+                i = referees[future]
+                try:
+                    results[i].update(future.result())
+                except Exception as error:  # noqa: BLE001 - a worker lost: reported like a failed referee
+                    results[i]["referee_error"] = f"{type(error).__name__}: {error}"
+            try:
+                closed_loop = states.result()
+            except Exception as error:  # noqa: BLE001 - the figures then show the optimiser's answer
+                print(f"puppet: the closed loop's states were not recorded: {error}", flush=True)
+            referee_wall = time.perf_counter() - solved
     bijective = bool(abs(np.linalg.det(best["M"])) > 1e-9)
+    if closed_loop is not None and not np.all(np.isfinite(closed_loop["x"])):
+        print(
+            f"puppet: the closed loop stopped early ({closed_loop['message']}): the figures show the answer", flush=True
+        )
+        closed_loop = None
+    reported = best.get("resim_closed_loop", {}).get("cost")
+    if closed_loop is not None and not (reported is not None and np.isclose(closed_loop["cost"], reported, rtol=1e-9)):
+        # The referee is deterministic: a difference means referee_report's closed loop is not this one.
+        print(f"puppet: the closed loop drawn costs {closed_loop['cost']:.6g}, the summary's {reported}", flush=True)
 
     fonc, error = check_answer(config, setup, best)
 
@@ -341,10 +474,12 @@ def run(config: PuppetConfig, out) -> dict:
         "transcription_final_cost",
         "final_source",
     )
+    referee_keys = (*REFEREE_KEYS, *REFEREE_EXTRAS) if config.referee else ()
     summary = {
-        "starts": [{k: r.get(k) for k in keys} for r in results],
+        "starts": [{k: r.get(k) for k in keys} | {k: r[k] for k in referee_keys if k in r} for r in results],
         "best_start": best["index"],
         "best_final_cost": best["final_cost"],
+        # The solves' own wall times (warm-up included), the referee's apart (referee_seconds, referee_wall_seconds).
         "max_start_seconds": max(r.get("seconds", 0.0) for r in results),
         "time_warp_strictly_increasing": bool(np.all(np.diff(best["w"]) > 0)),
         "affine_map_nonsingular": bijective,
@@ -361,31 +496,72 @@ def run(config: PuppetConfig, out) -> dict:
         },
     }
     summary["kernel_compile_seconds"] = compile_seconds
+    # The answers as data (solution.npz), and what is assumed between their knots.
+    from workbench.referee.report import save_answers
+    from workbench.referee.trajectory import INTERPOLATION
+
+    labels = [f"start_{r['index']}_{r['kind']}" for r in usable]
+    summary.update(interpolation=INTERPOLATION, solution_file="solution.npz", solution_labels=labels)
+    if config.referee:
+        # The best start's verdict, its keys directly at the top level (each start's in "starts").
+        summary.update({k: best[k] for k in (*REFEREE_KEYS, *REFEREE_EXTRAS) if k in best})
+        summary["referee_answer"] = f"start_{best['index']}_{best['kind']}"
+        summary["referee_wall_seconds"] = referee_wall
+        warnings = []
+        if "referee_error" in best:
+            warnings.append(f"puppet: warning: the referee failed on the best start: {best['referee_error']}")
+        else:
+            print(f"puppet: referee, best start {best['index']}: {referee_numbers(best)}", flush=True)
+            if best.get("faithfulness_warning"):
+                warnings.append(best["faithfulness_warning"])
+        for line in warnings:  # on stderr, as every study's referee warning (workbench.referee.report.refereed)
+            print(line, file=sys.stderr, flush=True)
+        summary["referee_warnings"] = warnings
     with study_output_dir(out, "puppet") as folder:
         from workbench.plots import puppet as puppet_plot
 
+        save_answers(folder / "solution.npz", [r["solution"] for r in usable], labels)
+        simulated = None if closed_loop is None else closed_loop["x"]
+        summary["figures_puppet"] = "answer" if simulated is None else "resim_closed_loop"
         puppet_plot.plot_cost_histories(folder / "fig6.png", results)
-        puppet_plot.plot_best_frames(folder / "fig7.png", setup, best)
+        puppet_plot.plot_best_frames(folder / "fig7.png", setup, best, simulated=simulated)
         puppet_plot.plot_affine_frames_figure(folder / "fig8.png", usable, best)
         from workbench.plots.meshcat_marionette import record_marionette_html
 
         target_points = best["target"].reshape(-1, 10, 2)
-        caption = "Puppet (solid) imitating the output-warped dancer (translucent), in reference time."
+        optimised = best["x"]
+        if simulated is None:
+            caption = "Puppet (solid): the optimiser's answer, imitating the output-warped dancer (translucent)"
+            shown, ghost = optimised, None
+        else:
+            caption = (
+                "Puppet (solid): the answer under TVLQR feedback on the referee (Drake's multibody marionette); "
+                "faint: the optimiser's own trajectory; translucent: the output-warped dancer"
+            )
+            shown, ghost = simulated, optimised
+        caption += "; in reference time."
         if setup.acknowledgement:
             caption += " " + setup.acknowledgement
         record_marionette_html(
             folder / "puppet.html",
             best["tau"],
-            best["x"][:, :NUM_Q],
-            best["x"][:, 2 * NUM_Q : 2 * NUM_Q + NUM_P],
+            shown[:, :NUM_Q],
+            shown[:, 2 * NUM_Q : 2 * NUM_Q + NUM_P],
             reference_points=target_points,
             caption=caption,
             system=setup.system,
             reference_offset=(0.6, 0.0),
+            ghost_q_traj=None if ghost is None else ghost[:, :NUM_Q],
+            ghost_p_traj=None if ghost is None else ghost[:, 2 * NUM_Q : 2 * NUM_Q + NUM_P],
         )
         summary["total_seconds"] = time.perf_counter() - started
         write_json(folder / "summary.json", summary)
     return summary
+
+
+def _usable(record: dict) -> bool:
+    """A start with an answer: solved to a finite cost (a failed start has neither)."""
+    return bool(np.isfinite(record.get("final_cost", np.inf)) and "solution" in record)
 
 
 def report(summary: dict, out) -> str:

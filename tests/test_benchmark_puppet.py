@@ -25,3 +25,11 @@ def test_quick_benchmark_writes_the_issues_keys(tmp_path):
     assert head["descent"]["final_cost"] < head["initial_cost"]
     speedup = summary["speedup_vs_gradient_descent"]
     assert speedup is None or speedup > 0
+    # The best start's referee numbers are in the summary, their time apart from the study's.
+    referee = summary["referee"]
+    study = json.loads((out / "study" / "summary.json").read_text())
+    assert referee["start"] == study["best_start"]
+    for key in ("resim_open_loop", "resim_windowed", "resim_closed_loop", "growth_rate", "feedback_ratio"):
+        assert referee[key] == study[key], key
+    assert summary["referee_wall_seconds"] == study["referee_wall_seconds"] > 0
+    assert summary["total_seconds"] == study["total_seconds"] - study["referee_wall_seconds"]

@@ -1,11 +1,15 @@
-"""The main study, `--quick`: it must lower the cost, keep the warps valid and write every output."""
+"""The main study, `--quick`: it must lower the cost, keep the warps valid and write every output, and
+re-simulate every start's answer on the referee (Drake's multibody marionette, issue 15)."""
 
 import json
+import math
 
 import numpy as np
 import pytest
 
 from studies import puppet
+from workbench.referee.report import faithfulness_warning
+from workbench.referee.trajectory import INTERPOLATION
 
 # The quick run's starts stop at 60 major iterations; the best must have lowered the cost by this factor at least
 # (measured: 5.8 -> 2.4 on the built-in dancer), so that a regression that stops descending is caught.
@@ -19,7 +23,7 @@ def run_quick(tmp_path, *extra):
 
 
 def check_outputs(out, summary):
-    for name in ("fig6.png", "fig7.png", "fig8.png", "puppet.html", "summary.json"):
+    for name in ("fig6.png", "fig7.png", "fig8.png", "puppet.html", "summary.json", "solution.npz"):
         assert (out / name).is_file() and (out / name).stat().st_size > 1000, name
     html = (out / "puppet.html").read_text()
     assert '<script src="http' not in html  # self-contained: plays offline
@@ -35,20 +39,114 @@ def check_outputs(out, summary):
     assert summary["tracking_error"]["rms"] >= 0 and "worst_point" in summary["tracking_error"]
     for key in ("initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status", "M", "z"):
         assert key in best
+    check_answers(out, summary)
     return html
 
 
-def test_quick_run_on_the_builtin_dancer_is_reproducible(tmp_path):
+def check_answers(out, summary):
+    """``solution.npz``: every solved start's answer on its knots, and what is assumed between them."""
+    assert summary["interpolation"] == INTERPOLATION and summary["solution_file"] == "solution.npz"
+    solved = [s for s in summary["starts"] if s.get("M") is not None]
+    labels = summary["solution_labels"]
+    assert labels == [f"start_{s['index']}_{s['kind']}" for s in solved]
+    N = summary["settings"]["knots"]
+    with np.load(out / "solution.npz") as data:
+        assert str(data["interpolation"]) == INTERPOLATION
+        for label, start in zip(labels, solved):
+            shapes = {name: data[f"{label}/{name}"].shape for name in ("tau", "t", "x", "u", "v", "theta", "c")}
+            assert shapes["tau"] == shapes["t"] == shapes["v"] == (N,)
+            assert shapes["x"] == (N, 30) and shapes["u"] == (N, 8) and shapes["c"] == (6,), shapes
+            assert np.all(np.diff(data[f"{label}/t"]) > 0)  # system time, the warp strictly increasing
+            assert float(data[f"{label}/cost"]) == start["final_cost"]
+            M, z = np.asarray(start["M"]), np.asarray(start["z"])
+            assert np.allclose(np.sort(data[f"{label}/c"]), np.sort(np.r_[M.ravel(), z]))
+
+
+RESIMULATIONS = ("resim_open_loop", "resim_windowed", "resim_closed_loop")
+PLANT_CHECKS = ("resim_closed_loop_perturbed", "resim_closed_loop_k1_plus_5pct", "resim_closed_loop_k1_minus_5pct")
+NUMBERS = ("cost", "reported_cost", "cost_relative_error", "rms_drift", "max_drift", "tracking_error", "accuracy")
+
+
+def check_referee(summary, plant_checks):
+    """Every solved start's re-simulations with finite numbers, the best's at the top level as well."""
+    keys = RESIMULATIONS + (PLANT_CHECKS if plant_checks else ())
+    starts = [s for s in summary["starts"] if s.get("M") is not None]
+    for start in starts:
+        where = f"start {start['index']}"
+        assert "referee_error" not in start, start.get("referee_error")
+        for key in keys:
+            entry = start[key]
+            for field in NUMBERS:
+                assert math.isfinite(entry[field]), (where, key, field, entry[field])
+            assert entry["completed"] and not entry["message"], (where, key, entry["message"])
+            assert entry["integrator"].startswith("Drake Simulator") and "runge_kutta5" in entry["integrator"]
+            assert entry["accuracy"] == 1e-10 and entry["drift_unit"].startswith("m")
+            assert entry["reported_cost"] == start["final_cost"]
+        for key in PLANT_CHECKS if not plant_checks else ():
+            assert key not in start
+        assert math.isfinite(start["growth_rate"]) and math.isfinite(start["feedback_ratio"])
+        assert start["feedback_ratio"] == start["resim_closed_loop"]["feedback_ratio"] > 0
+        assert start["referee_seconds"] > 0
+        # The physics: these motions are unstable (perturbations grow e^(6 t) and faster along the quick
+        # answers, a factor 1e4 over the 1.5 s), so open loop the strings' unresolved modes grow into
+        # 5-6 cm RMS; the TVLQR, a stabilising feedback along the answer, keeps the same inputs within a
+        # few mm.  Closed loop lands closer, at every knot's worst point as in RMS (measured: 1.9-4.4 mm
+        # against 48-64 mm RMS, 6-20 mm against 187-234 mm at most).
+        assert start["growth_rate"] > 1.0
+        for field in ("rms_drift", "max_drift"):
+            assert start["resim_closed_loop"][field] < 0.5 * start["resim_open_loop"][field], (where, field)
+        assert start["resim_closed_loop"]["cost_relative_error"] < start["resim_open_loop"]["cost_relative_error"]
+        line = start["faithfulness_warning"]
+        assert line == faithfulness_warning(start, f"puppet: start {start['index']} ({start['kind']})")
+    best = summary["starts"][summary["best_start"]]
+    for key in keys + ("growth_rate", "feedback_ratio", "cost_scale", "output_scale", "faithfulness_warning"):
+        assert summary[key] == best[key], key
+    assert summary["referee_answer"] == f"start_{best['index']}_{best['kind']}"
+    assert summary["referee_warnings"] == ([best["faithfulness_warning"]] if best["faithfulness_warning"] else [])
+    assert summary["figures_puppet"] == "resim_closed_loop"
+    # The referee's time is apart from the solves': max_start_seconds is the slowest solve's, as before.
+    assert summary["max_start_seconds"] == max(s.get("seconds", 0.0) for s in summary["starts"])
+    assert 0 < summary["referee_wall_seconds"] < summary["total_seconds"]
+
+
+def test_quick_run_on_the_builtin_dancer_is_reproducible(tmp_path, capsys):
     out, summary = run_quick(tmp_path)
     check_outputs(out, summary)
-    again_out, again = run_quick(tmp_path / "again")
-    # Same seed, same machine: the solver is deterministic, so the numbers agree exactly.
+    assert not summary["settings"]["plant_checks"]  # quick: open loop, windowed, closed loop per start
+    check_referee(summary, plant_checks=False)
+    printed = capsys.readouterr()
+    assert f"puppet: referee, best start {summary['best_start']}: open loop cost" in printed.out
+    warnings = [line for line in printed.err.splitlines() if "not reproduced" in line]
+    assert warnings == summary["referee_warnings"]  # one line, for the best start, if it misses a bar
+    # Same seed, same machine: the solver is deterministic, so the numbers agree exactly; --no-referee skips
+    # the re-simulations (and the figures show the optimiser's answer) but still writes the answers as data.
+    again_out, again = run_quick(tmp_path / "again", "--no-referee")
     assert [s["final_cost"] for s in again["starts"]] == [s["final_cost"] for s in summary["starts"]]
+    for key in (*RESIMULATIONS, "growth_rate", "feedback_ratio", "referee_warnings", "referee_wall_seconds"):
+        assert key not in again and all(key not in s for s in again["starts"]), key
+    assert again["figures_puppet"] == "answer" and "referee_seconds" not in again["starts"][0]
+    check_answers(again_out, again)
+    assert "puppet: referee" not in capsys.readouterr().out
+
+
+def test_the_referee_with_the_plant_checks_reports_every_closed_loop(tmp_path):
+    # The quick problem with one random start and the DTW one: all six re-simulations per start.
+    out = tmp_path / "checks"
+    argv = ["--quick", "--starts", "1", "--plant-checks", "--out", str(out)]
+    assert puppet.main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    check_referee(summary, plant_checks=True)
+    for key in PLANT_CHECKS:  # the perturbed start and the +-5 % strings stay under the same feedback
+        assert math.isfinite(summary[key]["feedback_ratio"])
+    assert summary["resim_closed_loop_perturbed"]["settings"]["start_offset_norm"] > 0
+    k1 = [summary[key]["settings"]["k1"] for key in ("resim_closed_loop_k1_minus_5pct", "resim_closed_loop")]
+    k1.append(summary["resim_closed_loop_k1_plus_5pct"]["settings"]["k1"])
+    assert k1 == pytest.approx([0.95 * k1[1], k1[1], 1.05 * k1[1]], rel=1e-12)
 
 
 def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, shared_mocap_dir):
     clip = shared_mocap_dir / "cmu_94_05_indian_dance_30fps.bvh"
-    out, summary = run_quick(tmp_path, "--reference", str(clip), "--offset", "5")
+    out, summary = run_quick(tmp_path, "--reference", str(clip), "--offset", "5", "--no-referee")
     html = check_outputs(out, summary)
     assert "mocap.cs.cmu.edu" in html and "mocap.cs.cmu.edu" in summary["acknowledgement"]
 
@@ -94,7 +192,7 @@ def test_malformed_options_are_one_usage_line_with_exit_status_2(tmp_path, capsy
 def test_a_dancer_the_puppet_does_not_follow_is_reported_with_how_far_off_it_ends(tmp_path, capsys):
     # With Q ~ 0 nothing pays the puppet to move: it hangs still, 0.195 m RMS (40 % of its height) from the
     # dancer, beyond the 25 % the reach check allows.  The study still writes its outputs and says how far.
-    out, summary = run_quick(tmp_path, "--Q", "1e-6")
+    out, summary = run_quick(tmp_path, "--Q", "1e-6", "--no-referee")
     error = summary["tracking_error"]
     assert not error["reachable"] and error["relative_rms"] > 0.25
     printed = capsys.readouterr().out

@@ -8,8 +8,10 @@ with ``time_in_recording``: meshcat recordings capture transforms and properties
 ``SetLine``.
 
 Objects: ten spheres (the masses), nine rod cylinders, four string cylinders, four
-handle boxes ``p1..p4`` on a control bar, and optionally a translucent reference dancer
-(ten points + rods, e.g. the mocap subject after output warping).  A caption (e.g. an
+handle boxes ``p1..p4`` on a control bar, optionally a translucent reference dancer
+(ten points + rods, e.g. the mocap subject after output warping), and optionally a faint
+ghost puppet (ten points + rods + handles, e.g. the optimiser's trajectory under a
+re-simulated one).  A caption (e.g. an
 acknowledgement) is put into the HTML as a small ``<div>``, because meshcat draws no text.
 
 Never imported by the maths modules.
@@ -65,6 +67,8 @@ def marionette_html_from_points(
     reference_offset=(0.0, 0.0),
     frames_per_second: float = 30.0,
     bar_height: float | None = None,
+    ghost_points=None,
+    ghost_handles=None,
 ) -> Path:
     """Write a meshcat HTML animation from point trajectories.
 
@@ -77,6 +81,9 @@ def marionette_html_from_points(
             shifted by ``reference_offset`` (2,) m (``(0, 0)`` = over the puppet).
         caption: optional text shown over the scene (HTML-escaped).
         bar_height: z of the drawn control bar (default: above the highest handle).
+        ghost_points: optional (N, 10, 2) m, a second puppet drawn faint (grey, mostly transparent) where
+            it is, without offset: e.g. the optimiser's trajectory under its re-simulation;
+            ghost_handles: optional (N, 4, 2) m, its string ends (drawn as faint boxes).
     """
     from pydrake.geometry import Box, Cylinder, Meshcat, Rgba, Sphere
     from pydrake.math import RigidTransform
@@ -98,6 +105,14 @@ def marionette_html_from_points(
                 f"reference_points must have shape (N, 10, 2) with N = {N}, got {reference_points.shape}"
             )
         reference_points = reference_points + np.asarray(reference_offset, float)
+    if ghost_points is not None:
+        ghost_points = check_finite("ghost_points", ghost_points)
+        if ghost_points.shape != (N, NUM_POINTS, 2):
+            raise DimensionError(f"ghost_points must have shape (N, 10, 2) with N = {N}, got {ghost_points.shape}")
+    if ghost_handles is not None:
+        ghost_handles = check_finite("ghost_handles", ghost_handles)
+        if ghost_handles.shape != (N, 4, 2):
+            raise DimensionError(f"ghost_handles must have shape (N, 4, 2) with N = {N}, got {ghost_handles.shape}")
 
     meshcat = Meshcat()
     meshcat.Delete()
@@ -121,10 +136,23 @@ def marionette_html_from_points(
             meshcat.SetObject(f"/reference/point{k + 1}", Sphere(_MASS_RADIUS * (1.8 if k == 0 else 1.0)), ghost)
         for r in range(len(RODS)):
             meshcat.SetObject(f"/reference/rod{r}/unit", Cylinder(_ROD_RADIUS, 1.0), ghost)
+    if ghost_points is not None:
+        faint = Rgba(0.45, 0.45, 0.45, 0.25)
+        for k in range(NUM_POINTS):
+            meshcat.SetObject(f"/ghost/point{k + 1}", Sphere(_MASS_RADIUS * (1.8 if k == 0 else 1.2)), faint)
+        for r in range(len(RODS)):
+            meshcat.SetObject(f"/ghost/rod{r}/unit", Cylinder(2.2 * _ROD_RADIUS, 1.0), faint)
+    if ghost_handles is not None:
+        for j in range(4):
+            meshcat.SetObject(
+                f"/ghost/p{j + 1}", Box(_HANDLE_SIZE, _HANDLE_SIZE, _HANDLE_SIZE), Rgba(0.45, 0.45, 0.45, 0.22)
+            )
 
     P = _xz(points)
     Hd = _xz(handles)
     Rf = _xz(reference_points) if reference_points is not None else None
+    G = _xz(ghost_points) if ghost_points is not None else None
+    Gh = _xz(ghost_handles) if ghost_handles is not None else None
     top = float(np.max(handles[..., 1])) + 0.05 if bar_height is None else float(bar_height)
 
     def place_segment(prefix, a3, b3, t):
@@ -152,11 +180,19 @@ def marionette_html_from_points(
                 meshcat.SetTransform(f"/reference/point{k + 1}", RigidTransform(Rf[n, k]), t)
             for r, (a, b) in enumerate(RODS):
                 place_segment(f"/reference/rod{r}", Rf[n, a], Rf[n, b], t)
+        if G is not None:
+            for k in range(NUM_POINTS):
+                meshcat.SetTransform(f"/ghost/point{k + 1}", RigidTransform(G[n, k]), t)
+            for r, (a, b) in enumerate(RODS):
+                place_segment(f"/ghost/rod{r}", G[n, a], G[n, b], t)
+        if Gh is not None:
+            for j in range(4):
+                meshcat.SetTransform(f"/ghost/p{j + 1}", RigidTransform(Gh[n, j]), t)
     meshcat.StopRecording()
     meshcat.PublishRecording()
 
     # a frontal camera: look along +y at the middle of everything drawn
-    everything = [P.reshape(-1, 3), Hd.reshape(-1, 3)] + ([Rf.reshape(-1, 3)] if Rf is not None else [])
+    everything = [P.reshape(-1, 3), Hd.reshape(-1, 3)] + [g.reshape(-1, 3) for g in (Rf, G, Gh) if g is not None]
     allp = np.concatenate(everything)
     centre = 0.5 * (allp.min(axis=0) + allp.max(axis=0))
     extent = float(np.max(allp.max(axis=0) - allp.min(axis=0)))
@@ -187,6 +223,8 @@ def record_marionette_html(
     system=None,
     reference_offset=(0.0, 0.0),
     frames_per_second: float = 30.0,
+    ghost_q_traj=None,
+    ghost_p_traj=None,
 ) -> Path:
     """Meshcat HTML of a marionette trajectory, simulated or optimised.
 
@@ -194,6 +232,8 @@ def record_marionette_html(
         times: (N,) s; q_traj: (N, 11) configurations; p_traj: (N, 8) string ends.
         reference_points: optional (N, 10, 2) reference dancer (drawn translucent).
         system: the :class:`workbench.marionette.system.Marionette` whose kinematics to use (default: the project SDF).
+        ghost_q_traj: optional (N, 11) configurations of a second puppet drawn faint where it is (e.g. the
+            optimiser's trajectory beside its re-simulation); ghost_p_traj: optional (N, 8), its string ends.
     """
     from workbench.marionette.system import Marionette
 
@@ -206,6 +246,17 @@ def record_marionette_html(
             f"q_traj must be (N, 11) and p_traj (N, 8) with N = {len(times)}, got {q_traj.shape}, {p_traj.shape}"
         )
     points = np.stack([system.points(q) for q in q_traj])
+    ghost_points = ghost_handles = None
+    if ghost_q_traj is not None:
+        ghost_q_traj = check_finite("ghost_q_traj", ghost_q_traj)
+        if ghost_q_traj.shape != q_traj.shape:
+            raise DimensionError(f"ghost_q_traj must be (N, 11) like q_traj {q_traj.shape}, got {ghost_q_traj.shape}")
+        ghost_points = np.stack([system.points(q) for q in ghost_q_traj])
+    if ghost_p_traj is not None:
+        ghost_p_traj = check_finite("ghost_p_traj", ghost_p_traj)
+        if ghost_p_traj.shape != p_traj.shape:
+            raise DimensionError(f"ghost_p_traj must be (N, 8) like p_traj {p_traj.shape}, got {ghost_p_traj.shape}")
+        ghost_handles = ghost_p_traj.reshape(-1, 4, 2)
     return marionette_html_from_points(
         path,
         times,
@@ -215,4 +266,6 @@ def record_marionette_html(
         caption=caption,
         reference_offset=reference_offset,
         frames_per_second=frames_per_second,
+        ghost_points=ghost_points,
+        ghost_handles=ghost_handles,
     )

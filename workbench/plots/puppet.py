@@ -51,11 +51,19 @@ def plot_cost_histories(path, results):
     plt.close(fig)
 
 
-def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9, 1.0)):
-    """Fig. 7: the best imitation at a few fractions of playback (reference) time, the warped dancer beside it."""
+def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9, 1.0), simulated=None):
+    """Fig. 7: the best imitation at a few fractions of playback (reference) time, the warped dancer beside it.
+
+    ``simulated`` (N, n), the states at the knots of the answer re-simulated under feedback on the referee
+    (the closed loop of :mod:`workbench.referee.resimulation`): then that puppet is drawn solid and the
+    optimiser's own trajectory as a faint ghost over it.  Without it, the optimiser's trajectory is drawn solid.
+    """
     plt = _pyplot()
     system = setup.system
-    x, target = best["x"], best["target"].reshape(-1, NUM_POINTS, 2)
+    optimised, target = np.asarray(best["x"]), best["target"].reshape(-1, NUM_POINTS, 2)
+    x = optimised if simulated is None else np.asarray(simulated)
+    if x.shape != optimised.shape:
+        raise ValueError(f"simulated states have shape {x.shape}, the answer's {optimised.shape}")
     N = len(x)
     offset = np.array([0.55, 0.0])
     # One scale for every frame, so that the frames compare.
@@ -65,6 +73,12 @@ def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.
         rho = system.points(x[k, :11])
         P = x[k, 22:30].reshape(4, 2)
         ref = target[k] + offset
+        if simulated is not None:
+            ghost = system.points(optimised[k, :11])
+            ghost_P = optimised[k, 22:30].reshape(4, 2)
+            for a, b in RODS:
+                ax.plot(*ghost[[a, b]].T, color="0.5", lw=6, alpha=0.3, solid_capstyle="round")
+            ax.plot(*ghost_P.T, "s", color="0.5", ms=6, alpha=0.3)
         for a, b in RODS:
             ax.plot(*rho[[a, b]].T, color="k", lw=2)
             ax.plot(*ref[[a, b]].T, color="tab:blue", lw=2, alpha=0.45)
@@ -76,10 +90,17 @@ def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.
         ax.set_aspect("equal")
         ax.set_xticks([])
     axes[0].set_ylabel("z [m]")
-    fig.suptitle("Fig. 7: best imitation (black, strings red) beside the output-warped dancer (blue)", fontsize=10)
+    if simulated is None:
+        title = "Fig. 7: best imitation (black, strings red) beside the output-warped dancer (blue)"
+    else:
+        title = (
+            "Fig. 7: best answer under TVLQR feedback on the referee, Drake's multibody marionette (black, strings "
+            "red),\nthe optimiser's own trajectory (faint grey), beside the output-warped dancer (blue)"
+        )
+    fig.suptitle(title, fontsize=10)
     if setup.acknowledgement:
         fig.text(0.5, 0.01, setup.acknowledgement, ha="center", fontsize=7)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.04, 1, 0.93 if simulated is not None else 0.95))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
