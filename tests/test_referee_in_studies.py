@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import io
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -254,21 +253,26 @@ def test_save_answers_writes_each_answer_under_its_label(tmp_path, scalar_answer
 def test_the_benchmark_referees_every_row_after_its_timed_solves(tmp_path, monkeypatch, capsys):
     from benchmarks import core
 
-    real = core.refereed
-    calls = []
+    real_referee, real_bench = core.refereed, core._bench_one
+    events = []
 
-    def slow_referee(*args, **kwargs):  # a referee of 1.5 s a row: none of it may show in the timing columns
-        calls.append(time.perf_counter())
-        time.sleep(1.5)
-        return real(*args, **kwargs)
+    def logged_referee(*args, **kwargs):
+        events.append("referee")
+        return real_referee(*args, **kwargs)
 
-    monkeypatch.setattr(core, "refereed", slow_referee)
+    def logged_bench(*args, **kwargs):
+        events.append("solve")
+        return real_bench(*args, **kwargs)
+
+    # The order of events, not a clock, shows that no referee work falls inside the timed solves.
+    monkeypatch.setattr(core, "refereed", logged_referee)
+    monkeypatch.setattr(core, "_bench_one", logged_bench)
     config = core.CoreBenchConfig(ns=(40,), solvers=("snopt", "gauss_newton"), descent_time_limit=5.0)
     summary = core.run(config, tmp_path / "core")
     rows = summary["rows"]
-    assert len(calls) == 2 and all(row["solve_seconds"] + row["build_seconds"] < 1.5 for row in rows)
+    assert events == ["solve", "solve", "referee", "referee"]
     for row in rows:
-        assert row["referee_seconds"] >= 1.5 and row["answer_label"] == f"N40_{row['solver']}"
+        assert row["referee_seconds"] > 0 and row["answer_label"] == f"N40_{row['solver']}"
     check_refereed(summary, tmp_path / "core", rows)
     assert summary["referee_answer"] == "N40_snopt"
     # 40 knots over the 20 s chirp (h = 0.5 s at up to 2 rad/s) is too coarse: the referee says so
