@@ -289,7 +289,7 @@ def referee_start(config: PuppetConfig, index: int, kind: str, solution) -> dict
     setup = build_setup(config)
     started = time.perf_counter()
     try:
-        report = referee_report(setup.problem, solution, plant_checks=config.plant_checks)
+        report = referee_report(setup.problem, solution, plant_checks=config.plant_checks, keep_closed_loop=True)
     except Exception as error:  # noqa: BLE001 - the referee's verdict is reported, the study goes on
         seconds = time.perf_counter() - started
         print(f"  start {index} ({kind}): referee failed after {seconds:.1f} s: {error}", flush=True)
@@ -300,21 +300,6 @@ def referee_start(config: PuppetConfig, index: int, kind: str, solution) -> dict
     report["faithfulness_warning"] = faithfulness_warning(report, f"puppet: start {index} ({kind})", marionette=True)
     report["referee_seconds"] = seconds
     return report
-
-
-def closed_loop_states(config: PuppetConfig, solution) -> dict:
-    """The closed loop of :func:`referee_start` once more, in a worker, keeping its states at the knots.
-
-    For ``puppet.html`` and Fig. 7 (the summary's numbers keep only scalars).  The referee is deterministic,
-    so these are the states of the best start's ``resim_closed_loop``.
-    """
-    from workbench.referee.resimulation import resimulate_closed_loop
-
-    compile_kernels()
-    setup = build_setup(config)
-    closed = resimulate_closed_loop(solution, setup.problem)
-    knots = slice(None, None, int(closed.settings["subdivisions"]))
-    return {"tau": closed.tau[knots], "x": closed.x[knots], "cost": closed.cost, "message": closed.message}
 
 
 def _mm(value: float) -> str:
@@ -401,7 +386,6 @@ def run(config: PuppetConfig, out) -> dict:
     # One thread per worker process: the starts already fill the cores, and IPOPT's linear solver (SPRAL)
     # sums in a thread-dependent order, so a seed gives the same numbers only single-threaded.
     os.environ["OMP_NUM_THREADS"] = "1"
-    closed_loop = None
     referee_wall = 0.0
     with process_pool(workers) as pool:
         solves = {pool.submit(solve_start, config, i, kind): (i, kind) for i, kind in jobs}
@@ -430,28 +414,25 @@ def run(config: PuppetConfig, out) -> dict:
         best = min(usable, key=lambda r: r["final_cost"])
         solved = time.perf_counter()
         if config.referee:
-            states = pool.submit(closed_loop_states, config, best["solution"])
             for future in as_completed(referees):
                 i = referees[future]
                 try:
                     results[i].update(future.result())
                 except Exception as error:  # noqa: BLE001 - a worker lost: reported like a failed referee
                     results[i]["referee_error"] = f"{type(error).__name__}: {error}"
-            try:
-                closed_loop = states.result()
-            except Exception as error:  # noqa: BLE001 - the figures then show the optimiser's answer
-                print(f"puppet: the closed loop's states were not recorded: {error}", flush=True)
             referee_wall = time.perf_counter() - solved
+    # The best start's closed loop as its referee ran it, for puppet.html and Fig. 7 (not a summary entry).
+    closed_loop = best.pop("closed_loop_states", None)
+    for record in results:
+        record.pop("closed_loop_states", None)
+    if config.referee and closed_loop is None:
+        print("puppet: the closed loop's states were not recorded: the figures show the answer", flush=True)
     bijective = bool(abs(np.linalg.det(best["M"])) > 1e-9)
     if closed_loop is not None and not np.all(np.isfinite(closed_loop["x"])):
         print(
             f"puppet: the closed loop stopped early ({closed_loop['message']}): the figures show the answer", flush=True
         )
         closed_loop = None
-    reported = best.get("resim_closed_loop", {}).get("cost")
-    if closed_loop is not None and not (reported is not None and np.isclose(closed_loop["cost"], reported, rtol=1e-9)):
-        # The referee is deterministic: a difference means referee_report's closed loop is not this one.
-        print(f"puppet: the closed loop drawn costs {closed_loop['cost']:.6g}, the summary's {reported}", flush=True)
 
     fonc, error = check_answer(config, setup, best)
 

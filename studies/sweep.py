@@ -55,7 +55,7 @@ from studies.registry import get_study
 from workbench.errors import InputError, OutputFolderError, StudyError
 from workbench.study.cli import Interrupted, option, study_main, validate_config
 from workbench.study.cluster import connect, run_tasks
-from workbench.study.output import MANIFEST, check_output_folder, is_study_result, write_manifest
+from workbench.study.output import check_output_folder, is_study_result, study_of, write_manifest
 
 __all__ = [
     "SweepConfig",
@@ -293,10 +293,7 @@ def check_sweep_folder(out, option: str = "--out") -> Path:
     :class:`OutputFolderError` (one line, nothing touched)."""
     path = check_output_folder(out, option)
     if path.is_dir() and any(path.iterdir()):
-        try:
-            study = json.loads((path / MANIFEST).read_text()).get("study")
-        except (OSError, ValueError, AttributeError):
-            study = None
+        study = study_of(path)
         if study != SWEEP:
             raise OutputFolderError(
                 f"{option} {os.fspath(out)!r} holds the results of the study {study!r}, "

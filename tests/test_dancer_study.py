@@ -59,14 +59,6 @@ def test_remove_travel_is_a_boolean_option():
     assert parse("--remove-travel").remove_travel is True
 
 
-def exit_status(argv) -> int:
-    """``main(argv)``'s exit status: argparse's own refusals (type, choice, a missing option) exit from inside."""
-    try:
-        return main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 def one_error_line(capsys) -> str:
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if not line.startswith("INFO:drake:")]
@@ -92,7 +84,7 @@ def one_error_line(capsys) -> str:
 )
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
-    assert exit_status(["--out", str(out), *argv]) == 2
+    assert main(["--out", str(out), *argv]) == 2
     assert named in one_error_line(capsys)
     assert not out.exists()
 
@@ -104,11 +96,11 @@ def test_a_malformed_clip_is_one_line_naming_the_file_no_traceback(tmp_path, cap
     missing = tmp_path / "missing.bvh"
     for path in (clip, missing):
         out = tmp_path / "never"
-        assert exit_status(["--reference", str(path), "--out", str(out)]) == 2
+        assert main(["--reference", str(path), "--out", str(out)]) == 2
         assert str(path) in one_error_line(capsys)
         assert not out.exists()
 
 
 def test_out_is_required(capsys):
-    assert exit_status([]) == 2
+    assert main([]) == 2
     assert "--out" in capsys.readouterr().err

@@ -37,14 +37,6 @@ from workbench import InputError  # noqa: E402
 PARAMS = CartPole()
 
 
-def exit_status(argv):
-    """``own_system.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
-    try:
-        return own_system.main(argv)
-    except SystemExit as exit_:
-        return exit_.code
-
-
 def central_differences(function, point, step=1e-6):
     point = np.asarray(point, float)
     columns = []
@@ -219,7 +211,7 @@ def test_every_statement_of_the_cart_pole_finds_the_same_warp(quick_run, tmp_pat
 )
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert own_system.main(["--quick", "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("own_system: error:"), err
     assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())

@@ -37,14 +37,6 @@ def test_main_accepts_out_quick_and_duration(tmp_path, capsys):
     assert (tmp_path / "run" / "marionette.html").is_file()
 
 
-def exit_status(argv) -> int:
-    """``main(argv)``'s exit status: argparse's own refusals (type, choice, a missing option) exit from inside."""
-    try:
-        return main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 @pytest.mark.parametrize(
     "argv, named",
     [
@@ -67,7 +59,7 @@ def exit_status(argv) -> int:
 )
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert main(["--quick", "--out", str(out), *argv]) == 2
     lines = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO:drake:")]
     assert len(lines) == 1 and lines[0].startswith("marionette_sim: error:") and named in lines[0]
     assert not out.exists()
@@ -75,7 +67,7 @@ def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, na
 
 def test_the_default_hold_refuses_the_old_one_second_run(tmp_path, capsys):
     """``--duration 1`` with the default 1 s hold only ever hung still (its swing check failed): refused."""
-    assert exit_status(["--out", str(tmp_path / "never"), "--duration", "1"]) == 2
+    assert main(["--out", str(tmp_path / "never"), "--duration", "1"]) == 2
     assert "--duration (1 s) must exceed --hold-seconds (1 s)" in capsys.readouterr().err
 
 
@@ -86,5 +78,5 @@ def test_run_checks_a_config_built_in_python(tmp_path):
 
 
 def test_out_is_required(capsys):
-    assert exit_status(["--quick"]) == 2
+    assert main(["--quick"]) == 2
     assert "--out" in capsys.readouterr().err

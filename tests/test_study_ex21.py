@@ -9,14 +9,6 @@ from studies import ex21
 from workbench.errors import InputError
 
 
-def exit_status(argv):
-    """``ex21.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
-    try:
-        return ex21.main(argv)
-    except SystemExit as exit_:
-        return exit_.code
-
-
 def test_quick_run_recovers_the_warp(tmp_path):
     out = tmp_path / "ex21"
     assert ex21.main(["--quick", "--out", str(out)]) == 0
@@ -58,7 +50,7 @@ def test_quick_run_recovers_the_warp(tmp_path):
 )
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert ex21.main(["--quick", "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("ex21: error:"), err
     assert not out.exists() and not any(p.name.startswith(".never") for p in tmp_path.iterdir())

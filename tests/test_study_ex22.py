@@ -17,14 +17,6 @@ TRAPEZOID_TOLERANCE = 1e-3
 CONTINUOUS_TOLERANCE = 0.015
 
 
-def exit_status(argv):
-    """``ex22.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
-    try:
-        return ex22.main(argv)
-    except SystemExit as exit_:
-        return exit_.code
-
-
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("ex22") / "run"
@@ -126,7 +118,7 @@ def test_solver_failure_is_one_line_with_exit_status_2_and_writes_nothing(tmp_pa
 )
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert ex22.main(["--quick", "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("ex22: error:"), err
     assert not out.exists()

@@ -57,14 +57,6 @@ def test_quick_study_alignments_agree(tmp_path):
     assert summary["faithfulness_warning"] is None
 
 
-def exit_status(argv):
-    """``ex23.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
-    try:
-        return ex23.main(argv)
-    except SystemExit as exit_:
-        return exit_.code
-
-
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -83,7 +75,7 @@ def exit_status(argv):
 )
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert ex23.main(["--quick", "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("ex23: error:"), err
     assert not out.exists()

@@ -53,14 +53,6 @@ def test_warping_pays_on_this_problem(summary):
     assert summary["nonparametric_cost"] < 0.9 * summary["identity_warp_cost"]
 
 
-def exit_status(argv):
-    """``ex24.main(argv)``'s status; argparse's own usage errors leave through ``SystemExit(2)``."""
-    try:
-        return ex24.main(argv)
-    except SystemExit as exit_:
-        return exit_.code
-
-
 @pytest.mark.parametrize(
     "argv, message",
     [
@@ -80,7 +72,7 @@ def exit_status(argv):
 )
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert ex24.main(["--quick", "--out", str(out), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and err.startswith("ex24: error:"), err
     assert not out.exists()

@@ -68,14 +68,6 @@ def test_finer_grid_recovers_better(tmp_path, quick_run):
     assert coarse["max_abs_M_error"] > 3 * quick["max_abs_M_error"]
 
 
-def exit_status(argv) -> int:
-    """``main(argv)``'s exit status: argparse's own refusals (type, choice, a missing option) exit from inside."""
-    try:
-        return main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 def error_lines(capsys) -> list[str]:
     return [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO:drake:")]
 
@@ -112,7 +104,7 @@ def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monke
 )
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert main(["--quick", "--out", str(out), *argv]) == 2
     lines = error_lines(capsys)
     assert len(lines) == 1 and lines[0].startswith("ex31: error:") and named in lines[0]
     assert not out.exists()
@@ -134,5 +126,5 @@ def test_three_knots_the_least_a_transcription_takes_runs(tmp_path):
 
 
 def test_out_is_required(capsys):
-    assert exit_status(["--quick"]) == 2
+    assert main(["--quick"]) == 2
     assert "--out" in capsys.readouterr().err

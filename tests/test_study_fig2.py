@@ -74,14 +74,6 @@ def test_no_warp_is_the_identity_and_warp_is_bijective(quick_run):
         assert record["success"] and record["max_constraint_violation"] < 1e-5
 
 
-def exit_status(argv) -> int:
-    """``main(argv)``'s exit status: argparse's own refusals (type, choice, a missing option) exit from inside."""
-    try:
-        return main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 def error_lines(capsys) -> list[str]:
     return [line for line in capsys.readouterr().err.splitlines() if not line.startswith("INFO:drake:")]
 
@@ -115,14 +107,14 @@ def test_solver_failure_exits_2_with_one_line_and_writes_nothing(tmp_path, monke
 )
 def test_a_bad_option_exits_2_with_one_line_naming_it(tmp_path, capsys, argv, named):
     out = tmp_path / "never"
-    assert exit_status(["--quick", "--out", str(out), *argv]) == 2
+    assert main(["--quick", "--out", str(out), *argv]) == 2
     lines = error_lines(capsys)
     assert len(lines) == 1 and lines[0].startswith("fig2: error:") and named in lines[0]
     assert not out.exists()
 
 
 def test_out_is_required(capsys):
-    assert exit_status(["--quick"]) == 2
+    assert main(["--quick"]) == 2
     assert "--out" in capsys.readouterr().err
 
 

@@ -133,14 +133,6 @@ from workbench.errors import OutputFolderError  # noqa: E402
 from workbench.study.cli import config_options  # noqa: E402
 
 
-def exit_code(argv):
-    """``sweep.main(argv)``'s exit status, a usage error (argparse's SystemExit) included."""
-    try:
-        return sweep.main(argv)
-    except SystemExit as stop:
-        return stop.code
-
-
 def one_error_line(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("sweep: error: "), err
@@ -176,7 +168,7 @@ def test_a_bad_parameter_is_one_line_naming_it_and_the_spec_before_any_task(tmp_
         load_spec(spec)
     assert named in str(error.value) and "\n" not in str(error.value)
     out = tmp_path / "out"
-    assert exit_code([str(spec), "--out", str(out)]) == 2
+    assert sweep.main([str(spec), "--out", str(out)]) == 2
     line = one_error_line(capsys)
     assert named in line and str(spec) in line
     assert not out.exists()
@@ -220,7 +212,7 @@ def test_out_is_refused_unless_absent_empty_or_an_earlier_sweep(tmp_path, capsys
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep")
-    assert exit_code([str(spec), "--out", str(mine)]) == 2
+    assert sweep.main([str(spec), "--out", str(mine)]) == 2
     assert "--out" in one_error_line(capsys)
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
     # An earlier study's results (a manifest, but not a sweep's) are not a sweep folder either.
@@ -230,10 +222,10 @@ def test_out_is_refused_unless_absent_empty_or_an_earlier_sweep(tmp_path, capsys
     (other / "summary.json").write_text("{}")
     with pytest.raises(OutputFolderError, match="study 'puppet', not of a sweep"):
         run_sweep(load_spec(spec), other, workers=1)
-    assert exit_code([str(spec), "--out", str(other)]) == 2
+    assert sweep.main([str(spec), "--out", str(other)]) == 2
     assert "not of a sweep" in one_error_line(capsys)
     assert sorted(p.name for p in other.iterdir()) == ["manifest.json", "summary.json"]
-    assert exit_code([str(spec), "--out", str(ROOT)]) == 2  # the repository: a git work tree
+    assert sweep.main([str(spec), "--out", str(ROOT)]) == 2  # the repository: a git work tree
     assert "--out" in one_error_line(capsys)
 
 
@@ -241,7 +233,7 @@ def test_main_marks_its_folder_resumes_it_and_exits_2_when_a_task_failed(tmp_pat
     spec = write(tmp_path, "study: probe\nvary: {fail: [false, true]}\n")
     out = tmp_path / "empty"
     out.mkdir()  # an empty folder is taken
-    assert exit_code([str(spec), "--out", str(out), "--workers", "1"]) == 2
+    assert sweep.main([str(spec), "--out", str(out), "--workers", "1"]) == 2
     captured = capsys.readouterr()
     err = [line for line in captured.err.splitlines() if line.startswith("sweep: error")]
     assert len(err) == 1 and err[0].startswith("sweep: error: 1 of 2 tasks failed (probe: 2 tasks, 0 skipped")
@@ -251,7 +243,7 @@ def test_main_marks_its_folder_resumes_it_and_exits_2_when_a_task_failed(tmp_pat
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "results.csv", "results.png", "tasks"]
     # the same folder again: the ok task is skipped, the failed one runs again
     fixed = write(tmp_path, "study: probe\nvary: {fail: [false]}\n", name="ok.yaml")
-    assert exit_code([str(fixed), "--out", str(out), "--workers", "1"]) == 0
+    assert sweep.main([str(fixed), "--out", str(out), "--workers", "1"]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert line.startswith("sweep probe: 1 tasks, 1 skipped") and line.endswith(str(out / "results.csv"))
     assert json.loads((out / "manifest.json").read_text()) == manifest  # kept, not rewritten
@@ -259,11 +251,11 @@ def test_main_marks_its_folder_resumes_it_and_exits_2_when_a_task_failed(tmp_pat
 
 def test_bad_options_and_debug(tmp_path, capsys):
     spec = write(tmp_path, "study: probe\nvary: {value: [1]}\n")
-    assert exit_code([str(spec), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert sweep.main([str(spec), "--out", str(tmp_path / "o"), "--workers", "0"]) == 2
     assert "--workers must be >= 1 (got 0)" in one_error_line(capsys)
-    assert exit_code([str(spec), "--out", str(tmp_path / "o"), "--workers", "two"]) == 2
+    assert sweep.main([str(spec), "--out", str(tmp_path / "o"), "--workers", "two"]) == 2
     assert "--workers" in one_error_line(capsys)
-    assert exit_code([str(tmp_path / "nosuch.yaml"), "--out", str(tmp_path / "o")]) == 2
+    assert sweep.main([str(tmp_path / "nosuch.yaml"), "--out", str(tmp_path / "o")]) == 2
     assert "nosuch.yaml does not exist" in one_error_line(capsys)
     with pytest.raises(InputError, match="does not exist"):
         sweep.main([str(tmp_path / "nosuch.yaml"), "--out", str(tmp_path / "o"), "--debug"])

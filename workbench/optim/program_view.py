@@ -61,6 +61,18 @@ class DecisionLayout:
     theta: np.ndarray
     c: np.ndarray | None
 
+    @classmethod
+    def of(cls, x, u, F, t, theta, c=None) -> DecisionLayout:
+        """The layout of these index arrays, copied read-only."""
+        return cls(
+            x=_frozen(x, int),
+            u=_frozen(u, int),
+            F=_frozen(F, int),
+            t=_frozen(t, int),
+            theta=_frozen(theta, int),
+            c=None if c is None else _frozen(c, int),
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class ProgramView:
@@ -143,20 +155,10 @@ def program_view(transcription: Transcription, scheme: TrapezoidScheme | None = 
     tau = _frozen(transcription.tau)
     N, n, m = int(pb.num_knots), int(system.num_states), int(system.num_inputs)
     form = transcription.form
-    L = transcription.layout
-    layout = DecisionLayout(
-        x=_frozen(L.x, int),
-        u=_frozen(L.u, int),
-        F=_frozen(L.F, int),
-        t=_frozen(L.t, int),
-        theta=_frozen(L.theta, int),
-        c=None if L.c is None else _frozen(L.c, int),
-    )
-    warp_bounds = pb.time_warp.theta_bounds(tau, pb.v_min, pb.v_max)
-    lower, upper = (np.array(b, float, copy=True) for b in transcription.bounds())
-    if warp_bounds.box and warp_bounds.theta_lower is not None and warp_bounds.theta_upper is not None:
-        lower[layout.theta] = np.maximum(lower[layout.theta], warp_bounds.theta_lower)
-        upper[layout.theta] = np.minimum(upper[layout.theta], warp_bounds.theta_upper)
+    layout = transcription.layout  # already read-only (DecisionLayout.of)
+    # The transcription asked the warp once; a box is among the program's bounding boxes, so in bounds().
+    warp_bounds = transcription.warp_bounds
+    lower, upper = transcription.bounds()
     if scheme is None:
         scheme = getattr(transcription, "scheme", None) or TRAPEZOID
     return ProgramView(

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -50,7 +49,7 @@ from workbench.optim.costate import CostateSolver, Point
 from workbench.optim.drake_solvers import EvaluationTap, solve_with_drake
 from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonRun, GaussNewtonSQP
 from workbench.optim.problem import TrackingProblem
-from workbench.optim.program_view import program_view
+from workbench.optim.program_view import DecisionLayout, program_view
 from workbench.optim.rollout import simulate_on_knots
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.optim.status import SolveStatus
@@ -132,18 +131,6 @@ class _QuadraticRow:
         return Q, b, np.array(self.variables)
 
 
-@dataclass
-class _Layout:
-    """Indices of each block of variables in the program's decision vector."""
-
-    x: np.ndarray
-    u: np.ndarray
-    F: np.ndarray
-    t: np.ndarray
-    theta: np.ndarray
-    c: np.ndarray | None
-
-
 class Transcription:
     """The program for one :class:`~workbench.optim.problem.TrackingProblem`; build once, solve from many guesses."""
 
@@ -183,7 +170,7 @@ class Transcription:
         self._tap = EvaluationTap.attach(self.prog)
         find = self.prog.FindDecisionVariableIndices
         N, n, m, nF = pb.num_knots, pb.system.num_states, pb.system.num_inputs, self.form.num_auxiliary
-        self.layout = _Layout(
+        self.layout = DecisionLayout.of(
             x=np.array(find(self.X.reshape(-1))).reshape(N, n),
             u=np.array(find(self.U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
             F=np.array(find(self.F.reshape(-1))).reshape(N, nF),
@@ -218,7 +205,8 @@ class Transcription:
         pb, prog, theta, T = self.problem, self.prog, self.theta, self.T
         prog.AddBoundingBoxConstraint(pb.x0, pb.x0, self.X[0])
         prog.AddBoundingBoxConstraint(0.0, 0.0, T[0])
-        rates = pb.time_warp.theta_bounds(self.tau, pb.v_min, pb.v_max)
+        # Asked once: the Gauss-Newton view (program_view) reads it from here.
+        self.warp_bounds = rates = pb.time_warp.theta_bounds(self.tau, pb.v_min, pb.v_max)
         if rates.box:
             prog.AddBoundingBoxConstraint(rates.theta_lower, rates.theta_upper, theta)
         else:

@@ -203,11 +203,14 @@ def referee_report(
     window: float = 0.5,
     perturbation_seed: int = 0,
     plant_checks: bool = True,
+    keep_closed_loop: bool = False,
 ) -> dict:
     """The re-simulations of ``solution`` as summary entries (see the module docstring); nothing raised.
 
     A re-simulation that fails is reported in its entry's ``message`` (with infinite drift), so a study
     always writes its summary.  ``plant_checks=False`` skips the perturbed (and the +-5 % ``k1``) runs.
+    ``keep_closed_loop`` adds ``closed_loop_states`` (not a summary entry: ``tau``, ``x`` at the knots,
+    ``cost``, ``message`` of the closed loop), for a study that draws the closed-loop motion.
     """
     costs, outputs = cost_scale(problem, solution), output_scale(problem, solution)
     report: dict = {"interpolation": INTERPOLATION, "cost_scale": costs, "output_scale": outputs}
@@ -236,6 +239,14 @@ def referee_report(
         closed = resimulate_closed_loop(solution, problem, **servo)
         report["resim_closed_loop"] = entry(closed)
         report["feedback_ratio"] = closed.feedback_ratio
+        if keep_closed_loop:
+            knots = slice(None, None, int(closed.settings["subdivisions"]))
+            report["closed_loop_states"] = {
+                "tau": closed.tau[knots],
+                "x": closed.x[knots],
+                "cost": closed.cost,
+                "message": closed.message,
+            }
         if not _has_feedback(problem):
             report["resim_closed_loop"]["note"] = "the inputs are pinned (u_min = u_max): no feedback acts"
     if not plant_checks:

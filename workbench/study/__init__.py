@@ -25,6 +25,7 @@ _LOCATION = {
     "to_jsonable": "workbench.study.output",
     "check_output_folder": "workbench.study.output",
     "is_study_result": "workbench.study.output",
+    "study_of": "workbench.study.output",
     "write_manifest": "workbench.study.output",
     "MANIFEST": "workbench.study.output",
     "WRITER": "workbench.study.output",

@@ -39,6 +39,7 @@ __all__ = [
     "to_jsonable",
     "check_output_folder",
     "is_study_result",
+    "study_of",
     "write_manifest",
     "MANIFEST",
     "WRITER",
@@ -90,13 +91,18 @@ def write_json(path: str | os.PathLike, data: Any) -> Path:
     return path
 
 
+def study_of(folder: str | os.PathLike) -> str | None:
+    """The study named by ``folder``'s ``manifest.json`` if the workbench wrote it, else None."""
+    try:
+        manifest = json.loads((Path(folder) / MANIFEST).read_text())
+        return str(manifest.get("study")) if manifest.get("written_by") == WRITER else None
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def is_study_result(folder: str | os.PathLike) -> bool:
     """True when ``folder`` holds a ``manifest.json`` written by the workbench (an earlier study's results)."""
-    manifest = Path(folder) / MANIFEST
-    try:
-        return json.loads(manifest.read_text()).get("written_by") == WRITER
-    except (OSError, ValueError, AttributeError):
-        return False
+    return study_of(folder) is not None
 
 
 def _nearest_existing(path: Path) -> Path:
