@@ -20,6 +20,11 @@ _LOCATION = {
     "PairwiseResult": "workbench.compare.pairwise",
     "pairwise_distances": "workbench.compare.pairwise",
     "pair_task": "workbench.compare.pairwise",
+    "DPSettings": "workbench.compare.warp_dp",
+    "DPResult": "workbench.compare.warp_dp",
+    "dp_warped_distance": "workbench.compare.warp_dp",
+    "warp_cost": "workbench.compare.warp_dp",
+    "trapezoid_weights": "workbench.compare.warp_dp",
 }
 
 __all__, __getattr__, __dir__ = attach(__name__, _LOCATION)
