@@ -15,7 +15,8 @@ T = np.linspace(0.0, 1.0, 49)
 A = np.sin(2 * np.pi * T) + 0.5 * np.sin(6 * np.pi * T)
 #: b(t) = a(t^1.4): the same motion, re-timed (slow start, fast end).
 B = np.interp(T**1.4, T, A)
-FAST = {"num_knots": 25, "max_iterations": 100}
+#: The transcription (no longer the default solver), on 25 knots.
+FAST = {"solver": "snopt", "num_knots": 25, "max_iterations": 100}
 
 
 def test_euclidean_closed_form():
@@ -27,6 +28,9 @@ def test_euclidean_closed_form():
 def test_self_distances_are_zero():
     assert euclidean_distance(A, A).value == 0.0
     assert dtw_distance(A, A).value == 0.0
+    # The default DP solver: w = id has cost 0 exactly (b(w_j) = a_j at every sample) and the DP finds it.
+    default = warped_distance(A, A)
+    assert default.value == 0.0 and default.converged and default.extra["solver"] == "dp"
     result = warped_distance(A, A, **FAST)
     # The optimum is w = id with b(w) = a exactly: the exact re-evaluation is ~0 (1e-6 leaves room
     # for SNOPT's 1e-3 optimality tolerance on a cost that starts at 3.5e-4).
@@ -37,17 +41,18 @@ def test_self_distances_are_zero():
     assert abs(result.extra["v_range"][0] - 1) < 1e-2 and abs(result.extra["v_range"][1] - 1) < 1e-2
 
 
-def test_stretched_copy_warped_far_below_euclidean():
+@pytest.mark.parametrize("options", [{}, FAST], ids=["dp", "snopt"])
+def test_stretched_copy_warped_far_below_euclidean(options):
     euclid = euclidean_distance(A, B).value
-    warped = warped_distance(A, B, **FAST)
+    warped = warped_distance(A, B, **options)
     assert warped.value < 0.05 * euclid, (warped.value, euclid)
     # The exact re-evaluation of b(w) agrees with the collocated cost to within the same margin.
     assert warped.exact < 0.05 * euclid
 
 
 def test_symmetric_variant_averages_both_directions():
-    result = warped_distance(A, B, symmetric=True, **FAST)
-    assert result.symmetric
+    result = warped_distance(A, B, symmetric=True)
+    assert result.symmetric and result.converged
     assert result.value == pytest.approx(0.5 * (result.extra["a_to_b"] + result.extra["b_to_a"]), rel=1e-12)
     swapped = dtw_distance(B, A, symmetric=True).value
     assert dtw_distance(A, B, symmetric=True).value == pytest.approx(swapped, rel=1e-12)
@@ -57,13 +62,16 @@ def test_multidimensional_and_affine():
     two = np.c_[A, np.cos(2 * np.pi * T)]
     assert warped_distance(two, two, **FAST).exact < 1e-6  # as in the 1-D self-comparison
     # An offset copy: M = I, z = -0.5 and w = id is feasible for the affine warp (36) at cost
-    # gamma z^2 = 0.025 plus the collocation error (3.5e-4 on these knots), so the optimum is below
-    # that; the plain warped distance can only re-time (it dwells near the peaks: 0.074 measured).
+    # gamma z^2 = 0.025 (the DP solver's cost is exact: no collocation error), so the optimum is below
+    # that; the plain warped distance can only re-time (it dwells near the peaks).
     shifted = A + 0.5
-    plain = warped_distance(shifted, A, **FAST).value
-    affine = warped_distance(shifted, A, affine=True, beta=0.1, gamma=0.1, **FAST).value
-    assert affine < 0.025 + 1e-3, affine
-    assert affine < 0.5 * plain, (affine, plain)
+    plain = warped_distance(shifted, A).value
+    affine = warped_distance(shifted, A, affine=True, beta=0.1, gamma=0.1)
+    assert affine.converged and affine.value < 0.025, affine
+    assert affine.value < 0.5 * plain, (affine.value, plain)
+    # the transcription too, within its collocation error (3.5e-4 on these knots)
+    transcribed = warped_distance(shifted, A, affine=True, beta=0.1, gamma=0.1, **FAST).value
+    assert transcribed < 0.025 + 1e-3, transcribed
 
 
 def test_bad_input_messages():
@@ -71,6 +79,8 @@ def test_bad_input_messages():
         warped_distance(A, np.c_[A, A])
     with pytest.raises(InputError, match="unknown option"):
         warped_distance(A, B, knots=3)
+    with pytest.raises(InputError, match="solver must be one of"):
+        warped_distance(A, B, solver="cplex")
     with pytest.raises(InputError, match="unknown distance method"):
         distance(A, B, method="cosine")
     with pytest.raises(InputError, match="not finite"):
@@ -98,7 +108,7 @@ def test_a_usable_dtw_started_solve_is_not_solved_again(monkeypatch, solver):
     """Usable is the status's own judgement, for every solver: Gauss-Newton's "converged" (or
     "max_iterations") from the DTW start is kept, not taken for a failure and solved again from the identity."""
     calls = counted_solves(monkeypatch)
-    result = warped_distance(A, B, solver=solver, **FAST)
+    result = warped_distance(A, B, **{**FAST, "solver": solver})
     assert len(calls) == 1 and calls[0] is not None  # one solve, from the DTW start
     assert not result.extra["restarted"]
     assert SolveStatus(result.status).usable and result.message

@@ -14,15 +14,27 @@ by the trapezoid rule on the reference's grid.
 
       D_w(a, b) = min_w  int_0^T ||b(w(tau)) - s(a(tau))||^2 + R_v (w'(tau) - 1)^2 dtau  [+ (37)]
 
-  solved by the reference-time transcription (nonparametric ``v = w'`` on ``num_knots``
-  uniform knots, ``v >= v_min``; ``w(T)`` free, the signal holds its end value beyond
-  its last sample).  With ``affine=True`` the reference is warped too, ``s(r) = M r + z``
+  ``w(0) = 0``, ``v_min <= w' <= v_max``, ``w(T)`` free (the signal holds its end value
+  beyond its last sample).  Two solvers (``solver=``):
+
+  - ``"dp"`` (the default, :mod:`workbench.compare.warp_dp`): dynamic programming on a
+    ``(tau, w)`` grid for the global basin, then projected Newton on the continuous
+    piecewise-linear warp (one node per reference sample) with exact derivatives.  ``b``
+    is the linear interpolant of its samples, the tracking integral the trapezoid rule on
+    the reference's samples, the ``R_v`` integral exact; the distance *is* that cost at the
+    returned warp (``exact == value``).
+  - ``"snopt"``, ``"ipopt"``, ``"gauss_newton"``: the reference-time transcription
+    (nonparametric ``v = w'`` on ``num_knots`` uniform knots; the signal generator's
+    natural cubic spline of ``b``).  With ``affine=True`` the reference is warped too, ``s(r) = M r + z``
   (36), with the regulariser (37) (``AffineWarp``).  ``D_w(a, a) = 0`` (``w = id``,
   ``s = id``); ``D_w`` is not symmetric (``w`` re-times b only).  The symmetric variant
   (``symmetric=True``) is ``(D_w(a, b) + D_w(b, a)) / 2``.
-  The transcription's tracking term integrates the collocated state ``x ~ b(w)``; the
+  The transcription's tracking term integrates the collocated state ``x ~ b(w)``; its
   result also carries ``exact``, the same cost with ``b`` evaluated exactly at the solved
   ``w`` (the trapezoid collocation lets ``x`` drift from ``b(w)`` on coarse knots).
+  A result whose solve did not converge (or whose warp is not feasible) says so:
+  ``converged`` False, ``status`` the :class:`~workbench.optim.status.SolveStatus` value,
+  ``message`` why.
 * :func:`dtw_distance`: dtaidistance's DTW path between the raw samples, its squared
   differences weighted as in ex23 (every reference sample j carries its trapezoid weight,
   shared equally by the c_j signal samples the path pairs with it).  Symmetric when both
@@ -30,9 +42,9 @@ by the trapezoid rule on the reference's grid.
   alike only approximately, so ``symmetric=True`` averages both directions too).
 * :func:`euclidean_distance`: ``int ||a - b||^2 dtau`` with b interpolated onto a's grid; symmetric.
 
-Solver choice, measured on GunPoint pairs (docs/compare.md): SNOPT from a DTW warm start
-(the DTW path turned into ``v``), 40 knots, tolerance 1e-3: ~0.5-1 s per pair; IPOPT
-needs hundreds of iterations on the same problems.
+Solver choice, measured (docs/compare.md, ``make bench-compare``): the DP solver takes
+milliseconds per pair at 150 samples; the transcription (SNOPT from a DTW warm start, 40
+knots, tolerance 1e-3) ~0.5-1 s per GunPoint pair, IPOPT hundreds of iterations.
 """
 
 from __future__ import annotations
@@ -42,6 +54,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from workbench.compare.warp_dp import DPSettings, dp_warped_distance
 from workbench.errors import DimensionError, InputError
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
@@ -132,10 +145,14 @@ class DistanceResult:
         value: the distance [s * units^2] (for ``warped``: the optimal cost of (1)/(5)).
         method: ``warped``, ``dtw`` or ``euclidean``.
         tracking: its tracking part; time_warp: the ``R_v (v-1)^2`` part; output_warp: (37).
-        exact: warped only, the cost with ``b`` evaluated exactly at the solved ``w``.
-        success, status, message, iterations: the solver's report (warped only: ``success`` its
-            ``status.converged``, ``status`` the :class:`~workbench.optim.status.SolveStatus` value, or
-            both directions' joined by ``/`` when they differ; True/"ok"/""/None otherwise).
+        exact: warped only, the cost with ``b`` evaluated exactly at the solved ``w`` (the DP solver:
+            equal to ``value``, which is that cost).
+        converged: the solve certified its optimum (both directions' when symmetric) and the warp is
+            feasible; a False result is an upper bound at best, never a distance to report silently.
+        success: the same as ``converged`` (the older name).
+        status, message, iterations: the solver's report (warped only: ``status`` the
+            :class:`~workbench.optim.status.SolveStatus` value, or both directions' joined by ``/`` when
+            they differ; "converged"/""/None for DTW and Euclidean, computed exactly).
         seconds: wall time of the computation.
         symmetric: whether value averages both directions.
     """
@@ -147,12 +164,13 @@ class DistanceResult:
     output_warp: float = 0.0
     exact: float | None = None
     success: bool = True
-    status: str = "ok"
+    status: str = "converged"
     message: str = ""
     iterations: int | None = None
     seconds: float = 0.0
     symmetric: bool = False
     extra: dict = field(default_factory=dict)
+    converged: bool = True
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -164,12 +182,18 @@ class WarpedDistanceSettings:
 
     Fields:
         R_v: weight of ``(v - 1)^2`` in (5), per second (dimensionless v).
-        num_knots: N uniform knots of the transcription on the reference's ``[0, T]``.
+        solver: ``"dp"`` (:mod:`workbench.compare.warp_dp`, the default) or a transcription solver
+            (``"snopt"``, ``"ipopt"``, ``"gauss_newton"``).
+        num_knots: N uniform knots of the transcription on the reference's ``[0, T]`` (transcription only).
         v_min, v_max: bounds on ``v = w'`` (v_max None: unbounded).
         affine: add the affine output warp (36) with regulariser (37), weights alpha, beta, gamma.
         warm_start: ``"dtw"`` (``v`` from the DTW path, see :func:`dtw_warp_rate`, or the identity if
-            that costs less) or ``"identity"``.
-        solver, tolerance, max_iterations, time_limit [s]: see ``Transcription.solve``.
+            that costs less) or ``"identity"`` (transcription only).
+        tolerance, max_iterations: None: the solver's default (dp: 1e-9 and 100 Newton iterations,
+            :class:`~workbench.compare.warp_dp.DPSettings`; transcription: 1e-3 and 150).
+        time_limit [s]: see ``Transcription.solve`` (transcription only).
+        dp_nodes, dp_resolution, dp_v_max, max_alternations: the DP solver's grid and alternations
+            (:class:`~workbench.compare.warp_dp.DPSettings`).
     """
 
     R_v: float = 1e-2
@@ -181,10 +205,18 @@ class WarpedDistanceSettings:
     beta: float = 0.1
     gamma: float = 0.1
     warm_start: str = "dtw"
-    solver: str = "snopt"
-    tolerance: float = 1e-3
-    max_iterations: int = 150
+    solver: str = "dp"
+    tolerance: float | None = None
+    max_iterations: int | None = None
     time_limit: float | None = None
+    dp_nodes: int = 400
+    dp_resolution: float = 2.0
+    dp_v_max: float = 4.0
+    max_alternations: int = 30
+
+
+SOLVERS = ("dp", "snopt", "ipopt", "gauss_newton")
+TRANSCRIPTION_DEFAULTS = {"tolerance": 1e-3, "max_iterations": 150}
 
 
 def dtw_path(a: Motion, b: Motion) -> np.ndarray:
@@ -218,8 +250,53 @@ def _usable(solution: TrackingSolution) -> bool:
     return solution.status.usable
 
 
-def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> DistanceResult:
+def _dp_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> DistanceResult:
     start = time.perf_counter()
+    chosen = {
+        name: getattr(settings, name)
+        for name in DPSettings.__dataclass_fields__
+        if hasattr(settings, name) and getattr(settings, name) is not None
+    }
+    result = dp_warped_distance(a.values, b.values, a.times, b.times, DPSettings(**chosen))
+    feasible = result.feasible
+    return DistanceResult(
+        value=result.value,
+        method="warped",
+        tracking=result.tracking,
+        time_warp=result.time_warp,
+        output_warp=result.output_warp,
+        exact=result.value,
+        success=result.converged and feasible,
+        converged=result.converged and feasible,
+        status=str(result.status),
+        message=result.message,
+        iterations=result.iterations,
+        seconds=time.perf_counter() - start,
+        extra={
+            "solver": "dp",
+            "max_constraint_violation": result.max_bound_violation,
+            "projected_gradient": result.projected_gradient,
+            "dp_cost": result.dp_cost,
+            "v_range": [
+                float(np.min(np.diff(result.w) / np.diff(a.times))),
+                float(np.max(np.diff(result.w) / np.diff(a.times))),
+            ],
+            "w_T": float(result.w[-1]),
+            "w": result.w,
+            "M": result.M,
+            "z": result.z,
+        },
+    )
+
+
+def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> DistanceResult:
+    if settings.solver == "dp":
+        return _dp_one_way(a, b, settings)
+    start = time.perf_counter()
+    tolerance = TRANSCRIPTION_DEFAULTS["tolerance"] if settings.tolerance is None else settings.tolerance
+    max_iterations = (
+        TRANSCRIPTION_DEFAULTS["max_iterations"] if settings.max_iterations is None else settings.max_iterations
+    )
     generator = SignalGenerator.from_samples(b.times, b.values, name=f"{b.name} (signal)")
     output_warp = (
         AffineWarp(dimension=a.dimension, num_points=1, alpha=settings.alpha, beta=settings.beta, gamma=settings.gamma)
@@ -256,8 +333,8 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
         return transcription.solve(
             start,
             solver=settings.solver,
-            tolerance=settings.tolerance,
-            max_iterations=settings.max_iterations,
+            tolerance=tolerance,
+            max_iterations=max_iterations,
             time_limit=settings.time_limit,
             record_history=False,
         )
@@ -277,7 +354,9 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
     exact = float(np.sum(problem.quadrature_weights * np.sum(error**2, axis=1)))
     exact += terms["time_warp"] + terms["output_warp"]
     # A solver stopped by its iteration limit still returns a feasible warp, so its cost is an upper
-    # bound on the distance; success says whether the solver also certified optimality.
+    # bound on the distance; converged says whether the solver also certified optimality (and the
+    # constraints hold to 1e-6).
+    converged = bool(solution.status.converged) and float(solution.max_constraint_violation) <= 1e-6
     return DistanceResult(
         value=float(solution.cost),
         method="warped",
@@ -286,11 +365,13 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
         output_warp=terms["output_warp"],
         exact=exact,
         success=bool(solution.success),
+        converged=converged,
         status=str(solution.status),
         message=solution.message,
         iterations=solution.iterations,
         seconds=time.perf_counter() - start,
         extra={
+            "solver": settings.solver,
             "max_constraint_violation": float(solution.max_constraint_violation),
             "restarted": restarted,
             "v_range": [float(solution.v.min()), float(solution.v.max())],
@@ -311,6 +392,7 @@ def _average(first: DistanceResult, second: DistanceResult) -> DistanceResult:
         output_warp=mean(first.output_warp, second.output_warp),
         exact=mean(first.exact, second.exact),
         success=first.success and second.success,
+        converged=first.converged and second.converged,
         status=first.status if first.status == second.status else f"{first.status}/{second.status}",
         message=first.message if first.message == second.message else f"{first.message} / {second.message}",
         iterations=None
@@ -335,6 +417,14 @@ def warped_distance(
     """The warped distance ``D_w(a, b)`` (module docstring); ``options`` override :class:`WarpedDistanceSettings`.
 
     ``a`` is the reference, ``b`` is re-timed.  ``times``: one (K,) grid for both, or ``(times_a, times_b)``.
+    The default solver is ``"dp"``; ``solver="snopt"`` (or ``"ipopt"``, ``"gauss_newton"``) selects the
+    transcription.  Check ``converged`` before reporting ``value``.
+
+    >>> import numpy as np
+    >>> t = np.linspace(0.0, 1.0, 80)
+    >>> r = warped_distance(np.sin(2 * np.pi * t), np.sin(2 * np.pi * t**1.3))
+    >>> r.converged, r.status, r.extra["solver"], r.value == r.exact
+    (True, 'converged', 'dp', True)
     """
     ma, mb = _pair(a, b, times)
     base = settings or WarpedDistanceSettings()
@@ -345,6 +435,8 @@ def warped_distance(
     chosen = WarpedDistanceSettings(**fields)
     if not (np.isfinite(chosen.R_v) and chosen.R_v >= 0):
         raise InputError(f"R_v must be finite and >= 0, got {chosen.R_v}")
+    if chosen.solver not in SOLVERS:
+        raise InputError(f"solver must be one of {', '.join(SOLVERS)}, got {chosen.solver!r}")
     forward = _warped_one_way(ma, mb, chosen)
     if not symmetric:
         return forward

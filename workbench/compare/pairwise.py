@@ -5,7 +5,10 @@
 reference ``i``, re-timed signal ``j``).  With ``signals=None`` it is the square matrix of
 the set with itself: the diagonal is 0 by definition (not solved) and, for a symmetric
 method (``euclidean``, or ``symmetric=True``), only ``i < j`` is solved and mirrored.
-A pair whose task fails is NaN in ``D`` and listed in ``failures``.
+A pair whose task fails is NaN in ``D`` and listed in ``failures``; a pair whose solve did not
+converge (``DistanceResult.converged`` False: an iteration limit, a stall, an infeasible warp) keeps
+its value in ``D`` (an upper bound at best) and is listed in ``unconverged``, never silently.
+The warped distance's default solver is the DP one (:mod:`workbench.compare.warp_dp`).
 """
 
 from __future__ import annotations
@@ -27,8 +30,9 @@ __all__ = ["PairwiseResult", "pairwise_distances", "pair_task"]
 class PairwiseResult:
     """Fields: ``D`` (n_ref, n_sig) distances (NaN where failed); ``exact`` the same for the
     warped method's exact re-evaluation (else equal to ``D``); ``seconds`` wall time;
-    ``pairs`` tasks run; ``failures`` ``[(i, j, error)]``; ``solver_success`` fraction of
-    warped solves whose solver reported optimality."""
+    ``pairs`` tasks run; ``failures`` ``[(i, j, error)]``; ``unconverged`` ``[(i, j, status, message)]``
+    of the pairs whose solve did not converge; ``solver_success`` fraction of solved pairs that
+    converged."""
 
     D: np.ndarray
     exact: np.ndarray
@@ -36,13 +40,25 @@ class PairwiseResult:
     pairs: int
     failures: list = field(default_factory=list)
     solver_success: float = 1.0
+    unconverged: list = field(default_factory=list)
+
+    @property
+    def num_unconverged(self) -> int:
+        return len(self.unconverged)
 
 
 def pair_task(argument: tuple) -> dict:
     """One pair on a worker: ``(a, b, method, symmetric, options)`` -> the distance's dict."""
     a, b, method, symmetric, options = argument
     result = distance(a, b, method=method, symmetric=symmetric, **options)
-    return {"value": result.value, "exact": result.exact, "success": result.success, "seconds": result.seconds}
+    return {
+        "value": result.value,
+        "exact": result.exact,
+        "success": result.converged,
+        "status": result.status,
+        "message": result.message,
+        "seconds": result.seconds,
+    }
 
 
 def pairwise_distances(
@@ -82,6 +98,7 @@ def pairwise_distances(
         np.fill_diagonal(exact, 0.0)
     failures = []
     successes = []
+    unconverged = []
 
     def store(index, record):
         i, j = pairs[index]
@@ -94,6 +111,8 @@ def pairwise_distances(
             if mirrored:
                 D[j, i], exact[j, i] = value["value"], e
             successes.append(bool(value["success"]))
+            if not value["success"]:
+                unconverged.append((i, j, value["status"], value["message"]))
         if progress is not None:
             progress(len(successes) + len(failures), len(pairs))
 
@@ -110,5 +129,6 @@ def pairwise_distances(
         seconds=time.perf_counter() - start,
         pairs=len(pairs),
         failures=failures,
+        unconverged=sorted(unconverged),
         solver_success=float(np.mean(successes)) if successes else 0.0,
     )

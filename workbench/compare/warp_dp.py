@@ -62,7 +62,11 @@ or when a step changes ``w`` by less than ``tolerance * T`` and ``J`` by less th
 ``w``: with ``alpha = 0`` (37) is quadratic and ``(M, z)`` solves a ridge least-squares problem
 in closed form, ``[A^T Q A + diag(beta/p, ..., gamma)] [m_a; z_a] = A^T Q b_a + [beta/p e_a; 0]``
 per output coordinate ``a`` (``A = [a_j^T, 1]``); with ``alpha > 0`` L-BFGS from that point
-(gradient (40)-(41)).  The DP is re-run once with the first fitted ``s``.
+(gradient (40)-(41)).  The DP is re-run with the first fitted ``s`` (the better start is kept), and the
+alternation runs from two starts, ``s = id`` and the ``s`` matching ``b``'s per-channel mean and
+spread, keeping the lower cost (alternation is a local method: one start finds a shrunk copy where a
+shifted one is better).  Converged when a round lowers the cost by at most ``alternation_tolerance``
+relative, with its Newton solve converged.
 
 >>> import numpy as np
 >>> tau = np.linspace(0.0, 1.0, 101)
@@ -119,7 +123,9 @@ class DPSettings:
         tolerance: stage 2's convergence tolerance (relative, module docstring).
         max_iterations: stage 2's Newton iterations (per alternation with ``affine``).
         affine, alpha, beta, gamma: the affine output warp (36) and the weights of (37).
-        max_alternations: rounds of (warp, output warp) with ``affine``.
+        max_alternations: rounds of (warp, output warp) with ``affine``; alternation_tolerance: the
+            alternation has converged when a round (whose Newton solve converged) lowers the cost by at
+            most this fraction.
     """
 
     R_v: float = 1e-2
@@ -134,7 +140,8 @@ class DPSettings:
     alpha: float = 0.0
     beta: float = 0.1
     gamma: float = 0.1
-    max_alternations: int = 30
+    max_alternations: int = 100
+    alternation_tolerance: float = 1e-8
 
     def __post_init__(self):
         def real(name, low=None, above=None):
@@ -156,6 +163,7 @@ class DPSettings:
         real("dp_resolution", above=0.0)
         real("dp_v_max", above=0.0)
         real("tolerance", above=0.0)
+        real("alternation_tolerance", above=0.0)
         real("alpha", low=0.0)
         real("beta", low=0.0)
         real("gamma", low=0.0)
@@ -631,6 +639,36 @@ def _dp_stage(tau, target, t_b, b, settings: DPSettings, v_hi_dp: float) -> tupl
     return np.interp(tau, tau_n, w_n), float(cost)
 
 
+def _alternate(w0, M, z, tau, a, q, t_b, b, h, lo, hi, s: DPSettings, v_hi_dp):
+    """The affine alternation from ``(w0, M, z)``: returns ``(tracking, time_warp, (37), w, M, z,
+    iterations, code, projected_gradient, converged)``, the cost's parts at the returned point."""
+    p = a.shape[1]
+    target = np.ascontiguousarray(a @ M.T + z)
+    w = w0
+    if not (np.allclose(M, np.eye(p)) and not np.any(z)):
+        w_dp, _ = _dp_stage(tau, target, t_b, b, s, v_hi_dp)
+        w = _project(w_dp, h, lo, hi)
+    iterations, code, pg = 0, 3, np.inf
+    J_prev = np.inf
+    for round_ in range(s.max_alternations):
+        w, tr, wp, its, code, pg = _newton(w, tau, target, q, t_b, b, s.R_v, lo, hi, s.tolerance, s.max_iterations)
+        iterations += int(its)
+        ow = _output_warp_cost(M, z, s)
+        J_now = tr + wp + ow
+        if code == 0 and J_prev - J_now <= s.alternation_tolerance * max(J_now, 1e-300):
+            return tr, wp, ow, w, M, z, iterations, code, pg, True
+        J_prev = J_now
+        Bw = np.stack([np.interp(w, t_b, b[:, c]) for c in range(p)], axis=1)
+        M, z = _fit_affine(Bw, a, q, s)
+        target = np.ascontiguousarray(a @ M.T + z)
+        if round_ < 1:  # the fitted s may move the global basin: DP again, keep the better start
+            w_dp = _project(_dp_stage(tau, target, t_b, b, s, v_hi_dp)[0], h, lo, hi)
+            if sum(_cost(w_dp, tau, target, q, t_b, b, s.R_v)) < sum(_cost(w, tau, target, q, t_b, b, s.R_v)):
+                w = w_dp
+    tr, wp = _cost(w, tau, target, q, t_b, b, s.R_v)
+    return tr, wp, _output_warp_cost(M, z, s), w, M, z, iterations, code, pg, False
+
+
 def dp_warped_distance(
     reference, signal, tau=None, t_b=None, settings: DPSettings | None = None, **options
 ) -> DPResult:
@@ -658,36 +696,23 @@ def dp_warped_distance(
     v_hi = np.inf if s.v_max is None else float(s.v_max)
     lo, hi = s.v_min * h, v_hi * h
     v_hi_dp = min(v_hi, max(s.dp_v_max, s.v_min * 1.5 + 1e-12))
-    M, z = np.eye(p), np.zeros(p)
-    target = a
-    w0, dp_cost = _dp_stage(tau, target, t_b, b, s, v_hi_dp)
-    w = _project(w0, h, lo, hi)
-    iterations = 0
-    rounds = s.max_alternations if s.affine else 1
-    code, pg = 3, np.inf
-    J_prev = np.inf
-    alternation_converged = not s.affine
-    tr = wp = 0.0
-    for round_ in range(rounds):
-        w, tr, wp, its, code, pg = _newton(w, tau, target, q, t_b, b, s.R_v, lo, hi, s.tolerance, s.max_iterations)
-        iterations += int(its)
-        if not s.affine:
-            break
-        Bw = np.stack([np.interp(w, t_b, b[:, c]) for c in range(p)], axis=1)
-        J_now = tr + wp + _output_warp_cost(M, z, s)
-        if round_ > 0 and J_prev - J_now <= max(s.tolerance, 1e-12) * max(J_now, 1e-300) and code == 0:
-            alternation_converged = True
-            break
-        J_prev = J_now
-        M, z = _fit_affine(Bw, a, q, s)
-        target = np.ascontiguousarray(a @ M.T + z)
-        if round_ == 0:  # the fitted s may move the global basin: DP once more, keep the better start
-            w_dp, _ = _dp_stage(tau, target, t_b, b, s, v_hi_dp)
-            w_dp = _project(w_dp, h, lo, hi)
-            if sum(_cost(w_dp, tau, target, q, t_b, b, s.R_v)) < sum(_cost(w, tau, target, q, t_b, b, s.R_v)):
-                w = w_dp
-    if s.affine:
-        tr, wp = _cost(w, tau, target, q, t_b, b, s.R_v)
+    w0, dp_cost = _dp_stage(tau, a, t_b, b, s, v_hi_dp)
+    w0 = _project(w0, h, lo, hi)
+    args = (tau, a, q, t_b, b, h, lo, hi, s, v_hi_dp)
+    if not s.affine:
+        w, tr, wp, iterations, code, pg = _newton(w0, tau, a, q, t_b, b, s.R_v, lo, hi, s.tolerance, s.max_iterations)
+        M, z, alternation_converged = np.eye(p), np.zeros(p), True
+    else:
+        # two starts of the alternation: the identity s, and s matching b's per-channel mean and spread
+        spread = np.where(a.std(axis=0) > 0, b.std(axis=0) / np.where(a.std(axis=0) > 0, a.std(axis=0), 1.0), 1.0)
+        matched = (np.diag(spread), b.mean(axis=0) - spread * a.mean(axis=0))
+        best = None
+        for M0, z0 in ((np.eye(p), np.zeros(p)), matched):
+            answer = _alternate(w0, M0, z0, *args)
+            if best is None or answer[0] + answer[1] + answer[2] < best[0] + best[1] + best[2]:
+                best = answer
+        assert best is not None
+        tr, wp, _, w, M, z, iterations, code, pg, alternation_converged = best
     ow = _output_warp_cost(M, z, s) if s.affine else 0.0
     status = _STATUS[int(code)]
     if status is SolveStatus.CONVERGED and not alternation_converged:
