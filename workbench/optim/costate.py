@@ -168,6 +168,13 @@ class CostateSolver:
         self.problem = problem
         pb = problem
         self.scheme = scheme or getattr(pb, "scheme", None) or TRAPEZOID
+        if not isinstance(self.scheme, TrapezoidScheme):
+            # The recursion below is the trapezoid's discrete adjoint of (27); another scheme's costates are
+            # the multipliers of its own defects (GaussNewtonSQP.first_order_residual computes those).
+            raise InputError(
+                f"the costate solver is the trapezoid scheme's discrete adjoint; this problem uses "
+                f"{self.scheme.name}: use GaussNewtonSQP(Transcription(problem)).first_order_residual(z)"
+            )
         self.system = pb.system
         self.tau = pb.tau
         self.h = np.diff(self.tau)
@@ -181,7 +188,7 @@ class CostateSolver:
         self.projects_theta = self.theta_bounds.inner_box
         self.theta_metric = np.asarray(pb.time_warp.parameter_metric(self.tau), dtype=float)
         n, m = self.system.num_states, self.system.num_inputs
-        self.shape_u = (pb.num_knots, m)
+        self.shape_u = (pb.num_points, m)
         self.num_theta = self.B.shape[1]
         self.eye = np.eye(n)
 
@@ -219,7 +226,7 @@ class CostateSolver:
         point = self.check_point(point)
         pb, system, scheme = self.problem, self.system, self.scheme
         u, theta, c = point.u, point.theta, point.c
-        N, n, m = pb.num_knots, system.num_states, system.num_inputs
+        N, n, m = pb.num_points, system.num_states, system.num_inputs
         v = self.B @ theta
         t = np.concatenate([[0.0], np.cumsum(self.D @ theta)])
         x = np.empty((N, n))
@@ -469,7 +476,7 @@ def initial_point(problem: TrackingProblem, guess: InitialGuess | None = None) -
     """The point of ``guess``; by default the identity time warp, zero input and the identity output warp."""
     guess = guess or InitialGuess()
     tau = problem.tau
-    N, m = problem.num_knots, problem.system.num_inputs
+    N, m = problem.num_points, problem.system.num_inputs
     if guess.theta is not None:
         theta = np.asarray(guess.theta, float).reshape(-1)
     elif guess.v is not None:

@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.linalg import splu
 
 from workbench.errors import InputError, SolverError, WorkbenchError
 from workbench.optim.program_view import ProgramView, program_view
@@ -137,13 +138,13 @@ class GaussNewtonSQP:
         self.num_vars = view.num_vars
         self.tau = view.tau
         self.scheme = view.scheme
-        # The defects' coefficients d_k = x_{k+1} - x_k - a_k v_k g_k - b_k v_{k+1} g_{k+1}.
-        self._a, self._b = (np.asarray(w, float) for w in self.scheme.weights(view.tau))
+        # The defects' coefficients d_r = sum_p alpha_rp x_p + sum_p beta_rp v_p g_p (the scheme's rows).
+        self._terms = self.scheme.defect_terms(view.tau)
         self.B, self.D = view.B, view.D
         self.state_indices = np.asarray(form.state_indices)
         self.uses_u = bool(form.uses_input and m)
         self.uses_t = bool(form.uses_time)
-        self.num_defects = (N - 1) * n
+        self.num_defects = self._terms.num_rows * n
         self.num_residuals = N * nF
         self.num_constraints = self.num_defects + self.num_residuals + (N - 1)
         self._build_patterns()
@@ -162,14 +163,12 @@ class GaussNewtonSQP:
         L = self.layout
         form = self.form
         K = np.arange(N - 1)
-        rows, cols, const = [], [], []
-        # x_{k+1} - x_k
-        r = K[:, None] * n + np.arange(n)[None, :]
-        rows += [r.ravel(), r.ravel()]
-        cols += [L.x[1:].ravel(), L.x[:-1].ravel()]
-        const += [np.ones(r.size), -np.ones(r.size)]
-        self._defect_const = (np.concatenate(rows), np.concatenate(cols), np.concatenate(const))
-        # -a_k v_k A[i, l] (cur) and -b_k v_{k+1} A[i, l] (next), for A = A_x, A_u, A_F
+        T = self._terms
+        states = np.arange(n)
+        # alpha_rp x_p[i]: constant entries
+        rr = (T.x_rows[:, None] * n + states[None, :]).ravel()
+        self._defect_const = (rr, L.x[T.x_points].ravel(), np.repeat(T.x_coefficients, n))
+        # beta_rp v_p A[i, l] on the variables of g_p = A_x x_p + A_u u_p + A_F F_p
         self._defect_blocks = []
         for A, index in ((form.A_x, L.x), (form.A_u, L.u), (form.A_F, L.F)):
             A = np.asarray(A, float)
@@ -178,15 +177,16 @@ class GaussNewtonSQP:
             ii, ll = np.nonzero(A)
             if ii.size == 0:
                 continue
-            a = A[ii, ll]
-            rr = K[:, None] * n + ii[None, :]
-            self._defect_blocks.append((rr.ravel(), index[:-1][:, ll].ravel(), index[1:][:, ll].ravel(), a))
-        # theta: -(a_k g_k[i] B[k, s] + b_k g_{k+1}[i] B[k+1, s])
-        Bc = sp.coo_matrix(self.B)
-        keep_cur = Bc.row < N - 1
-        keep_next = Bc.row > 0
-        self._theta_cur = (Bc.row[keep_cur], Bc.col[keep_cur], Bc.data[keep_cur])
-        self._theta_next = (Bc.row[keep_next] - 1, Bc.col[keep_next], Bc.data[keep_next])
+            rr = T.g_rows[:, None] * n + ii[None, :]
+            self._defect_blocks.append((rr.ravel(), index[T.g_points][:, ll].ravel(), A[ii, ll]))
+        # theta: beta_rp B[p, s] g_p[i], one entry per (triplet, nonzero of B's row p, state i)
+        Bc = sp.csr_matrix(self.B)
+        counts = np.diff(Bc.indptr)[T.g_points]
+        pair_e = np.repeat(np.arange(T.g_points.size), counts)
+        starts = Bc.indptr[T.g_points]
+        within = np.arange(pair_e.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        entry = np.repeat(starts, counts) + within
+        self._theta_pairs = (pair_e, Bc.indices[entry], Bc.data[entry])
         # residual blocks: rows of knot k, columns x[idx], u, t, F
         parts = [L.x[:, self.state_indices]]
         if self.uses_u:
@@ -292,22 +292,17 @@ class GaussNewtonSQP:
         if not jacobian:
             return c, None
         rows, cols, data = [self._defect_const[0]], [self._defect_const[1]], [self._defect_const[2]]
-        wa, wb = self._a, self._b
-        for rr, cols_cur, cols_next, a in self._defect_blocks:
-            rows += [rr, rr]
-            cols += [cols_cur, cols_next]
-            data += [
-                (-(wa * v[:-1])[:, None] * a[None, :]).ravel(),
-                (-(wb * v[1:])[:, None] * a[None, :]).ravel(),
-            ]
-        n = self.n
-        for (kk, ss, bb), offset, weight in ((self._theta_cur, 0, wa), (self._theta_next, 1, wb)):
-            rr = (kk[:, None] * n + np.arange(n)[None, :]).ravel()
-            cc = np.repeat(self.layout.theta[ss], n)
-            dd = (-(weight[kk] * bb)[:, None] * g[kk + offset]).ravel()
+        T = self._terms
+        beta_v = T.g_coefficients * v[T.g_points]
+        for rr, cc, a in self._defect_blocks:
             rows.append(rr)
             cols.append(cc)
-            data.append(dd)
+            data.append((beta_v[:, None] * a[None, :]).ravel())
+        n = self.n
+        pair_e, pair_s, pair_b = self._theta_pairs
+        rows.append((T.g_rows[pair_e][:, None] * n + np.arange(n)[None, :]).ravel())
+        cols.append(np.repeat(self.layout.theta[pair_s], n))
+        data.append(((T.g_coefficients[pair_e] * pair_b)[:, None] * g[T.g_points[pair_e]]).ravel())
         rows += [self._residual_rows, self._time_entries[0]]
         cols += [self._residual_cols, self._time_entries[1]]
         data += [residual_data, self._time_entries[2]]
@@ -430,6 +425,63 @@ class GaussNewtonSQP:
         hessian = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
         return float(value), gradient, hessian
 
+    # ------------------------------------------------------ optimality
+    def reduced_gradient(self, z: np.ndarray) -> np.ndarray:
+        """The cost's gradient in the controls ``(u, theta, c)`` along the constraints, by the discrete costates.
+
+        The constraints are causal: at a feasible ``z`` they fix the dependent variables ``y`` (``x`` after
+        ``x_0``, every ``F``, ``t`` after ``t_0``) given the controls ``w``, with ``J_y`` square and
+        nonsingular.  The multipliers ``lambda`` of ``J_y^T lambda = g_y`` are the discrete costates of
+        the scheme's defects (for the trapezoid, those of the paper's (27) up to the quadrature weights),
+        and ``dJ/dw = g_w - J_w^T lambda`` is the gradient whose vanishing is the FONCs (12)-(13), (28),
+        (35)/(40)-(41) of the discretised problem.  Returns (num_vars,), zero outside ``w``.
+        """
+        L = self.layout
+        _, g, _ = self._cost_derivatives(z)
+        _, J = self.constraints_jacobian(z)
+        dependent = np.concatenate([L.x[1:].ravel(), L.F.ravel(), L.t[1:]])
+        controls = np.concatenate([L.u.ravel(), L.theta] + ([] if L.c is None else [L.c]))
+        J = J.tocsc()
+        J_y, J_w = J[:, dependent], J[:, controls]
+        if J_y.shape[0] != J_y.shape[1]:
+            raise SolverError(f"reduced gradient: {J_y.shape[0]} constraints fix {J_y.shape[1]} dependent variables")
+
+        costates = splu(J_y.T.tocsc()).solve(g[dependent])
+        gradient = np.zeros(self.num_vars)
+        gradient[controls] = g[controls] - J_w.T @ costates
+        return gradient
+
+    def first_order_residual(self, z: np.ndarray, z_initial: np.ndarray) -> float:
+        """``||P dJ/dw (z)|| / ||P dJ/dw (z_initial)||``: the FONC residual on the program's own scheme.
+
+        ``dJ/dw`` is :meth:`reduced_gradient`; ``P`` zeroes the components of controls held at a simple
+        bound that the gradient pushes outward (the projected gradient); the norm is the L2 norm of the
+        continuous problem, ``sum_k (dJ/du_k)^2 / w_k`` for the per-point inputs (and rates, for a
+        nonparametric warp), as :func:`~workbench.optim.costate.fonc_residual` measures it on the trapezoid.
+        0 means a first-order point of the discretised problem; 1 no better than ``z_initial``.
+        """
+        numerator = self._projected_norm(z)
+        denominator = self._projected_norm(z_initial)
+        if not denominator > 0:
+            raise InputError("first_order_residual: the gradient vanishes at the initial point; the ratio is undefined")
+        return numerator / denominator
+
+    def _projected_norm(self, z):
+        gradient = self.reduced_gradient(z)
+        finite_lower, finite_upper = np.isfinite(self.lb), np.isfinite(self.ub)
+        lower = np.where(finite_lower, self.lb, 0.0)
+        upper = np.where(finite_upper, self.ub, 0.0)
+        at_lower = finite_lower & (z <= lower + 1e-9 * (1 + np.abs(lower))) & (gradient > 0)
+        at_upper = finite_upper & (z >= upper - 1e-9 * (1 + np.abs(upper))) & (gradient < 0)
+        gradient[at_lower | at_upper] = 0.0
+        metric = np.ones(self.num_vars)
+        w = np.asarray(self.view.weights, float)
+        L = self.layout
+        metric[L.u] = 1.0 / w[:, None]
+        if self.B.shape[0] == self.B.shape[1] and np.array_equal(self.B, np.eye(self.N)):
+            metric[L.theta] = 1.0 / w
+        return float(np.sqrt(np.sum(metric * gradient**2)))
+
     # --------------------------------------------------------------- solve
     def rollout(self, z: np.ndarray) -> np.ndarray | None:
         """``z`` with ``x``, ``F``, ``t`` replaced by the exact solution of the constraints for its ``(u, theta)``.
@@ -466,36 +518,74 @@ class GaussNewtonSQP:
     def _rollout(self, z, x, F, t, v, A_x, A_F, Au_u, residual):
         L, n, nF, N = self.layout, self.n, self.nF, self.N
         idx = self.state_indices
-        wa, wb = self._a, self._b
         scheme = self.scheme
+        if not hasattr(self, "_stage_data"):
+            self._stage_data = self._build_stages()
 
         R, _, _, _, R_F = residual(0, x[0], F[0])
         F[0] = F[0] - np.linalg.solve(R_F, R)
-        g_prev = A_x @ x[0] + A_F @ F[0] + Au_u[0]
-        identity = np.eye(n)
+        g = np.zeros((N, n))
+        g[0] = A_x @ x[0] + A_F @ F[0] + Au_u[0]
+        width = n + nF
         R_full = np.zeros((nF, n))
 
-        def state_size(zk):  # the tolerances are relative to |x_{k+1}|, not to the forces F
-            return float(np.max(np.abs(zk[:n])))
+        for rows_x, rows_g, unknown, S_x, S_g, known_x, known_g in self._stage_data:
+            P = unknown.size
+            # the known points' part of each row (per state): sum alpha x_p + sum beta v_p g_p
+            known = S_x @ x[known_x] + (S_g * v[known_g][None, :]) @ g[known_g] if known_g.size else S_x @ x[known_x]
+            Sx_u, Sg_u = rows_x, rows_g * v[unknown][None, :]  # (P, P): the unknown points' coefficients
+            constant = Sg_u @ Au_u[unknown]
+            jacobian = np.zeros((P * width, P * width))
+            for a in range(P):  # defect rows (a) against the unknown points (b): alpha I + beta v A
+                for b in range(P):
+                    jacobian[a * n : (a + 1) * n, b * width : b * width + n] = Sx_u[a, b] * np.eye(n) + Sg_u[a, b] * A_x
+                    jacobian[a * n : (a + 1) * n, b * width + n : (b + 1) * width] = Sg_u[a, b] * A_F
 
-        for k in range(N - 1):
-            b = wb[k] * v[k + 1]
-            known = x[k] + wa[k] * v[k] * g_prev + b * Au_u[k + 1]
+            def stage(zk, unknown=unknown, known=known, constant=constant, Sx_u=Sx_u, Sg_u=Sg_u, jacobian=jacobian):
+                blocks = zk.reshape(P, width)
+                xs, Fs = blocks[:, :n], blocks[:, n:]
+                gs = xs @ A_x.T + Fs @ A_F.T
+                values = [(known + Sx_u @ xs + Sg_u @ gs + constant).ravel()]
+                for b in range(P):
+                    Rb, R_x, _, _, R_F = residual(unknown[b], xs[b], Fs[b])
+                    values.append(Rb)
+                    R_full[:, idx] = R_x
+                    row = P * n + b * nF
+                    jacobian[row : row + nF, b * width : b * width + n] = R_full
+                    jacobian[row : row + nF, b * width + n : (b + 1) * width] = R_F
+                return np.concatenate(values), jacobian
 
-            def stage(zk, k=k, b=b, known=known):
-                xk, Fk = zk[:n], zk[n:]
-                R, R_x, _, _, R_F = residual(k + 1, xk, Fk)
-                defect = xk - known - b * (A_x @ xk + A_F @ Fk)
-                R_full[:, idx] = R_x
-                jacobian = np.block([[identity - b * A_x, -b * A_F], [R_full, R_F]])
-                return np.concatenate([defect, R]), jacobian
+            def state_size(zk):  # the tolerances are relative to |x|, not to the forces F
+                return float(np.max(np.abs(zk.reshape(P, width)[:, :n])))
 
-            zk, _ = scheme.solve_stage(stage, np.concatenate([x[k + 1], F[k + 1]]), scale=state_size)
-            xk, Fk = zk[:n], zk[n:]
-            x[k + 1], F[k + 1] = xk, Fk
-            g_prev = A_x @ xk + A_F @ Fk + Au_u[k + 1]
+            start = np.hstack([x[unknown], F[unknown]]).ravel()
+            zk, _ = scheme.solve_stage(stage, start, scale=state_size)
+            blocks = zk.reshape(P, width)
+            x[unknown], F[unknown] = blocks[:, :n], blocks[:, n:]
+            g[unknown] = x[unknown] @ A_x.T + F[unknown] @ A_F.T + Au_u[unknown]
         z[L.x], z[L.F], z[L.t] = x, F, t
         return z
+
+    def _build_stages(self):
+        """Per stage of the scheme: its rows' coefficients on the unknown points ``(P, P)`` (alpha, beta)
+        and on the known points they read (alpha over ``known_x``, beta over ``known_g``)."""
+        S_x, S_g = self._terms.matrices(self.N)
+        stages = []
+        for rows, unknown in self.scheme.stages(self.N):
+            known_x = np.setdiff1d(np.flatnonzero(np.any(S_x[rows] != 0, axis=0)), unknown)
+            known_g = np.setdiff1d(np.flatnonzero(np.any(S_g[rows] != 0, axis=0)), unknown)
+            stages.append(
+                (
+                    S_x[np.ix_(rows, unknown)],
+                    S_g[np.ix_(rows, unknown)],
+                    unknown,
+                    S_x[np.ix_(rows, known_x)],
+                    S_g[np.ix_(rows, known_g)],
+                    known_x,
+                    known_g,
+                )
+            )
+        return stages
 
     def _rollout_within_bounds(self, z):
         """:meth:`rollout`, or None if it fails or leaves a simple bound (the chord corrections then take over)."""

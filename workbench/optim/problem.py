@@ -24,6 +24,7 @@ import numpy as np
 
 from workbench.errors import DimensionError, InputError
 from workbench.optim.reference import Reference
+from workbench.optim.schemes import TRAPEZOID, CollocationScheme, HermiteSimpsonScheme, TrapezoidScheme
 from workbench.systems.base import ControlSystem, check_finite, format_vector
 from workbench.warps.time import NonparametricWarp, TimeWarp
 
@@ -120,7 +121,12 @@ class TrackingProblem:
         R_v: time-warp regularisation weight (>= 0), per (v - 1)^2 per second.
         time_warp: a :class:`~workbench.warps.time.TimeWarp` (default nonparametric).
         output_warp: None (identity) or an output warp with ``linear_map``/``regularizer``.
-        num_knots: N (an int >= 3), uniform knots on ``[0, T]``.
+        num_knots: K (an int >= 3), uniform knots on ``[0, T]`` (the interval ends of the mesh).
+        scheme: the collocation scheme (:mod:`workbench.optim.schemes`, default the trapezoid); its
+            :meth:`points` put the decision variables on the knots (trapezoid) or on the knots and
+            their midpoints (Hermite-Simpson): ``N = num_points`` points ``tau``.
+        knots: optional (K,) mesh ``0 = tau_0 < ... < tau_{K-1} = T`` [s] (a graded mesh, e.g.
+            :func:`~workbench.optim.schemes.graded_knots`); it sets ``num_knots = K``.
         v_min, v_max: bounds on ``v = w'`` at every knot (``v_min > 0``).
         u_min, u_max: optional (m,) input bounds (a scalar is repeated).
         effort: ``"paper5"`` (eq. 5) or ``"system_time_average"`` (eq. 7, linear warps only).
@@ -155,6 +161,8 @@ class TrackingProblem:
     F_max: float | None = None
     c_min: np.ndarray | None = None
     c_max: np.ndarray | None = None
+    scheme: CollocationScheme = TRAPEZOID
+    knots: np.ndarray | None = None
 
     def __post_init__(self):
         # The kinds first: anything else fails below as an AttributeError that names no field.
@@ -188,7 +196,24 @@ class TrackingProblem:
             self.v_max = _real("v_max", self.v_max, allow_inf=True)
             if not self.v_max > self.v_min:
                 raise InputError(f"v_max = {self.v_max} must exceed v_min = {self.v_min}")
+        if not isinstance(self.scheme, (TrapezoidScheme, HermiteSimpsonScheme)):
+            raise InputError(f"scheme must be a collocation scheme (workbench.optim.schemes), got {self.scheme!r}")
+        if self.knots is not None:
+            knots = check_finite("knots", self.knots).reshape(-1)
+            if knots.size < 3 or np.any(np.diff(knots) <= 0):
+                raise InputError(f"knots must be >= 3 strictly increasing times, got {knots.size} values")
+            if knots[0] != 0.0 or abs(knots[-1] - self.duration) > 1e-9 * max(1.0, self.duration):
+                raise InputError(
+                    f"knots must run from 0 to the reference's duration {self.duration:g} s, "
+                    f"got [{knots[0]:g}, {knots[-1]:g}]"
+                )
+            knots[-1] = self.duration
+            self.knots = knots
+            self.num_knots = int(knots.size)
         self.num_knots = _num_knots(self.num_knots)
+        mesh = np.linspace(0.0, self.duration, self.num_knots) if self.knots is None else self.knots
+        self._tau = self.scheme.points(mesh)
+        self._tau.setflags(write=False)
         for bound_name in ("u_min", "u_max"):
             if getattr(self, bound_name) is not None:
                 setattr(self, bound_name, _bound(bound_name, getattr(self, bound_name), m, "input"))
@@ -245,17 +270,18 @@ class TrackingProblem:
 
     @property
     def tau(self) -> np.ndarray:
-        """(N,) knots of reference time, seconds."""
-        return np.linspace(0.0, self.duration, self.num_knots)
+        """(N,) decision points of reference time [s]: the scheme's points of the knots (read-only)."""
+        return self._tau
+
+    @property
+    def num_points(self) -> int:
+        """N, the number of decision points (``num_knots`` for the trapezoid, ``2 num_knots - 1`` for Hermite-Simpson)."""
+        return int(self._tau.size)
 
     @property
     def quadrature_weights(self) -> np.ndarray:
-        """(N,) trapezoid weights on the knots: ``int g dtau ~ sum_k weights_k g_k``."""
-        h = np.diff(self.tau)
-        weights = np.zeros(self.num_knots)
-        weights[:-1] += h / 2
-        weights[1:] += h / 2
-        return weights
+        """(N,) the scheme's quadrature on the points: ``int g dtau ~ sum_k weights_k g_k``."""
+        return self.scheme.quadrature(self.tau)
 
     @property
     def tracking_scale(self) -> float:
@@ -263,7 +289,7 @@ class TrackingProblem:
         return 1.0 / self.duration if self.effort == "system_time_average" else 1.0
 
     def quadrature_cost_terms(self, e: np.ndarray, u: np.ndarray, v: np.ndarray) -> dict:
-        """``tracking``, ``effort`` and ``time_warp`` of (5)/(34)/(7) by the trapezoid rule on the knots.
+        """``tracking``, ``effort`` and ``time_warp`` of (5)/(34)/(7) by the scheme's quadrature on the points.
 
         Shapes: ``e = y - s(r_bar)`` (N, p), ``u`` (N, m), ``v`` (N,).  The transcription and the
         costate solver both evaluate their cost through this one function.

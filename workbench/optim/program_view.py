@@ -3,7 +3,7 @@
 :class:`~workbench.optim.gauss_newton.GaussNewtonSQP` solves the same program SNOPT and IPOPT get
 through Drake (``workbench/optim/transcription.py``), but by its structure: it needs the layout of
 the decision vector, the blocks of the constraints (the implicit form ``A_x, A_u, A_F, R``, the
-warp matrices ``B``, ``D``, the collocation scheme's weights), the cost's data (``Q``, ``R_u``,
+warp matrices ``B``, ``D``, the collocation scheme's defect terms), the cost's data (``Q``, ``R_u``,
 ``R_v``, the quadrature weights, the output warp's affine map ``A_out c + b_out``) and the simple and
 general bounds.  :class:`ProgramView` holds exactly that, and :func:`program_view` is the one place
 that reads a transcription's attributes to build it (``layout``, ``form``, ``tau``, ``B``, ``D``,
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from workbench.optim.schemes import TRAPEZOID, TrapezoidScheme
+from workbench.optim.schemes import CollocationScheme
 from workbench.systems.base import ControlSystem, ImplicitForm
 from workbench.warps.time import WarpBounds
 
@@ -81,8 +81,8 @@ class ProgramView:
     Dimensions: ``N``, ``n``, ``m``, ``nF``, ``num_vars``; ``layout`` (:class:`DecisionLayout`).
 
     Discretisation: ``tau`` (N,) knots of reference time [s], ``h`` (N-1,) their spacings,
-    ``scheme`` the collocation scheme (its ``weights(tau)`` give the defects' coefficients and its
-    ``solve_stage`` the per-knot Newton of any forward pass), ``form`` the implicit form
+    ``scheme`` the collocation scheme (its ``defect_terms(tau)`` give the defects' coefficients and its
+    ``stages``/``solve_stage`` the causal Newton of any forward pass), ``form`` the implicit form
     ``dx/dt = A_x x + A_u u + A_F F``, ``R(x, u, t, F) = 0`` of the system, ``B`` (N, nθ) and
     ``D`` (N-1, nθ) the time warp's matrices (``v = B theta``, ``t_{k+1} - t_k = D_k theta``),
     ``x0`` (n,) the initial state.
@@ -112,7 +112,7 @@ class ProgramView:
     layout: DecisionLayout
     tau: np.ndarray
     h: np.ndarray
-    scheme: TrapezoidScheme
+    scheme: CollocationScheme
     form: ImplicitForm
     B: np.ndarray
     D: np.ndarray
@@ -141,11 +141,10 @@ class ProgramView:
         return int(self.B.shape[1])
 
 
-def program_view(transcription: Transcription, scheme: TrapezoidScheme | None = None) -> ProgramView:
+def program_view(transcription: Transcription) -> ProgramView:
     """The :class:`ProgramView` of ``transcription``: the one place that reads a transcription's attributes.
 
-    ``scheme``: the collocation scheme (default the transcription's ``scheme`` if it has one, else
-    :data:`~workbench.optim.schemes.TRAPEZOID`, the rule its defects use today).  The rate bounds come
+    The collocation scheme is the problem's (the one its defects were built with).  The rate bounds come
     from ``problem.time_warp.theta_bounds(tau, v_min, v_max)``; when they are a box on ``theta`` they are
     also merged into ``lower``/``upper`` (the transcription may state them as rows), so a solver holds
     them as simple bounds.
@@ -153,14 +152,12 @@ def program_view(transcription: Transcription, scheme: TrapezoidScheme | None = 
     pb = transcription.problem
     system = pb.system
     tau = _frozen(transcription.tau)
-    N, n, m = int(pb.num_knots), int(system.num_states), int(system.num_inputs)
+    N, n, m = int(pb.num_points), int(system.num_states), int(system.num_inputs)
     form = transcription.form
     layout = transcription.layout  # already read-only (DecisionLayout.of)
     # The transcription asked the warp once; a box is among the program's bounding boxes, so in bounds().
     warp_bounds = transcription.warp_bounds
     lower, upper = transcription.bounds()
-    if scheme is None:
-        scheme = getattr(transcription, "scheme", None) or TRAPEZOID
     return ProgramView(
         N=N,
         n=n,
@@ -170,7 +167,7 @@ def program_view(transcription: Transcription, scheme: TrapezoidScheme | None = 
         layout=layout,
         tau=tau,
         h=_frozen(np.diff(tau)),
-        scheme=scheme,
+        scheme=pb.scheme,
         form=form,
         B=_frozen(transcription.B),
         D=_frozen(transcription.D),

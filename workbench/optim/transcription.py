@@ -1,13 +1,14 @@
 """Direct transcription of the warped tracking problem into one Drake ``MathematicalProgram``.
 
-Trapezoidal collocation in reference time on the knots ``tau_k`` (paper eq. 3)::
+Collocation in reference time on the points ``tau_k`` (paper eq. 3), by the problem's scheme
+(:mod:`workbench.optim.schemes`: the trapezoid rule, shown here, or separated Hermite-Simpson)::
 
     x_{k+1} - x_k = h_k/2 (v_k g_k + v_{k+1} g_{k+1}),   g_k = A_x x_k + A_u u_k + A_F F_k,
     R(x_k, u_k, t_k, F_k) = 0,                            v_k = B_k theta,
     t_{k+1} - t_k = D_k theta,   t_0 = 0,   x_0 = x0,      v_min <= v_k <= v_max,
 
 (``A``, ``R`` from :meth:`ControlSystem.transcription_form`, ``B``, ``D`` from the
-time warp) and the cost (5)/(34) by the trapezoid rule.
+time warp) and the cost (5)/(34) by the scheme's quadrature (trapezoid, or Simpson).
 
 Why this shape (DEVELOPERS.md measured the costs): every Python callback costs
 ~70 us plus ~0.1-0.2 us per Jacobian entry, while Drake's own constraint and cost
@@ -51,6 +52,7 @@ from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonRun, Gau
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.program_view import DecisionLayout, program_view
 from workbench.optim.rollout import simulate_on_knots
+from workbench.optim.schemes import TrapezoidScheme
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.optim.status import SolveStatus
 
@@ -152,6 +154,7 @@ class Transcription:
         """The program, in the order its constraints and costs are added (the solvers' row order)."""
         pb = self.problem
         self.form = pb.system.transcription_form()
+        self.scheme = pb.scheme
         self.tau = pb.tau
         self.weights = pb.quadrature_weights
         self.B, self.D = pb.time_warp.matrices(self.tau)
@@ -169,7 +172,7 @@ class Transcription:
         # One callback for the program's lifetime (Drake cannot remove one); each Drake solve listens to it.
         self._tap = EvaluationTap.attach(self.prog)
         find = self.prog.FindDecisionVariableIndices
-        N, n, m, nF = pb.num_knots, pb.system.num_states, pb.system.num_inputs, self.form.num_auxiliary
+        N, n, m, nF = pb.num_points, pb.system.num_states, pb.system.num_inputs, self.form.num_auxiliary
         self.layout = DecisionLayout.of(
             x=np.array(find(self.X.reshape(-1))).reshape(N, n),
             u=np.array(find(self.U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
@@ -184,7 +187,7 @@ class Transcription:
         and the output warp's affine map ``target_k = A_out[k] c + b_out[k]``."""
         pb, prog = self.problem, self.prog
         system = pb.system
-        N, n, m, p = pb.num_knots, system.num_states, system.num_inputs, system.num_outputs
+        N, n, m, p = pb.num_points, system.num_states, system.num_inputs, system.num_outputs
         self.X = prog.NewContinuousVariables(N, n, "x")
         self.U = prog.NewContinuousVariables(N, m, "u") if m else np.zeros((N, 0), dtype=object)
         self.F = prog.NewContinuousVariables(N, self.form.num_auxiliary, "F")
@@ -214,7 +217,7 @@ class Transcription:
                 support = np.flatnonzero(row)
                 prog.AddLinearConstraint(row[support].reshape(1, -1), [lower], [upper], theta[support])
         D = self.D
-        for k in range(pb.num_knots - 1):
+        for k in range(pb.num_points - 1):
             support = np.flatnonzero(D[k])
             coefficients = np.concatenate([[1.0, -1.0], -D[k, support]])
             prog.AddLinearEqualityConstraint(
@@ -224,7 +227,7 @@ class Transcription:
     def _add_variable_bounds(self):
         """The problem's bounds on the inputs, the states after ``x_0``, ``c`` and ``|F| <= F_max``."""
         pb, prog = self.problem, self.prog
-        N, n, m = pb.num_knots, pb.system.num_states, pb.system.num_inputs
+        N, n, m = pb.num_points, pb.system.num_states, pb.system.num_inputs
         if m and (pb.u_min is not None or pb.u_max is not None):
             lower = -np.inf * np.ones(m) if pb.u_min is None else pb.u_min
             upper = np.inf * np.ones(m) if pb.u_max is None else pb.u_max
@@ -245,11 +248,14 @@ class Transcription:
                 prog.AddBoundingBoxConstraint(-pb.F_max, pb.F_max, self.F[k])
 
     def _add_collocation_defects(self):
-        """The trapezoid defects (3): one bilinear row in ``(theta, x, u, F)`` per state and interval."""
+        """The scheme's defects (3): one bilinear row in ``(theta, x, u, F)`` per state and defect row.
+
+        Row ``r`` of :meth:`~workbench.optim.schemes.TrapezoidScheme.defect_terms`, state ``i``:
+        ``sum_p alpha_rp x_p[i] + sum_p beta_rp (B_p theta) (A_x[i] x_p + A_u[i] u_p + A_F[i] F_p)``.
+        """
         pb, prog, form, B = self.problem, self.prog, self.form, self.B
         X, U, F, theta = self.X, self.U, self.F, self.theta
-        N, n, m = pb.num_knots, pb.system.num_states, pb.system.num_inputs
-        h = np.diff(self.tau)
+        n, m = pb.system.num_states, pb.system.num_inputs
         A_x, A_u, A_F = form.A_x, form.A_u, form.A_F
         rows = []
         for i in range(n):
@@ -260,21 +266,28 @@ class Transcription:
                     [(A_F[i, j], j) for j in np.flatnonzero(A_F[i])],
                 )
             )
+        terms = pb.scheme.defect_terms(self.tau)
+        x_terms = [[] for _ in range(terms.num_rows)]
+        g_terms = [[] for _ in range(terms.num_rows)]
+        for r, point, coefficient in zip(terms.x_rows, terms.x_points, terms.x_coefficients):
+            x_terms[r].append((int(point), float(coefficient)))
+        for r, point, coefficient in zip(terms.g_rows, terms.g_points, terms.g_coefficients):
+            g_terms[r].append((int(point), float(coefficient)))
         indefinite = QuadraticConstraint.HessianType.kIndefinite
-        for k in range(N - 1):
+        for r in range(terms.num_rows):
             for i in range(n):
                 row = _QuadraticRow()
-                row.add_linear(1.0, X[k + 1, i])
-                row.add_linear(-1.0, X[k, i])
-                for knot in (k, k + 1):
-                    for s in np.flatnonzero(B[knot]):
-                        scale = -0.5 * h[k] * B[knot, s]
+                for point, coefficient in x_terms[r]:
+                    row.add_linear(coefficient, X[point, i])
+                for point, beta in g_terms[r]:
+                    for s in np.flatnonzero(B[point]):
+                        scale = beta * B[point, s]
                         for coefficient, j in rows[i][0]:
-                            row.add_bilinear(scale * coefficient, theta[s], X[knot, j])
+                            row.add_bilinear(scale * coefficient, theta[s], X[point, j])
                         for coefficient, j in rows[i][1]:
-                            row.add_bilinear(scale * coefficient, theta[s], U[knot, j])
+                            row.add_bilinear(scale * coefficient, theta[s], U[point, j])
                         for coefficient, j in rows[i][2]:
-                            row.add_bilinear(scale * coefficient, theta[s], F[knot, j])
+                            row.add_bilinear(scale * coefficient, theta[s], F[point, j])
                 Q, b, variables = row.matrices()
                 prog.AddQuadraticConstraint(Q, b, 0.0, 0.0, variables, indefinite)
 
@@ -313,7 +326,7 @@ class Transcription:
         if system.implicit_form() is None:
             with np.errstate(all="ignore"):
                 symbolic = system.f_symbolic(X[0], U[0], T[0])
-        for k in range(pb.num_knots):
+        for k in range(pb.num_points):
             if symbolic is not None:
                 with np.errstate(all="ignore"):  # numpy flags object-array arithmetic spuriously
                     expressions = F[k] - system.f_symbolic(X[k], U[k], T[k])
@@ -333,7 +346,7 @@ class Transcription:
         pb, prog = self.problem, self.prog
         system = pb.system
         X, C_vars, A_out, b_out, weights = self.X, self.C_vars, self.A_out, self.b_out, self.weights
-        N, n = pb.num_knots, system.num_states
+        N, n = pb.num_points, system.num_states
         tracking_scale = pb.tracking_scale
         Qw = pb.Q
         C_lin = system.output_matrix
@@ -385,7 +398,7 @@ class Transcription:
         R_u = pb.R_u
         if not (m and np.any(R_u != 0)):
             return
-        for k in range(pb.num_knots):
+        for k in range(pb.num_points):
             if pb.effort == "system_time_average":
                 omega = weights[k] / pb.duration
                 prog.AddQuadraticCost(2 * omega * R_u, np.zeros(m), U[k], is_convex=True)
@@ -401,7 +414,7 @@ class Transcription:
         pb, prog, B, theta, weights = self.problem, self.prog, self.B, self.theta, self.weights
         if not (pb.R_v > 0 and pb.effort != "system_time_average"):
             return
-        N = pb.num_knots
+        N = pb.num_points
         if B.shape == (N, N) and np.array_equal(B, np.eye(N)):
             for k in range(N):
                 omega = pb.R_v * weights[k]
@@ -476,7 +489,7 @@ class Transcription:
         pb = self.problem
         guess = guess or InitialGuess()
         system = pb.system
-        N, m = pb.num_knots, system.num_inputs
+        N, m = pb.num_points, system.num_inputs
         tau = self.tau
         if guess.theta is not None:
             theta = np.asarray(guess.theta, float).reshape(self.B.shape[1])
@@ -525,6 +538,8 @@ class Transcription:
         accurate ODE solution if the implicit trapezoid step fails to converge.
         """
         pb = self.problem
+        if not isinstance(pb.scheme, TrapezoidScheme):
+            return self._scheme_rollout(u, theta)
         try:
             return (
                 CostateSolver(pb)
@@ -533,6 +548,20 @@ class Transcription:
             )
         except (SolverError, InputError):
             return simulate_on_knots(pb.system, pb.x0, self.tau, u, self.B @ theta)[0]
+
+    def _scheme_rollout(self, u: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The scheme's own forward pass (the Gauss-Newton rollout, stage by stage), from an ODE start."""
+        pb = self.problem
+        x = simulate_on_knots(pb.system, pb.x0, self.tau, u, self.B @ theta)[0]
+        t = np.concatenate([[0.0], np.cumsum(self.D @ theta)])
+        z = np.zeros(self.prog.num_vars())
+        L = self.layout
+        z[L.x], z[L.u], z[L.t], z[L.theta] = x, u, t, theta
+        z[L.F] = np.array([self._auxiliary(x[k], u[k], t[k]) for k in range(pb.num_points)])
+        if self._gauss_newton is None:
+            self._gauss_newton = GaussNewtonSQP(program_view(self))
+        rolled = self._gauss_newton.rollout(z)
+        return x if rolled is None else rolled[L.x]
 
     def _auxiliary(self, x, u, t) -> np.ndarray:
         form = self.form
@@ -713,7 +742,7 @@ class Transcription:
     def _free_variables(self) -> int:
         """The program's free degrees of freedom: inputs and warp on every knot, and ``c``."""
         pb = self.problem
-        return pb.num_knots * (pb.system.num_inputs + 1) + (0 if self.C_vars is None else self.C_vars.size)
+        return pb.num_points * (pb.system.num_inputs + 1) + (0 if self.C_vars is None else self.C_vars.size)
 
 
 def _gauss_newton_status(status, message: str) -> tuple[SolveStatus, str]:

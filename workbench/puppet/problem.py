@@ -31,6 +31,7 @@ from workbench.mocap.marker_trajectory import MarkerTrajectory
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.rollout import simulate_on_knots
+from workbench.optim.schemes import TRAPEZOID, CollocationScheme
 from workbench.optim.solution import InitialGuess
 from workbench.study.cli import option
 from workbench.warps.affine import AffineWarp
@@ -294,8 +295,14 @@ def build_puppet_problem(
     system: Marionette | None = None,
     F_max: float = 2000.0,
     u_max: float = 3.0,
+    scheme: CollocationScheme = TRAPEZOID,
+    mesh: np.ndarray | None = None,
 ) -> PuppetSetup:
     """The puppet problem on ``[0, seconds]`` of the dancer (from ``start_offset``) with ``knots`` knots.
+
+    ``scheme`` is the collocation scheme (:mod:`workbench.optim.schemes`), ``mesh`` optional (K,) knots
+    on ``[0, seconds]`` (a graded mesh, :func:`~workbench.optim.schemes.graded_knots`; then ``knots = K``);
+    the dancer is sampled at the scheme's points of the mesh (for Hermite-Simpson the midpoints too).
 
     The dancer's size comes from the whole clip, not the window (:func:`normalise_dancer`), so every
     window of a clip gets the same ``scale``.  ``setup.asf`` is the dancer's ``asf`` attribute when she has
@@ -316,10 +323,15 @@ def build_puppet_problem(
     equilibrium = hanging_equilibrium(system, DEFAULT_HANDLES)
     x0 = equilibrium.state
     puppet_points = system.points(equilibrium.q).reshape(NUM_POINTS, 2)
-    tau = np.linspace(0.0, seconds, knots)
+    if mesh is not None:
+        mesh = np.asarray(mesh, dtype=float).reshape(-1)
+        knots = int(mesh.size)
+    else:
+        mesh = np.linspace(0.0, seconds, knots)
+    tau = scheme.points(mesh)
     window = dancer.resample(dancer.times[0] + start_offset + tau)
     points, scale, shift = normalise_dancer(window, puppet_points, clip=dancer)
-    reference = Reference(tau, points.reshape(knots, 2 * NUM_POINTS), name=f"dancer ({dancer.source})")
+    reference = Reference(tau, points.reshape(tau.size, 2 * NUM_POINTS), name=f"dancer ({dancer.source})")
     warp = AffineWarp(2, NUM_POINTS, alpha=weights.alpha, beta=weights.beta, gamma=weights.gamma)
     # Bounds that no dance needs but that keep trial points sane: the strings stiffen exponentially,
     # so an unbounded step can stretch one by centimetres and overflow the cost.  The handles may
@@ -346,6 +358,8 @@ def build_puppet_problem(
         # M within [-3, 3] entrywise and |z| <= 0.5 m: generous for a dance, and it keeps (37) finite.
         c_min=np.array([-3.0, -3.0, -3.0, -3.0, -0.5, -0.5]),
         c_max=np.array([3.0, 3.0, 3.0, 3.0, 0.5, 0.5]),
+        scheme=scheme,
+        knots=mesh,
     )
     return PuppetSetup(
         problem,
@@ -363,7 +377,7 @@ def build_puppet_problem(
 def random_start(setup: PuppetSetup, seed: int) -> InitialGuess:
     """Start ``seed``: random sinusoid handle velocities, identity time and output warps."""
     rng = np.random.default_rng(seed)
-    return InitialGuess(u=sinusoid_inputs(setup.problem.tau, rng), v=np.ones(setup.problem.num_knots))
+    return InitialGuess(u=sinusoid_inputs(setup.problem.tau, rng), v=np.ones(setup.problem.num_points))
 
 
 def dtw_start(setup: PuppetSetup) -> InitialGuess:
@@ -374,9 +388,9 @@ def dtw_start(setup: PuppetSetup) -> InitialGuess:
     """
     pb = setup.problem
     tau = pb.tau
-    u = np.zeros((pb.num_knots, NUM_P))
+    u = np.zeros((pb.num_points, NUM_P))
     u[:, 0::2] = 0.08 * 2 * np.pi * 0.5 * np.cos(2 * np.pi * 0.5 * tau)[:, None]
-    x, _ = simulate_on_knots(setup.system, setup.x0, tau, u, np.ones(pb.num_knots))
+    x, _ = simulate_on_knots(setup.system, setup.x0, tau, u, np.ones(pb.num_points))
     y = np.array([setup.system.h(xk) for xk in x])
     v = dtw_time_warp(pb.reference_on_knots(), y, tau, pb.v_min, pb.v_max or 5.0)
     return InitialGuess(u=u, v=v)

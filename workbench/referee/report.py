@@ -160,7 +160,7 @@ def cost_scale(problem: TrackingProblem, solution: TrackingSolution) -> float:
 
     ``s`` is the answer's target (the reference through its output warp), ``s_m`` its trapezoid mean.
     """
-    target = np.asarray(solution.target, float).reshape(problem.num_knots, -1)
+    target = np.asarray(solution.target, float).reshape(problem.num_points, -1)
     weights = problem.quadrature_weights
     deviation = target - weights @ target / weights.sum()
     return float(problem.tracking_scale * np.sum(weights * np.einsum("kp,pq,kq->k", deviation, problem.Q, deviation)))

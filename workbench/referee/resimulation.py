@@ -185,8 +185,8 @@ def answer_trajectory(
     if not isinstance(problem, TrackingProblem):
         raise InputError(f"problem must be a TrackingProblem, got {type(problem).__name__}")
     tau = np.asarray(solution.tau, float)
-    if tau.shape != (problem.num_knots,):
-        raise DimensionError(f"the answer has {tau.size} knots, the problem {problem.num_knots}")
+    if tau.shape != (problem.num_points,):
+        raise DimensionError(f"the answer has {tau.size} knots, the problem {problem.num_points}")
     x = np.asarray(solution.x, float)
     if x.shape[1:] != (problem.system.num_states,):
         raise DimensionError(f"the answer's states have shape {x.shape}, the system {problem.system.num_states}")
