@@ -6,11 +6,17 @@ problem (1) regularised by ``R_v``.  Solved twice: with the nonparametric warp (
 general method; ``max_abs_warp_error``) and with the quadratic polynomial warp (26),
 whose family contains ``w*``.
 
-    python -m studies.ex21 --out DIR [--knots N] [--R_v W] [--v-min V] [--tolerance TOL]
-                           [--reference-samples M] [--quick]
+    python -m studies.ex21 --out DIR [--solver dp|transcription] [--knots N] [--R_v W] [--v-min V]
+                           [--tolerance TOL] [--reference-samples M] [--signal-samples L] [--quick]
 
-No solver option: IPOPT finds the optimum's neighbourhood, SNOPT polishes it (see
-``solve_nonparametric``).
+``--solver dp`` (the default): the comparison solver :mod:`workbench.compare.warp_dp` (DP on a
+``(tau, w)`` grid, then projected Newton) on ``r`` sampled at ``--reference-samples`` points and
+``y = sin`` sampled at ``--signal-samples`` points of ``[0, 2 pi]`` (linearly interpolated); its
+warp is then carried to the transcription's ``--knots`` (``v = w'`` by central differences, ``x = y(w)``)
+so that the first-order conditions (12)-(13) (``fonc_residual``) and the referee judge it as they
+judge a transcription answer.  ``--solver transcription``: the nonparametric transcription, IPOPT
+finding the optimum's neighbourhood and SNOPT polishing it (see ``solve_nonparametric``; 41 s
+measured).  ``solver`` in the summary names the one used.
 
 Both answers are re-simulated by the referee (:mod:`workbench.referee.report`, docs/referee.md: open
 loop, in 0.5 s windows, closed loop, from a perturbed start; the generator has no input, so the closed
@@ -27,6 +33,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from workbench.compare.warp_dp import DPSettings, dp_warped_distance
 from workbench.errors import StudyError
 from workbench.optim.costate import fonc_residual
 from workbench.optim.problem import TrackingProblem
@@ -44,6 +51,14 @@ from workbench.warps.time import NonparametricWarp, PolynomialWarp
 class Ex21Config:
     """Settings of the study (defaults: the README's numbers)."""
 
+    solver: str = field(
+        default="dp",
+        metadata=option(
+            "the nonparametric solve: the comparison solver (DP + projected Newton) or the transcription "
+            "(IPOPT, then SNOPT)",
+            choices=("dp", "transcription"),
+        ),
+    )
     knots: int = field(default=401, metadata=option("knots of the transcription on tau in [0, 2 pi] s", minimum=3))
     # small: the warp is set by the tracking term, R_v only regularises
     R_v: float = field(default=1e-6, metadata=option("time-warp weight R_v of (5)", minimum=0.0))
@@ -58,6 +73,10 @@ class Ex21Config:
     reference_samples: int = field(
         default=2001,
         metadata=option("samples of the reference r(tau) on [0, 2 pi] s (linearly interpolated between)", minimum=2),
+    )
+    signal_samples: int = field(
+        default=4001,
+        metadata=option("samples of y(t) = sin t on [0, 2 pi] s for --solver dp (linearly interpolated)", minimum=4),
     )
 
     @classmethod
@@ -84,6 +103,31 @@ def build_problem(config: Ex21Config, warp) -> TrackingProblem:
         num_knots=config.knots,
         v_min=config.v_min,
     )
+
+
+def solve_dp(config: Ex21Config):
+    """The comparison solver on the samples of ``r`` and ``y``; returns the problem on ``config.knots``
+    knots, the DP answer carried to them as a :class:`TrackingSolution`, the solve's seconds (without the
+    one-off load of the compiled kernels, returned last), its result and the reference's sample times."""
+    tau = np.linspace(0.0, 2 * np.pi, config.reference_samples)
+    t = np.linspace(0.0, 2 * np.pi, config.signal_samples)
+    settings = DPSettings(R_v=config.R_v, v_min=config.v_min, tolerance=config.tolerance)
+    loading = time.perf_counter()  # the compiled kernels load from numba's disk cache on first use (~0.3 s)
+    dp_warped_distance(np.zeros(4), np.zeros(4))
+    kernel_load_seconds = time.perf_counter() - loading
+    started = time.perf_counter()
+    result = dp_warped_distance(np.sin(w_star(tau)), np.sin(t), tau, t, settings)
+    seconds = time.perf_counter() - started
+    problem = build_problem(config, NonparametricWarp())
+    transcription = Transcription(problem)
+    knots = problem.tau
+    w_knots = np.interp(knots, tau, result.w)
+    v = np.maximum(np.gradient(w_knots, knots), config.v_min)
+    z = transcription.initial_vector(InitialGuess(v=v, x=np.sin(w_knots)[:, None]))
+    solution = transcription._solution(
+        z, "dp", result.status, result.message, result.iterations, seconds, float("nan"), [], []
+    )
+    return problem, solution, seconds, result, tau, kernel_load_seconds
 
 
 def solve_nonparametric(config: Ex21Config):
@@ -132,20 +176,40 @@ def run(config: Ex21Config, out) -> dict:
     validate_config(config)
     check_output_folder(out)
     started = time.perf_counter()
-    problem, solution, solve_seconds = solve_nonparametric(config)
-    if not solution.success:
-        raise StudyError(f"the nonparametric solve failed: {solution.status}: {solution.message}")
+    dp = None
+    kernel_load_seconds = 0.0
+    if config.solver == "dp":
+        problem, solution, solve_seconds, dp, dp_tau, kernel_load_seconds = solve_dp(config)
+        if not dp.converged:
+            raise StudyError(f"the nonparametric solve failed: {dp.status}: {dp.message}")
+    else:
+        problem, solution, solve_seconds = solve_nonparametric(config)
+        if not solution.success:
+            raise StudyError(f"the nonparametric solve failed: {solution.status}: {solution.message}")
     polynomial_problem = build_problem(config, PolynomialWarp(2))
     polynomial = Transcription(polynomial_problem).solve(solver="snopt", tolerance=config.tolerance)
     if not polynomial.success:
         raise StudyError(f"the polynomial solve failed: {polynomial.status}: {polynomial.message}")
-    tau = solution.tau
+    # The answer's warp: the DP's at every reference sample (its cost is the exact cost of its problem,
+    # warp_dp's docstring), or the transcription's at its knots.
+    tau, w = (dp_tau, dp.w) if dp is not None else (solution.tau, solution.w)
+    error = np.abs(w - w_star(tau))
     summary = {
-        "max_abs_warp_error": float(np.abs(solution.w - w_star(tau)).max()),
-        "cost": solution.cost,
+        "solver": config.solver,
+        "max_abs_warp_error": float(error.max()),
+        "cost": dp.value if dp is not None else solution.cost,
         "solve_seconds": solve_seconds,
-        "tau_of_max_warp_error": float(tau[np.argmax(np.abs(solution.w - w_star(tau)))]),
-        "nonparametric": solution.summary(),
+        "kernel_load_seconds": kernel_load_seconds,
+        "tau_of_max_warp_error": float(tau[np.argmax(error)]),
+        "nonparametric": {
+            **solution.summary(),
+            "solver": config.solver,
+            **(
+                {"converged": dp.converged, "success": dp.converged, "status": str(dp.status), "cost": dp.value}
+                if dp is not None
+                else {}
+            ),
+        },
         "polynomial": {
             "max_abs_warp_error": float(np.abs(polynomial.w - w_star(polynomial.tau)).max()),
             "xi": polynomial.theta.tolist(),

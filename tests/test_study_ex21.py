@@ -10,28 +10,41 @@ from workbench.errors import InputError
 
 
 def test_quick_run_recovers_the_warp(tmp_path):
+    """The default solver (DP + projected Newton on 2001 reference and 4001 signal samples) meets the issue's
+    target, max |w - w*| <= 1e-3 (5.4e-4 measured, at tau = 2 pi, where w(T) is free and the R_v term alone
+    holds it)."""
     out = tmp_path / "ex21"
     assert ex21.main(["--quick", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["solver"] == "dp" and summary["nonparametric"]["converged"]
+    assert summary["max_abs_warp_error"] < 1e-3
     assert (out / "ex21.png").stat().st_size > 1000
     assert json.loads((out / "manifest.json").read_text())["study"] == "ex21"
-    # Quick: 121 knots.  The nonparametric warp is weakly determined only at the peaks of sin (the tracking
-    # error is quartic there); 1e-2 at 121 knots, 1e-3 at the default 401 (README).
-    assert summary["max_abs_warp_error"] < 1e-2
     # The polynomial family (26) contains w*; the bias comes from v_min = 1e-4 at tau = 0.
     assert summary["polynomial"]["max_abs_warp_error"] < 1e-3
     assert summary["nonparametric"]["success"]
     assert summary["fonc_residual"] < 1e-3
     assert summary["settings"]["knots"] == 121
     # The referee (issue 15): both answers, solution.npz.  The cost is near zero (2.1e-6), so the
-    # re-simulations' relative cost errors are large (open loop 24 %) and mean nothing: judged against the
-    # cost scale (2.4) they are 2e-7, and the answer draws no warning.
+    # re-simulations' relative cost errors are large (open loop 8 % for the DP answer carried to 121 knots,
+    # 24 % for the transcription's) and mean nothing: judged against the cost scale (2.4) they are 2e-7,
+    # and the answer draws no warning.
     check_refereed(summary, out, [summary["polynomial"]])
     assert summary["solution_labels"] == ["nonparametric", "polynomial"]
-    assert summary["cost"] < 1e-5 and summary["resim_open_loop"]["cost_relative_error"] > 0.1
+    assert summary["cost"] < 1e-5 and summary["resim_open_loop"]["cost_relative_error"] > 0.01
     assert summary["resim_open_loop"]["cost_scaled_error"] < 1e-5 and summary["faithfulness_warning"] is None
     assert summary["feedback_ratio"] == 0.0 and "no inputs" in summary["resim_closed_loop"]["note"]
     assert summary["resim_windowed"]["rms_drift_relative"] < 1e-3
+
+
+def test_the_transcription_stays_selectable(tmp_path):
+    """``--solver transcription``: IPOPT then SNOPT on 121 knots (quick); the warp is weakly determined only at
+    the peaks of sin (the tracking error is quartic there): 1e-2 at 121 knots, 1e-3 at the default 401."""
+    out = tmp_path / "ex21"
+    assert ex21.main(["--quick", "--solver", "transcription", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["solver"] == "transcription" and summary["nonparametric"]["success"]
+    assert summary["max_abs_warp_error"] < 1e-2 and summary["fonc_residual"] < 1e-3
 
 
 @pytest.mark.parametrize(
@@ -45,7 +58,7 @@ def test_quick_run_recovers_the_warp(tmp_path):
         (["--v-min", "0"], "--v-min must be > 0"),
         (["--tolerance=-1e-9"], "--tolerance must be > 0"),  # "--tolerance -1e-9": argparse takes it for an option
         (["--reference-samples", "1"], "--reference-samples must be >= 2"),
-        (["--solver", "snopt"], "--solver"),  # ex21 picks its solvers itself (IPOPT, then SNOPT)
+        (["--solver", "snopt"], "--solver"),  # dp or transcription (IPOPT, then SNOPT)
     ],
 )
 def test_a_bad_option_is_one_line_naming_it_and_exit_status_2(tmp_path, capsys, argv, message):
