@@ -14,7 +14,7 @@ OUT ?=
 QUICK ?=
 QUICK_FLAG := $(if $(QUICK),--quick,)
 ARGS ?=
-BENCHMARKS := bench-core bench-marionette bench-puppet bench-sweep
+BENCHMARKS := bench-core bench-marionette bench-puppet bench-sweep bench-compare
 
 .PHONY: study test lint venv sweep registry $(BENCHMARKS)
 

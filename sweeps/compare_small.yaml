@@ -6,7 +6,7 @@ study: compare
 fixed:
   samples: 60
   knots: 30
-  tolerance: 1e-9
+  tolerance: 1e-6
 vary:
   stretch: [1.0, 1.2, 1.4, 1.7]
   R_v: [0.001, 0.01]

@@ -189,7 +189,7 @@ class WarpedDistanceSettings:
         affine: add the affine output warp (36) with regulariser (37), weights alpha, beta, gamma.
         warm_start: ``"dtw"`` (``v`` from the DTW path, see :func:`dtw_warp_rate`, or the identity if
             that costs less) or ``"identity"`` (transcription only).
-        tolerance, max_iterations: None: the solver's default (dp: 1e-9 and 100 Newton iterations,
+        tolerance, max_iterations: None: the solver's default (dp: 1e-6 and 100 Newton iterations,
             :class:`~workbench.compare.warp_dp.DPSettings`; transcription: 1e-3 and 150).
         time_limit [s]: see ``Transcription.solve`` (transcription only).
         dp_nodes, dp_resolution, dp_v_max, max_alternations: the DP solver's grid and alternations

@@ -134,7 +134,7 @@ class DPSettings:
     dp_nodes: int = 400
     dp_resolution: float = 2.0
     dp_v_max: float = 4.0
-    tolerance: float = 1e-9
+    tolerance: float = 1e-6
     max_iterations: int = 100
     affine: bool = False
     alpha: float = 0.0
