@@ -41,6 +41,17 @@ class PuppetConfig:
     )
     seconds: float = field(default=6.0, metadata=option("length of the dance imitated", unit="s", above=0.0))
     knots: int = field(default=201, metadata=option("knots of the transcription", minimum=10))
+    scheme: str = field(
+        default="trapezoid",
+        metadata=option("the collocation scheme (docs/schemes.md)", choices=("trapezoid", "hermite_simpson")),
+    )
+    mesh: str | None = field(
+        default=None,
+        metadata=option(
+            "a graded mesh instead of --knots uniform ones: UNTIL:STEP,... in seconds, e.g. 0.3:0.0025,6:0.06 "
+            "(steps of 2.5 ms up to 0.3 s, then 60 ms)"
+        ),
+    )
     starts: int = field(default=4, metadata=option("random sinusoid starts (one DTW start is added)", minimum=1))
     seed: int = field(default=0, metadata=option("seed of the random starts", minimum=0))
     # The workbench's Gauss-Newton SQP on the transcription (workbench.optim.gauss_newton), not SNOPT or IPOPT:
@@ -94,6 +105,24 @@ class PuppetConfig:
         if self.v_min >= self.v_max:
             raise InputError(f"--v-min ({self.v_min:g}) must be below --v-max ({self.v_max:g})")
         self.weights.check()
+        if self.mesh is not None:
+            mesh_segments(self.mesh)
+
+
+def mesh_segments(text: str) -> list[tuple[float, float]]:
+    """``"0.3:0.0025,6:0.06"`` -> ``[(0.3, 0.0025), (6.0, 0.06)]``, or an :class:`InputError` naming --mesh."""
+    segments = []
+    for piece in text.split(","):
+        try:
+            until, step = (float(value) for value in piece.split(":"))
+        except ValueError:
+            raise InputError(f"--mesh: {piece!r} is not UNTIL:STEP (seconds), e.g. 0.3:0.0025,6:0.06") from None
+        if not (np.isfinite(until) and np.isfinite(step) and until > 0 and step > 0):
+            raise InputError(f"--mesh: {piece!r} needs a positive end and step")
+        segments.append((until, step))
+    if any(b[0] <= a[0] for a, b in zip(segments, segments[1:])):
+        raise InputError(f"--mesh: the segments' ends must increase, got {text!r}")
+    return segments
 
 
 def load_dancer(config: PuppetConfig):
@@ -108,8 +137,10 @@ def load_dancer(config: PuppetConfig):
 
 def build_setup(config: PuppetConfig):
     """The puppet problem of ``config`` (clip, span, weights and bounds validated here, before any solve)."""
+    from workbench.optim.schemes import graded_knots, scheme_named
     from workbench.puppet.problem import build_puppet_problem
 
+    mesh = None if config.mesh is None else graded_knots(config.seconds, mesh_segments(config.mesh))
     return build_puppet_problem(
         load_dancer(config),
         config.seconds,
@@ -118,6 +149,8 @@ def build_setup(config: PuppetConfig):
         v_min=config.v_min,
         v_max=config.v_max,
         start_offset=config.start_offset,
+        scheme=scheme_named(config.scheme),
+        mesh=mesh,
     )
 
 
@@ -257,7 +290,31 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     )
     record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
     record["tau"] = setup.problem.tau
+    record["fonc_residual"] = first_order_residual(transcription, final, guess, label)
     return record
+
+
+def first_order_residual(transcription, solution, guess, label: str) -> float | None:
+    """The FONC residual of ``solution`` on its own scheme, relative to the start's guess (None if a rollout fails).
+
+    By the discrete costates of the program's defects (:meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.
+    first_order_residual`; on the trapezoid equal to the paper's costate residual, tests/test_hermite_simpson.py).
+    Relative to the start's own guess: the identity guess (zero input, the puppet hanging still) has a near-zero
+    gradient, which made the ratio meaningless (9800 on the default run).
+    """
+    from workbench.optim.gauss_newton import GaussNewtonSQP
+    from workbench.optim.program_view import program_view
+    from workbench.optim.solution import InitialGuess
+
+    engine = transcription._gauss_newton or GaussNewtonSQP(program_view(transcription))
+    answer = engine.rollout(
+        transcription.initial_vector(InitialGuess(x=solution.x, u=solution.u, theta=solution.theta, c=solution.c))
+    )
+    start = engine.rollout(transcription.initial_vector(guess))
+    if answer is None or start is None:
+        print(f"  {label}: fonc_residual not computed: the rollout of its inputs failed", flush=True)
+        return None
+    return float(engine.first_order_residual(answer, start))
 
 
 #: The re-simulations and rates of a start's referee entries (with ``cost_scale``, ``output_scale``,
@@ -331,23 +388,9 @@ def referee_numbers(report: dict) -> str:
 
 def check_answer(config: PuppetConfig, setup, best: dict):
     """``(fonc_residual or None, tracking_error)`` of the best start's answer; prints the reach report."""
-    from types import SimpleNamespace
+    from workbench.puppet.problem import REACH_TOLERANCE, figure_height, tracking_error
 
-    from workbench.errors import SolverError
-    from workbench.optim.costate import fonc_residual
-    from workbench.puppet.problem import REACH_TOLERANCE, dtw_start, figure_height, random_start, tracking_error
-
-    # The paper's first-order conditions at the answer, relative to the start's own initial guess: the
-    # identity guess (zero input, the puppet hanging still) has a near-zero gradient, which made the ratio
-    # meaningless (9800 on the default run).
-    guess = dtw_start(setup) if best["kind"] == "dtw" else random_start(setup, config.seed * 1000 + best["index"])
-    try:
-        fonc = float(
-            fonc_residual(setup.problem, SimpleNamespace(u=best["u"], theta=best["theta"], c=best["c"]), initial=guess)
-        )
-    except SolverError as failure:  # its forward pass re-simulates the answer's inputs, which can be too stiff
-        print(f"puppet: fonc_residual not computed: {failure}", flush=True)
-        fonc = None
+    fonc = best.get("fonc_residual")  # computed in the start's worker, on its own scheme (first_order_residual)
     puppet_points = np.array([setup.system.points(xk[:NUM_Q]) for xk in best["x"]]).reshape(-1, 10, 2)
     height = figure_height(np.asarray(setup.system.points(setup.x0[:NUM_Q])).reshape(1, 10, 2))
     error = tracking_error(puppet_points, np.asarray(best["target"]).reshape(-1, 10, 2), best["tau"], height)
@@ -379,7 +422,8 @@ def run(config: PuppetConfig, out) -> dict:
     workers = config.workers or min(len(jobs), os.cpu_count() or 1)
     print(
         f"puppet: {len(jobs)} starts ({config.starts} random + 1 DTW) on {workers} processes, "
-        f"{config.knots} knots over {config.seconds} s of {setup.source}",
+        f"{setup.problem.num_knots} knots ({setup.problem.num_points} points, {config.scheme}) over "
+        f"{config.seconds} s of {setup.source}",
         flush=True,
     )
     results: list[dict] = [{} for _ in jobs]
@@ -454,6 +498,7 @@ def run(config: PuppetConfig, out) -> dict:
         "transcription_initial_cost",
         "transcription_final_cost",
         "final_source",
+        "fonc_residual",
     )
     referee_keys = (*REFEREE_KEYS, *REFEREE_EXTRAS) if config.referee else ()
     summary = {
@@ -466,6 +511,9 @@ def run(config: PuppetConfig, out) -> dict:
         "affine_map_nonsingular": bijective,
         "fonc_residual": fonc,
         "tracking_error": error,
+        "scheme": config.scheme,
+        "num_knots": setup.problem.num_knots,
+        "num_points": setup.problem.num_points,
         "reference": setup.source,
         "asf": setup.asf,
         "acknowledgement": setup.acknowledgement,

@@ -164,6 +164,9 @@ def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, 
         (["--v-min", "6"], "--v-min (6) must be below --v-max (5)"),
         (["--asf", "some.asf"], "--asf given without --reference"),
         (["--reference", "no/such/clip.bvh"], "no/such/clip.bvh"),
+        (["--mesh", "0.3"], "--mesh: '0.3' is not UNTIL:STEP"),
+        (["--mesh", "0.3:0.01,0.2:0.05"], "--mesh: the segments' ends must increase"),
+        (["--mesh", "0.3:-1"], "--mesh: '0.3:-1' needs a positive end and step"),
     ],
 )
 def test_bad_settings_fail_with_one_line_and_write_nothing(tmp_path, capsys, argv, message):
@@ -181,6 +184,7 @@ def test_bad_settings_fail_with_one_line_and_write_nothing(tmp_path, capsys, arg
         (["--R_v", "nan"], "--R-v"),
         (["--seconds", "inf"], "--seconds"),
         (["--solver", "newton"], "--solver"),
+        (["--scheme", "simpson"], "--scheme"),
     ],
 )
 def test_malformed_options_are_one_usage_line_with_exit_status_2(tmp_path, capsys, argv, option):
@@ -197,3 +201,15 @@ def test_a_dancer_the_puppet_does_not_follow_is_reported_with_how_far_off_it_end
     assert not error["reachable"] and error["relative_rms"] > 0.25
     printed = capsys.readouterr().out
     assert "does not reach the dancer" in printed and f"{error['rms']:.3f} m RMS" in printed
+
+
+def test_quick_hermite_simpson_run_on_a_graded_mesh_reports_its_points_and_first_order_residual(tmp_path):
+    out, summary = run_quick(tmp_path, "--scheme", "hermite_simpson", "--mesh", "0.3:0.05,1.5:0.1", "--no-referee")
+    # 0.3 s in steps of 50 ms, then 1.2 s in steps of 100 ms: 6 + 12 intervals, 19 knots, 37 points.
+    assert summary["scheme"] == "hermite_simpson"
+    assert (summary["num_knots"], summary["num_points"]) == (19, 37)
+    best = summary["starts"][summary["best_start"]]
+    assert best["final_cost"] < COST_REDUCTION * best["initial_cost"]
+    assert all(s["fonc_residual"] is None or s["fonc_residual"] >= 0 for s in summary["starts"])
+    assert summary["fonc_residual"] == best["fonc_residual"]
+    assert np.load(out / "solution.npz")[f"{summary['solution_labels'][0]}/tau"].shape == (37,)

@@ -541,7 +541,9 @@ class GaussNewtonSQP:
                     jacobian[a * n : (a + 1) * n, b * width : b * width + n] = Sx_u[a, b] * np.eye(n) + Sg_u[a, b] * A_x
                     jacobian[a * n : (a + 1) * n, b * width + n : (b + 1) * width] = Sg_u[a, b] * A_F
 
-            def stage(zk, unknown=unknown, known=known, constant=constant, Sx_u=Sx_u, Sg_u=Sg_u, jacobian=jacobian):
+            def stage(
+                zk, P=P, unknown=unknown, known=known, constant=constant, Sx_u=Sx_u, Sg_u=Sg_u, jacobian=jacobian
+            ):
                 blocks = zk.reshape(P, width)
                 xs, Fs = blocks[:, :n], blocks[:, n:]
                 gs = xs @ A_x.T + Fs @ A_F.T
@@ -555,7 +557,7 @@ class GaussNewtonSQP:
                     jacobian[row : row + nF, b * width + n : (b + 1) * width] = R_F
                 return np.concatenate(values), jacobian
 
-            def state_size(zk):  # the tolerances are relative to |x|, not to the forces F
+            def state_size(zk, P=P):  # the tolerances are relative to |x|, not to the forces F
                 return float(np.max(np.abs(zk.reshape(P, width)[:, :n])))
 
             start = np.hstack([x[unknown], F[unknown]]).ravel()

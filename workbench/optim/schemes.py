@@ -305,7 +305,7 @@ TRAPEZOID = TrapezoidScheme()
 #: fourth-order separated Hermite-Simpson
 HERMITE_SIMPSON = HermiteSimpsonScheme()
 #: the schemes by name (a study's ``--scheme``)
-SCHEMES = {"trapezoid": TRAPEZOID, "hermite_simpson": HERMITE_SIMPSON}
+SCHEMES: dict[str, CollocationScheme] = {"trapezoid": TRAPEZOID, "hermite_simpson": HERMITE_SIMPSON}
 
 
 def scheme_named(name: str) -> CollocationScheme:
