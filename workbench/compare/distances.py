@@ -376,6 +376,7 @@ def _warped_one_way(a: Motion, b: Motion, settings: WarpedDistanceSettings) -> D
             "restarted": restarted,
             "v_range": [float(solution.v.min()), float(solution.v.max())],
             "w_T": float(solution.w[-1]),
+            "w": solution.w,
         },
     )
 
