@@ -242,7 +242,7 @@ def run(config: Ex21Config, out) -> dict:
 def report(summary: dict, out) -> str:
     return (
         f"ex21: max |w - w*| = {summary['max_abs_warp_error']:.2e}, cost {summary['cost']:.3e}, "
-        f"solve {summary['solve_seconds']:.1f} s -> {out}"
+        f"solve {summary['solve_seconds']:.3f} s ({summary['solver']}) -> {out}"
     )
 
 
