@@ -527,10 +527,11 @@ def run(config: PuppetConfig, out) -> dict:
     summary["kernel_compile_seconds"] = compile_seconds
     # The answers as data (solution.npz), and what is assumed between their knots.
     from workbench.referee.report import save_answers
-    from workbench.referee.trajectory import INTERPOLATION
+    from workbench.referee.trajectory import interpolation_of
 
     labels = [f"start_{r['index']}_{r['kind']}" for r in usable]
-    summary.update(interpolation=INTERPOLATION, solution_file="solution.npz", solution_labels=labels)
+    interpolation = interpolation_of(setup.problem.scheme.input_interpolation)
+    summary.update(interpolation=interpolation, solution_file="solution.npz", solution_labels=labels)
     if config.referee:
         # The best start's verdict, its keys directly at the top level (each start's in "starts").
         summary.update({k: best[k] for k in (*REFEREE_KEYS, *REFEREE_EXTRAS) if k in best})
@@ -549,7 +550,7 @@ def run(config: PuppetConfig, out) -> dict:
     with study_output_dir(out, "puppet") as folder:
         from workbench.plots import puppet as puppet_plot
 
-        save_answers(folder / "solution.npz", [r["solution"] for r in usable], labels)
+        save_answers(folder / "solution.npz", [r["solution"] for r in usable], labels, interpolation)
         simulated = None if closed_loop is None else closed_loop["x"]
         summary["figures_puppet"] = "answer" if simulated is None else "resim_closed_loop"
         puppet_plot.plot_cost_histories(folder / "fig6.png", results)

@@ -199,3 +199,41 @@ def test_the_optimum_converges_to_the_trapezoids_limit_faster():
     gaps = np.abs(np.array(trapezoid) - limit)
     assert gaps[2] < gaps[1] < gaps[0]  # the trapezoid closes in on the Hermite-Simpson limit
     assert abs(cost(HERMITE_SIMPSON, 41) - limit) < gaps[2]
+
+
+def test_the_answer_trajectory_reads_a_hermite_simpson_input_as_its_quadratic():
+    from workbench.referee.trajectory import AnswerTrajectory
+
+    tau = HERMITE_SIMPSON.points(np.array([0.0, 0.4, 1.0]))
+    quadratic = lambda s: 1.0 - 2.0 * s + 3.0 * s**2  # noqa: E731 - one quadratic, exact on each interval
+    system = DampedOscillator()
+    traj = AnswerTrajectory(
+        tau, np.zeros((5, 2)), quadratic(tau)[:, None], np.ones(5), system, input_interpolation="quadratic"
+    )
+    s = np.linspace(0.0, 1.0, 37)
+    np.testing.assert_allclose(traj.u_at(s)[:, 0], quadratic(s), rtol=0, atol=1e-14)
+    assert traj.u_at(0.7)[0] == pytest.approx(quadratic(0.7), abs=1e-14)
+
+
+def test_a_hermite_simpson_answer_is_reproduced_at_fourth_order_by_the_referee():
+    """The scheme's states under sampled inputs, re-simulated (DOP853, rtol 1e-10) under the quadratic input
+    they stand for: the drift falls as H^4 (observed order 3.93 from 21 to 41 knots)."""
+    from types import SimpleNamespace
+
+    from workbench.referee.resimulation import resimulate_open_loop
+
+    drifts = []
+    for knots in (21, 41):
+        problem = oscillator_problem(num_knots=knots, scheme=HERMITE_SIMPSON)
+        transcription = Transcription(problem, rollout="discrete")
+        u = np.sin(2.0 * problem.tau)[:, None]
+        z = transcription.initial_vector(InitialGuess(u=u))
+        L = transcription.layout
+        x = z[L.x]
+        answer = SimpleNamespace(
+            tau=problem.tau, x=x, u=u, v=np.ones(problem.num_points), w=z[L.t], theta=z[L.theta], c=None,
+            y=x[:, :1], target=problem.reference_on_knots(), cost=transcription.cost(z),
+            cost_terms=transcription.cost_terms(x, u, z[L.theta], None),
+        )  # fmt: skip
+        drifts.append(resimulate_open_loop(answer, problem, with_growth_rate=False).max_drift)
+    assert np.log2(drifts[0] / drifts[1]) > 3.6, drifts

@@ -165,6 +165,8 @@ _LOCATION = {
     "SCIPY_ATOL": "workbench.referee.resimulation",
     "AnswerTrajectory": "workbench.referee.trajectory",
     "INTERPOLATION": "workbench.referee.trajectory",
+    "INTERPOLATION_HERMITE_SIMPSON": "workbench.referee.trajectory",
+    "interpolation_of": "workbench.referee.trajectory",
     "option": "workbench.study.cli",
     "validate_config": "workbench.study.cli",
     "build_parser": "workbench.study.cli",

@@ -190,6 +190,8 @@ class TrapezoidScheme(_NewtonStages):
 
     name = "trapezoid"
     order = 2
+    #: the input between points this scheme integrates (the referee applies it): piecewise linear
+    input_interpolation = "linear"
 
     def points(self, knots) -> np.ndarray:
         """The decision points of a mesh of ``knots`` (K,): the knots themselves."""
@@ -237,6 +239,8 @@ class HermiteSimpsonScheme(_NewtonStages):
 
     name = "hermite_simpson"
     order = 4
+    #: the input between points: quadratic on each interval through its end and midpoint values
+    input_interpolation = "quadratic"
 
     def points(self, knots) -> np.ndarray:
         """The decision points of a mesh of ``knots`` (K,): the knots and their midpoints, (2K - 1,)."""

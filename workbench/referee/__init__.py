@@ -33,6 +33,8 @@ _LOCATION = {
     "SCIPY_ATOL": "workbench.referee.resimulation",
     "AnswerTrajectory": "workbench.referee.trajectory",
     "INTERPOLATION": "workbench.referee.trajectory",
+    "INTERPOLATION_HERMITE_SIMPSON": "workbench.referee.trajectory",
+    "interpolation_of": "workbench.referee.trajectory",
 }
 
 __all__, __getattr__, __dir__ = attach(__name__, _LOCATION)

@@ -78,7 +78,7 @@ from workbench.referee.resimulation import (
     resimulate_open_loop,
     resimulate_windowed,
 )
-from workbench.referee.trajectory import INTERPOLATION
+from workbench.referee.trajectory import INTERPOLATION, interpolation_of
 
 # refereed, cost_scale, output_scale, servo_input_weight, RELATIVE_THRESHOLDS, PERTURBATION_FRACTION and
 # SERVO_OUTPUT_FRACTION are public too, imported from this module (not listed in __all__: the package
@@ -213,7 +213,8 @@ def referee_report(
     ``cost``, ``message`` of the closed loop), for a study that draws the closed-loop motion.
     """
     costs, outputs = cost_scale(problem, solution), output_scale(problem, solution)
-    report: dict = {"interpolation": INTERPOLATION, "cost_scale": costs, "output_scale": outputs}
+    interpolation = interpolation_of(problem.scheme.input_interpolation)
+    report: dict = {"interpolation": interpolation, "cost_scale": costs, "output_scale": outputs}
 
     def entry(resimulation, **extra):
         return _entry(resimulation, costs, outputs, **extra)
@@ -319,16 +320,22 @@ def refereed(
     return report
 
 
-def save_answers(path: str | Path, solutions: Sequence[TrackingSolution], labels: Sequence[str] | None = None) -> Path:
+def save_answers(
+    path: str | Path,
+    solutions: Sequence[TrackingSolution],
+    labels: Sequence[str] | None = None,
+    interpolation: str = INTERPOLATION,
+) -> Path:
     """``solution.npz`` with, per answer ``i`` (or label): ``tau``, ``t``, ``x``, ``u``, ``v``, ``theta``, ``c``,
     ``y``, ``target``, ``cost``.
 
     Arrays are named ``{label}/tau`` etc. (``c`` only where there is an output warp); ``interpolation``
-    names what is assumed between knots (:data:`~workbench.referee.trajectory.INTERPOLATION`).
+    names what is assumed between knots (:data:`~workbench.referee.trajectory.INTERPOLATION`, or the line
+    of the answers' scheme, :func:`~workbench.referee.trajectory.interpolation_of`).
     """
     labels = list(labels) if labels is not None else [f"start_{i}" for i in range(len(solutions))]
     # Any: numpy's stubs would take an array-valued **kwargs for savez_compressed's allow_pickle flag
-    arrays: dict[str, Any] = {"interpolation": np.array(INTERPOLATION)}
+    arrays: dict[str, Any] = {"interpolation": np.array(interpolation)}
     for label, solution in zip(labels, solutions):
         arrays[f"{label}/tau"] = np.asarray(solution.tau, float)
         arrays[f"{label}/t"] = np.asarray(solution.w, float)

@@ -49,7 +49,7 @@ from scipy.linalg import expm
 from workbench.errors import DimensionError, InputError, SolverError
 from workbench.optim.problem import TrackingProblem, as_weight_matrix
 from workbench.optim.solution import TrackingSolution
-from workbench.referee.trajectory import INTERPOLATION, AnswerTrajectory
+from workbench.referee.trajectory import AnswerTrajectory
 from workbench.systems.base import ControlSystem, check_finite, format_vector
 
 __all__ = [
@@ -190,7 +190,9 @@ def answer_trajectory(
     x = np.asarray(solution.x, float)
     if x.shape[1:] != (problem.system.num_states,):
         raise DimensionError(f"the answer's states have shape {x.shape}, the system {problem.system.num_states}")
-    return AnswerTrajectory(tau, x, solution.u, solution.v, problem.system, subdivisions)
+    return AnswerTrajectory(
+        tau, x, solution.u, solution.v, problem.system, subdivisions, problem.scheme.input_interpolation
+    )
 
 
 def _is_marionette(system) -> bool:
@@ -585,7 +587,7 @@ def _run(
         feedback_ratio=ratio,
         integrator=engine.integrator,
         accuracy=float(engine.accuracy),
-        interpolation=INTERPOLATION,
+        interpolation=traj.interpolation,
         restarts=tuple(int(k) for k, _ in starts),
         settings={**(settings or {}), "subdivisions": S, "plant": plant.name, **engine.stats},
         message=message,

@@ -14,6 +14,15 @@ continuous motion it stands for, and the one the referee simulates, is:
   (piecewise-linear ``dx/dtau``).
 
 :data:`INTERPOLATION` says this in one line for results and summaries.
+
+Hermite-Simpson (``input_interpolation="quadratic"``): its points alternate interval ends and
+midpoints, and on interval ``[tau_{2j}, tau_{2j+2}]`` the scheme's input is the quadratic through
+``u_{2j}, u_{2j+1}, u_{2j+2}`` (the reading of separated Hermite-Simpson under which its local
+error is ``O(H^5)``: a smooth input within each interval, continuous at its ends; Kelly, "An
+Introduction to Trajectory Optimization", SIAM Review 2017, section 4); ``v`` stays piecewise
+linear through every point (the nonparametric warp's own reading: ``t`` is then the warp's
+trapezoid per half-interval, and ``v`` cannot dip below its smallest point value, as a quadratic
+could).  :data:`INTERPOLATION_HERMITE_SIMPSON` says this; :func:`interpolation_of` picks the line.
 """
 
 from __future__ import annotations
@@ -26,13 +35,23 @@ import numpy as np
 from workbench.errors import DimensionError, InputError
 from workbench.systems.base import ControlSystem, check_finite
 
-__all__ = ["AnswerTrajectory", "INTERPOLATION"]
+__all__ = ["AnswerTrajectory", "INTERPOLATION", "INTERPOLATION_HERMITE_SIMPSON", "interpolation_of"]
 
 #: the interpolation every re-simulation assumes between knots (stated in its result).
 INTERPOLATION = (
     "u and v piecewise linear in reference time tau between knots (as the trapezoid rule assumes); "
     "t = int v dtau; nominal state between knots: cubic Hermite with slopes v f(x, u, t)"
 )
+#: the same for a Hermite-Simpson answer (points: interval ends and midpoints).
+INTERPOLATION_HERMITE_SIMPSON = (
+    "u quadratic on each Hermite-Simpson interval through its end and midpoint values; v piecewise linear "
+    "through every point; t = int v dtau; nominal state between points: cubic Hermite with slopes v f(x, u, t)"
+)
+
+
+def interpolation_of(input_interpolation: str) -> str:
+    """The one-line statement of what an answer is between its points, for ``"linear"`` or ``"quadratic"`` inputs."""
+    return INTERPOLATION_HERMITE_SIMPSON if input_interpolation == "quadratic" else INTERPOLATION
 
 
 class AnswerTrajectory:
@@ -43,7 +62,9 @@ class AnswerTrajectory:
     ``k * subdivisions``), on which results are sampled and the cost is integrated by Simpson's rule.
     """
 
-    def __init__(self, tau, x, u, v, system: ControlSystem, subdivisions: int = 10):
+    def __init__(
+        self, tau, x, u, v, system: ControlSystem, subdivisions: int = 10, input_interpolation: str = "linear"
+    ):
         tau = check_finite("tau", tau).reshape(-1)
         N = tau.size
         if N < 2 or np.any(np.diff(tau) <= 0):
@@ -61,6 +82,12 @@ class AnswerTrajectory:
             raise InputError(f"the answer's rate v must be > 0 on every knot (min {v.min():g})")
         if not isinstance(subdivisions, (int, np.integer)) or subdivisions < 2 or subdivisions % 2:
             raise InputError(f"subdivisions must be an even integer >= 2 (Simpson's rule), got {subdivisions!r}")
+        if input_interpolation not in ("linear", "quadratic"):
+            raise InputError(f"input_interpolation must be 'linear' or 'quadratic', got {input_interpolation!r}")
+        if input_interpolation == "quadratic" and (N < 3 or N % 2 == 0):
+            raise DimensionError(f"a quadratic input needs an odd number >= 3 of points (ends, midpoints), got {N}")
+        self.input_interpolation = input_interpolation
+        self.interpolation = interpolation_of(input_interpolation)
         self.system = system
         self.tau, self.x, self.u, self.v = tau, x, u, v
         self.h = np.diff(tau)
@@ -107,8 +134,22 @@ class AnswerTrajectory:
         return k, (np.asarray(s, float) - self.tau[k]) / self.h[k]
 
     def u_at(self, s):
-        """``u(s)`` (m,) for a scalar ``s``, or (K, m) for (K,) reference times."""
+        """``u(s)`` (m,) for a scalar ``s``, or (K, m) for (K,) reference times.
+
+        Quadratic inputs: on interval ``j`` with ``sigma = (s - tau_{2j}) / H_j`` the Lagrange basis on the nodes
+        ``0, 1/2, 1``: ``u = 2 (sigma - 1/2)(sigma - 1) u_{2j} - 4 sigma (sigma - 1) u_{2j+1} + 2 sigma (sigma - 1/2) u_{2j+2}``.
+        """
         k, th = self._locate(s)
+        if self.input_interpolation == "quadratic":
+            start = k - (k % 2)  # the interval's first point (k is a point interval)
+            sigma = (np.asarray(s, float) - self.tau[start]) / (self.tau[start + 2] - self.tau[start])
+            if np.ndim(sigma):
+                sigma = sigma[:, None]
+            return (
+                2 * (sigma - 0.5) * (sigma - 1) * self.u[start]
+                - 4 * sigma * (sigma - 1) * self.u[start + 1]
+                + 2 * sigma * (sigma - 0.5) * self.u[start + 2]
+            )
         if np.ndim(th):
             th = th[:, None]
         return self.u[k] + th * self.du[k]
