@@ -155,3 +155,72 @@ def test_stopping_rules_and_bad_arguments():
         descend(problem, armijo=1.5)
     with pytest.raises(InputError, match="step_rule"):
         descend(problem, step_rule="newton")
+
+
+def vdp_bounded_problem():
+    """Van der Pol with input bounds and a piecewise-affine output warp (the projection and c both exercised)."""
+    reference = Reference.from_function(lambda t: np.stack([0.8 * np.sin(t), 0.8 * np.cos(t)], 1), 4.0, 81)
+    warp = PiecewiseAffineWarp.covering(reference.values, 2)
+    return TrackingProblem(
+        VanDerPol(),
+        reference,
+        np.array([0.0, 0.8]),
+        Q=1.0,
+        R_u=0.05,
+        R_v=0.1,
+        output_warp=warp,
+        num_knots=21,
+        u_min=-0.5,
+        u_max=0.5,
+    )
+
+
+def test_descent_on_hermite_simpson_is_monotone_and_feasible():
+    """Hermite-Simpson (the costate solver refuses it): descend takes the program's own reduced gradient and
+    rollout; every accepted step lowers the cost, every iterate satisfies the scheme's constraints and bounds,
+    and its fonc_residual is GaussNewtonSQP.first_order_residual between the guess and the answer."""
+    from workbench.mocap.builtin import builtin_dancer
+    from workbench.optim.gauss_newton import GaussNewtonSQP
+    from workbench.optim.schemes import HERMITE_SIMPSON
+    from workbench.puppet.problem import build_puppet_problem, random_start
+
+    setup = build_puppet_problem(builtin_dancer(), 0.5, 11, scheme=HERMITE_SIMPSON)
+    problem = setup.problem
+    guess = random_start(setup, 0)
+    result = descend(problem, guess, max_iterations=12)
+    assert isinstance(result, DescentResult) and result.solver == "descent"
+    assert result.status.usable and result.iterations == 12, result.message
+    assert_monotone(result)
+    assert result.cost < 0.8 * result.initial_cost  # observed 3.33 -> 1.6
+    # Feasible all along: the defects and residuals to the rollout's Newton tolerance (observed 1e-9).
+    assert len(result.violation_history) == len(result.cost_history)
+    assert max(result.violation_history) <= 1e-6 and result.max_constraint_violation <= 1e-6
+    assert np.all(result.v >= problem.v_min - 1e-12)
+    if problem.u_min is not None:
+        assert np.all(result.u >= problem.u_min) and np.all(result.u <= problem.u_max)
+    np.testing.assert_array_equal(result.tau, problem.tau)
+    assert result.u.shape[0] == problem.num_points  # inputs on every point, midpoints included
+    transcription = Transcription(problem, rollout="discrete")
+    z_initial = transcription.initial_vector(guess)
+    z = transcription.initial_vector(InitialGuess(x=result.x, u=result.u, theta=result.theta, c=result.c))
+    assert transcription.cost(z) == pytest.approx(result.cost, rel=1e-10)
+    assert result.cost_history[0] == pytest.approx(transcription.cost(z_initial), rel=1e-10)
+    engine = GaussNewtonSQP.from_transcription(transcription)
+    assert result.fonc_residual == pytest.approx(engine.first_order_residual(z, z_initial), rel=1e-6)
+
+
+@pytest.mark.parametrize("make_problem", [ex22_problem, vdp_bounded_problem], ids=["oscillator", "vdp_bounded"])
+def test_program_path_takes_the_costate_steps_on_the_trapezoid(make_problem):
+    """On the trapezoid the program's reduced gradient is the costate gradient: the generic path (forced here)
+    takes the same steps as the costate path, to roundoff (observed 1e-15 and 1e-12 relative)."""
+    from workbench.optim.descent import _descend_on_program
+
+    problem = make_problem()
+    costate = descend(problem, max_iterations=2)
+    program = _descend_on_program(problem, None, 2, 1e-6, None, 0.0, 1e-4, 0.5, 50, "bb", None)
+    np.testing.assert_allclose(program.cost_history, costate.cost_history, rtol=1e-9)
+    np.testing.assert_allclose(program.gradient_norm_history, costate.gradient_norm_history, rtol=1e-9)
+    np.testing.assert_allclose(program.u, costate.u, atol=1e-9)
+    np.testing.assert_allclose(program.theta, costate.theta, atol=1e-9)
+    np.testing.assert_allclose(program.x, costate.x, atol=1e-9)
+    assert program.forward_passes == costate.forward_passes

@@ -25,7 +25,14 @@ Stops when the projected gradient norm falls to ``tolerance`` times its initial
 value (``status="converged"``: the FONC residual of :func:`~workbench.optim.costate.fonc_residual`
 measured from this run's initial guess), or at ``max_iterations``, ``time_limit``,
 a cost decrease below ``cost_tolerance`` (``"stalled"``) or a failed line search
-(``"line_search_failed"``).  :func:`descend` returns a :class:`DescentResult`, the
+(``"line_search_failed"``).
+
+On a scheme other than the trapezoid (Hermite-Simpson: the costate solver is the trapezoid's discrete
+adjoint and refuses it) :func:`descend` runs the same method on the program's own scheme: the forward
+pass is :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.rollout` of the transcribed program, the
+gradient its :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.reduced_gradient` (the scheme's discrete
+costates; on the trapezoid both paths take the same steps to roundoff, tested), the metric the scheme's
+quadrature weights (see ``_descend_on_program``).  :func:`descend` returns a :class:`DescentResult`, the
 :class:`~workbench.optim.solution.TrackingSolution` every solver returns (its status a
 :class:`~workbench.optim.status.SolveStatus`), with the descent's own counts added.
 """
@@ -41,6 +48,7 @@ import numpy as np
 from workbench.errors import InputError, SolverError
 from workbench.optim.costate import CostateGradient, CostateSolver, Point, Trajectory, initial_point
 from workbench.optim.problem import TrackingProblem
+from workbench.optim.schemes import TRAPEZOID, TrapezoidScheme
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.optim.status import SolveStatus
 
@@ -59,13 +67,16 @@ class DescentResult(TrackingSolution):
     ``w`` (N,) the system time ``t = w(tau)`` [s], ``fonc_residual`` the final projected gradient norm
     over the initial one (the FONC residual), ``solve_seconds`` the wall time of the whole run,
     ``max_constraint_violation`` the largest bound violation of ``v`` and ``u`` on the knots (the
-    trapezoid defects hold to the Newton tolerance by construction).
+    trapezoid defects hold to the Newton tolerance by construction).  On another scheme (the program
+    path, see the module docstring) ``max_constraint_violation`` and ``violation_history`` (one entry per
+    ``cost_history`` entry) are the largest violation of any of the program's constraints and bounds,
+    ``F`` the residual forces, and ``trajectory`` is None.
 
     Fields added:
         gradient_norm_history: projected L2 gradient norm at each entry of ``cost_history``.
         initial_gradient_norm: the denominator of ``fonc_residual``.
         forward_passes: forward simulations (including rejected trials); gradients: backward passes.
-        trajectory: the forward pass at the final point.
+        trajectory: the forward pass at the final point (the trapezoid's costate path; None otherwise).
     """
 
     gradient_norm_history: list = field(default_factory=list)
@@ -153,6 +164,20 @@ def descend(
         raise InputError(f"step_rule must be 'bb' or 'previous', got {step_rule!r}")
     if int(max_iterations) < 0:
         raise InputError(f"max_iterations must be >= 0, got {max_iterations}")
+    if not isinstance(getattr(problem, "scheme", None) or TRAPEZOID, TrapezoidScheme):
+        return _descend_on_program(
+            problem,
+            guess,
+            max_iterations,
+            tolerance,
+            time_limit,
+            cost_tolerance,
+            armijo,
+            shrink,
+            max_backtracks,
+            step_rule,
+            progress,
+        )
     start_clock = time.perf_counter()
     solver = CostateSolver(problem)
     point = solver.project(solver.check_point(initial_point(problem, guess)))
@@ -261,4 +286,211 @@ def descend(
         forward_passes=forward_passes,
         gradients=gradients,
         trajectory=traj,
+    )
+
+
+def _descend_on_program(
+    problem: TrackingProblem,
+    guess: InitialGuess | None,
+    max_iterations: int,
+    tolerance: float,
+    time_limit: float | None,
+    cost_tolerance: float,
+    armijo: float,
+    shrink: float,
+    max_backtracks: int,
+    step_rule: str,
+    progress: Callable[[int, float, float], None] | None,
+) -> DescentResult:
+    """:func:`descend` on a scheme other than the trapezoid: the same iteration on the transcribed program.
+
+    The point is the program's controls ``w = (u, theta, c)`` (the decision vector's entries in
+    ``transcription.layout``, every input and rate on the scheme's points); ``x``, ``F`` and ``t``
+    follow from them by the scheme's forward pass, :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.rollout`
+    (warm-started from the current point's states), so every iterate satisfies the scheme's defects and
+    residuals to the rollout's Newton tolerance.  The gradient is
+    :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.reduced_gradient`, ``dJ/dw`` along the
+    constraints by the scheme's discrete costates (on the trapezoid, the costate solver's gradient).
+    The metric is the L2 one of :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.first_order_residual`:
+    the scheme's quadrature weights for ``u`` and a nonparametric ``v`` (``B = I``), the warp's
+    ``parameter_metric`` for other ``theta``, 1 for ``c``.  ``P`` clips ``w`` onto the program's simple
+    bounds (the input bounds, and ``v_min <= theta <= v_max`` when the warp's rate bounds are a box); a
+    trial is rejected when its forward pass fails, when ``theta`` leaves the warp's general rate rows
+    (``lower <= A theta <= upper``, a polynomial or b-spline warp), or when the rolled-out states or
+    forces leave their bounds by more than the current point does.  The first trial step, the
+    Barzilai-Borwein rule, Armijo's test and the stopping rules are :func:`descend`'s; the time limit is
+    also checked between rejected trials, and the clock starts once the transcription is built.  ``fonc_residual`` is the projected norm's ratio to its
+    initial value; ``violation_history`` and ``max_constraint_violation`` the largest violation of any
+    of the program's constraints and bounds at each entry and at the end; ``trajectory`` is None.
+    """
+    from workbench.optim.gauss_newton import GaussNewtonSQP
+    from workbench.optim.transcription import Transcription
+
+    transcription = Transcription(problem, rollout="discrete")
+    engine = GaussNewtonSQP.from_transcription(transcription)
+    # The clock starts once the program is built (as the transcription's solvers are timed).
+    start_clock = time.perf_counter()
+    L = engine.layout
+    controls = np.concatenate([L.u.ravel(), L.theta] + ([] if L.c is None else [L.c]))
+    dependent = np.setdiff1d(np.arange(engine.num_vars), controls)
+    lower, upper = engine.lb[controls], engine.ub[controls]
+    theta_slice = slice(L.u.size, L.u.size + L.theta.size)
+    weights = np.asarray(problem.quadrature_weights, float)
+    B = np.asarray(engine.B)
+    if B.shape[0] == B.shape[1] and np.array_equal(B, np.eye(B.shape[0])):
+        theta_metric = weights
+    else:
+        theta_metric = np.asarray(problem.time_warp.parameter_metric(problem.tau), float)
+    metric = np.concatenate(
+        [np.repeat(weights, L.u.shape[1]), theta_metric] + ([] if L.c is None else [np.ones(L.c.size)])
+    )
+    finite_lower, finite_upper = np.isfinite(lower), np.isfinite(upper)
+    lower_or_0, upper_or_0 = np.where(finite_lower, lower, 0.0), np.where(finite_upper, upper, 0.0)
+
+    def project(w: np.ndarray) -> np.ndarray:
+        return np.clip(w, lower, upper)
+
+    def rows_hold(w: np.ndarray) -> bool:
+        if not engine.num_rows:
+            return True
+        values = engine.row_A @ w[theta_slice]
+        return bool(np.all(values >= engine.row_lower - 1e-12) and np.all(values <= engine.row_upper + 1e-12))
+
+    def bound_violation(z: np.ndarray) -> float:
+        below, above = engine.lb[dependent] - z[dependent], z[dependent] - engine.ub[dependent]
+        return float(max(0.0, np.max(below, initial=0.0), np.max(above, initial=0.0)))
+
+    def violation(z: np.ndarray) -> float:
+        worst = max(float(np.max(np.abs(engine.constraints(z)), initial=0.0)), bound_violation(z))
+        if engine.num_rows:
+            values = engine.row_A @ z[L.theta]
+            worst = max(worst, float(np.max(engine.row_lower - values)), float(np.max(values - engine.row_upper)))
+        return worst
+
+    def projected_norm(w: np.ndarray, g: np.ndarray) -> float:
+        at_lower = finite_lower & (w <= lower_or_0 + 1e-9 * (1 + np.abs(lower_or_0))) & (g > 0)
+        at_upper = finite_upper & (w >= upper_or_0 - 1e-9 * (1 + np.abs(upper_or_0))) & (g < 0)
+        kept = np.where(at_lower | at_upper, 0.0, g)
+        return float(np.sqrt(np.sum(kept**2 / metric)))
+
+    z = transcription.initial_vector(guess)
+    w = project(z[controls])
+    if not rows_hold(w):
+        raise InputError(f"initial guess: v = B theta leaves [v_min, v_max] = [{problem.v_min}, {problem.v_max}]")
+    z[controls] = w
+    rolled = engine.rollout(z)
+    if rolled is None:
+        raise SolverError(
+            f"forward pass of {problem.system.name} on the {engine.scheme.name} scheme failed at the guess"
+        )
+    z = rolled
+    cost = engine.cost(z)
+    g = engine.reduced_gradient(z)[controls]
+    forward_passes, gradients = 1, 1
+    norm0 = norm = projected_norm(w, g)
+    costs, times, norms, violations = [cost], [0.0], [norm], [violation(z)]
+    initial_cost = cost
+    g_sq = float(g @ (g / metric))
+    alpha = cost / g_sq if g_sq > 0 and cost > 0 else 1.0
+    status, message = SolveStatus.MAX_ITERATIONS, f"reached max_iterations = {max_iterations}"
+    iterations = 0
+    if norm0 == 0.0:
+        status, message = SolveStatus.CONVERGED, "the projected gradient vanishes at the initial guess"
+    while status is not SolveStatus.CONVERGED and iterations < max_iterations:
+        direction = -g / metric
+        allowed = max(bound_violation(z), 1e-9)
+        accepted = None
+        trial_alpha = alpha
+        timed_out = False
+        for attempt in range(max_backtracks):
+            if attempt and time_limit is not None and time.perf_counter() - start_clock >= time_limit:
+                timed_out = True
+                break
+            w_trial = project(w + trial_alpha * direction)
+            if not rows_hold(w_trial):
+                trial_alpha *= shrink
+                continue
+            candidate = z.copy()
+            candidate[controls] = w_trial
+            forward_passes += 1
+            rolled = engine.rollout(candidate)
+            if rolled is None or bound_violation(rolled) > allowed:
+                trial_alpha *= shrink
+                continue
+            trial_cost = engine.cost(rolled)
+            predicted = float(g @ (w_trial - w))
+            # Strict decrease too: near the optimum sigma * predicted falls below the rounding of J.
+            if predicted < 0 and trial_cost <= cost + armijo * predicted and trial_cost < cost:
+                accepted = (w_trial, rolled, trial_cost)
+                break
+            trial_alpha *= shrink
+        if timed_out:
+            status, message = SolveStatus.TIME_LIMIT, f"time limit {time_limit} s reached in the line search"
+            break
+        if accepted is None:
+            status = SolveStatus.LINE_SEARCH_FAILED
+            message = f"no Armijo decrease after {max_backtracks} backtracks (step down to {trial_alpha:.3g})"
+            break
+        w_new, z, trial_cost = accepted
+        g_new = engine.reduced_gradient(z)[controls]
+        gradients += 1
+        s, y = w_new - w, g_new - g
+        decrease = cost - trial_cost
+        w, g, cost = w_new, g_new, trial_cost
+        iterations += 1
+        norm = projected_norm(w, g)
+        elapsed = time.perf_counter() - start_clock
+        costs.append(cost)
+        times.append(elapsed)
+        norms.append(norm)
+        violations.append(violation(z))
+        if progress is not None:
+            progress(iterations, cost, elapsed)
+        sy = float(s @ y)
+        if step_rule == "bb" and sy > 0:
+            alpha = float(s @ (metric * s)) / sy
+        else:
+            alpha = 2.0 * trial_alpha
+        if norm <= tolerance * norm0:
+            status, message = (
+                SolveStatus.CONVERGED,
+                f"projected gradient norm {norm:.3g} <= {tolerance:g} x initial {norm0:.3g}",
+            )
+        elif decrease <= cost_tolerance * max(1.0, abs(cost)):
+            status, message = SolveStatus.STALLED, f"cost decrease {decrease:.3g} below cost_tolerance"
+            break
+        elif time_limit is not None and elapsed >= time_limit:
+            status, message = SolveStatus.TIME_LIMIT, f"time limit {time_limit} s reached"
+            break
+    parts = transcription.unpack(z)
+    terms = transcription.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
+    return DescentResult(
+        tau=problem.tau,
+        x=parts["x"],
+        u=parts["u"],
+        v=engine.B @ parts["theta"],
+        w=parts["t"],
+        theta=parts["theta"],
+        c=parts["c"],
+        y=transcription.outputs(parts["x"]),
+        target=transcription.target(parts["c"]),
+        cost=cost,
+        cost_terms=terms,
+        initial_cost=initial_cost,
+        solver="descent",
+        status=status,
+        message=message,
+        iterations=iterations,
+        solve_seconds=time.perf_counter() - start_clock,
+        cost_history=costs,
+        cost_history_seconds=times,
+        violation_history=violations,
+        max_constraint_violation=violations[-1],
+        fonc_residual=norm / norm0 if norm0 > 0 else 0.0,
+        F=parts["F"],
+        gradient_norm_history=norms,
+        initial_gradient_norm=norm0,
+        forward_passes=forward_passes,
+        gradients=gradients,
+        trajectory=None,
     )
