@@ -1,18 +1,43 @@
-"""Benchmark of the main study: the default puppet run, and the paper's descent on the same problem.
+"""Benchmark of the main study: the default puppet run, and three solvers on the same program (issue 16, "Speed").
 
 ``make bench-puppet OUT=DIR`` (``python -m benchmarks.puppet --out DIR``):
 
-1. runs the default puppet study (built-in dancer, 6 s, 201 knots, 4 + 1 starts) into
-   ``DIR/study`` and times it: ``total_seconds``, ``max_start_seconds`` (the solves: the referee's
-   re-simulations of every start, which the study runs after them, are timed apart,
-   ``referee_wall_seconds``, and ``study_wall_seconds`` is the study's whole wall time); with the best
-   start's re-simulations on the referee (``referee``: open loop, windowed, closed loop, ...);
-2. from start 0's initial guess, in the same run, solves the same problem once more with the
-   transcription (alone on the machine) and with the paper's steepest descent
-   (:func:`workbench.optim.descent.descend`, the same wall-time budget), and reports how much sooner
-   the transcription reaches the descent's final cost:
-   ``speedup_vs_gradient_descent = t_descent(final) / t_transcription(<= descent's final cost)``
-   (``None`` if the transcription never gets there within its budget).
+1. runs the default puppet study (``studies.puppet.PuppetConfig()``: built-in dancer, 6 s, its default
+   scheme and mesh, 4 + 1 starts; ``--quick``: its quick run) into ``DIR/study`` and times it:
+   ``total_seconds``, ``max_start_seconds`` (the solves: the referee's re-simulations of every start,
+   which the study runs after them, are timed apart, ``referee_wall_seconds``, and ``study_wall_seconds``
+   is the study's whole wall time); with the best start's re-simulations on the referee (``referee``:
+   open loop, windowed, closed loop, ...);
+2. the head to head (``head_to_head``): from start 0's initial guess (``random_start(setup, seed * 1000)``)
+   the same program (the study's, on its scheme) solved, one after the other (each alone on the machine),
+   each with the same wall-time budget (``--budget``, default 120 s; ``--quick`` 5 s), by
+
+   * ``transcription``: the study's default solver (Gauss-Newton SQP, ``transcription.solve``);
+   * ``casadi_ipopt``: CasADi + IPOPT with exact Hessians (:mod:`benchmarks.casadi_program`, from
+     ``Transcription(problem, rollout="discrete").initial_vector(guess)``; the graph's build time is
+     reported apart, ``build_seconds``, outside the budget); ``{"skipped": "casadi not installed"}``
+     without the ``bench`` extra;
+   * ``descent``: the paper's steepest descent (:func:`workbench.optim.descent.descend`, on the
+     program's own scheme).
+
+   Each reports ``final_cost``, ``status``, ``seconds``, ``iterations`` and
+   ``seconds_to_within_1pct_of_best``: the first time an iterate has cost ``<= best (1 + 0.01)`` and
+   satisfies the dynamics to :data:`FEASIBLE`, where ``best_final_cost`` is the lowest final cost of
+   the three whose final point satisfies them (None if that solver never gets there).
+
+The speedups (top level), for ``X`` = CasADi + IPOPT or the descent::
+
+    level_X   = max(J_X, best (1 + 0.01))      J_X: X's lowest cost at a point feasible to FEASIBLE
+                                               (its final cost, for a monotone feasible run)
+    speedup_vs_X = t_X(level_X) / t_default(level_X)
+
+with ``t_S(level)`` the first time solver ``S``'s iterates reach cost ``<= level`` feasibly: the time
+``X`` needs to get within 1 % of the best final cost (or, if it never does, to its own final cost),
+over the time the default solver needs to reach that same level.  ``speedup_vs_casadi_ipopt`` and
+``speedup_vs_gradient_descent`` are None when the default never reaches the level within its budget
+(or at time 0), when ``X`` has no feasible iterate but its start (IPOPT far off the dynamics all
+along), or when CasADi is skipped; ``head_to_head["speedups"]`` gives each one's level, both times
+and, when None, the reason.
 
 Everything goes to ``DIR/summary.json`` and is printed side by side.
 """
@@ -29,8 +54,8 @@ from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 
 #: an iterate counts as reaching a cost only if it also satisfies the dynamics to this [state units,
-#: residual forces]: the descent's iterates are trapezoid rollouts, feasible to ~1e-12, and 1e-6 changes
-#: the cost by far less than the digits compared.
+#: residual forces]: the descent's iterates are the scheme's rollouts, feasible to ~1e-9, IPOPT's are
+#: not until it nears the end, and 1e-6 changes the cost by far less than the digits compared.
 FEASIBLE = 1e-6
 
 
@@ -48,7 +73,7 @@ class PuppetBenchConfig:
     """Settings of the benchmark: the study's default run (``--quick``: its quick run), then the head to head."""
 
     budget: float = field(
-        default=55.0, metadata=option("wall time of each of the two head-to-head solves", unit="s", above=0.0)
+        default=120.0, metadata=option("wall time of each of the three head-to-head solves", unit="s", above=0.0)
     )
     quick_study: bool = field(default=False, metadata=option("run the study's quick settings", command_line=False))
 
@@ -71,8 +96,52 @@ def run(config: PuppetBenchConfig, out) -> dict:
     return rows
 
 
+def lowest_feasible(costs, violations=None) -> float | None:
+    """The lowest entry of ``costs`` whose violation is <= FEASIBLE (every entry, if none given); None if none."""
+    violations = violations if violations else [0.0] * len(costs)
+    feasible = [float(c) for c, v in zip(costs, violations) if v <= FEASIBLE and c == c]
+    return min(feasible) if feasible else None
+
+
+def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
+    """``t_other(level) / t_default(level)``, ``level = max(other's lowest feasible cost, best (1 + 0.01))``
+    (see the module docstring); each run a dict of ``costs``, ``seconds``, ``violations`` per iterate.
+
+    Returns ``{"speedup", "level", "other_seconds", "default_seconds"}`` and, when ``speedup`` is None,
+    ``"reason"``.
+    """
+    own = lowest_feasible(other_run["costs"], other_run["violations"])
+    if best is None:
+        return {"speedup": None, "reason": "no solver's final point satisfies the dynamics"}
+    if own is None:
+        return {"speedup": None, "reason": "the other solver has no iterate that satisfies the dynamics"}
+    level = max(own, best + 0.01 * abs(best))
+    t_other = first_time_at_or_below(other_run["costs"], other_run["seconds"], level, other_run["violations"])
+    t_default = first_time_at_or_below(default_run["costs"], default_run["seconds"], level, default_run["violations"])
+    detail = {"speedup": None, "level": level, "other_seconds": t_other, "default_seconds": t_default}
+    if t_default is None:
+        return {**detail, "reason": "the default solver does not reach the level within its budget"}
+    if t_other is None or not t_other > 0 or not t_default > 0:
+        # t_other = 0: the other's lowest feasible cost is its start's (every later iterate off the dynamics)
+        return {**detail, "reason": "the other solver's only feasible level is the start's (no progress, feasibly)"}
+    return {**detail, "speedup": t_other / t_default}
+
+
+def _casadi_ipopt(transcription, guess, budget: float):
+    """CasADi + IPOPT (exact Hessians) from the guess's discrete rollout, or None when casadi is not installed."""
+    try:
+        from benchmarks.casadi_program import casadi_program, solve_casadi_ipopt
+    except ModuleNotFoundError as error:
+        if error.name != "casadi":
+            raise
+        return None
+    z0 = transcription.initial_vector(guess)
+    program = casadi_program(transcription)
+    return solve_casadi_ipopt(transcription, z0, time_limit=budget, max_iterations=100000, program=program)
+
+
 def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> dict:
-    """From start 0's guess: the study's solver and the paper's descent, ``budget`` seconds each, printed side by side."""
+    """From start 0's guess: the study's solver, CasADi + IPOPT and the paper's descent, ``budget`` seconds each."""
     from workbench.optim.descent import descend
     from workbench.optim.transcription import Transcription
     from workbench.puppet.problem import random_start
@@ -80,7 +149,7 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
     setup = study.build_setup(config)
     guess = random_start(setup, config.seed * 1000 + 0)
     transcription = Transcription(setup.problem, rollout="discrete")
-    # The transcription gets the same budget as the descent, not the study's iteration count.
+    # Every solver gets the same budget, not the study's iteration count.
     solution = transcription.solve(
         guess,
         solver=config.solver,
@@ -89,13 +158,90 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         time_limit=budget,
         solver_options=study.solver_options(config.solver),
     )
+    ipopt = _casadi_ipopt(transcription, guess, budget)
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)
-    descent_final = float(descent.cost_history[-1])
-    descent_seconds = float(descent.cost_history_seconds[-1])
+
+    runs = {
+        "transcription": {
+            "costs": list(solution.cost_history),
+            "seconds": list(solution.cost_history_seconds),
+            "violations": list(solution.violation_history),
+        },
+        "descent": {
+            "costs": list(descent.cost_history),
+            "seconds": list(descent.cost_history_seconds),
+            "violations": list(descent.violation_history),
+        },
+    }
+    finals = {
+        "transcription": (solution.cost, solution.max_constraint_violation),
+        "descent": (descent.cost, descent.max_constraint_violation),
+    }
+    if ipopt is not None:
+        runs["casadi_ipopt"] = {
+            "costs": list(ipopt.cost_history),
+            "seconds": list(ipopt.seconds_history),
+            "violations": list(ipopt.violation_history),
+        }
+        finals["casadi_ipopt"] = (ipopt.cost, ipopt.violation)
+    feasible_finals = [cost for cost, violation in finals.values() if violation <= FEASIBLE]
+    best = min(feasible_finals) if feasible_finals else None
+
+    def within(name):
+        if best is None:
+            return None
+        run = runs[name]
+        return first_time_at_or_below(run["costs"], run["seconds"], best + 0.01 * abs(best), run["violations"])
+
+    descent_final = float(descent.cost)
     reach = first_time_at_or_below(
         solution.cost_history, solution.cost_history_seconds, descent_final, solution.violation_history
     )
-    speedup = None if reach is None or reach <= 0 else descent_seconds / reach
+    head = {
+        "budget_seconds": budget,
+        "scheme": setup.problem.scheme.name,
+        "points": int(setup.problem.num_points),
+        "variables": int(transcription.prog.num_vars()),
+        "initial_cost": solution.initial_cost,
+        "best_final_cost": best,
+        "transcription": {
+            "solver": config.solver,
+            "final_cost": solution.cost,
+            "status": str(solution.status),
+            "seconds": solution.solve_seconds,
+            "iterations": solution.iterations,
+            "seconds_to_within_1pct_of_best": within("transcription"),
+            "seconds_to_descent_final_cost": reach,
+            "max_constraint_violation": solution.max_constraint_violation,
+        },
+        "casadi_ipopt": {"skipped": "casadi not installed"},
+        "descent": {
+            "final_cost": descent_final,
+            "status": str(descent.status),
+            "seconds": descent.solve_seconds,
+            "iterations": descent.iterations,
+            "seconds_to_within_1pct_of_best": within("descent"),
+            "max_constraint_violation": descent.max_constraint_violation,
+            "fonc_residual": descent.fonc_residual,
+        },
+    }
+    if ipopt is not None:
+        head["casadi_ipopt"] = {
+            "final_cost": ipopt.cost,
+            "status": str(ipopt.status),
+            "ipopt_status": ipopt.ipopt_status,
+            "seconds": ipopt.seconds,
+            "iterations": ipopt.iterations,
+            "seconds_to_within_1pct_of_best": within("casadi_ipopt"),
+            "max_constraint_violation": ipopt.violation,
+            "build_seconds": ipopt.build_seconds,
+        }
+    speedups = {"descent": speedup(runs["transcription"], runs["descent"], best)}
+    if ipopt is not None:
+        speedups["casadi_ipopt"] = speedup(runs["transcription"], runs["casadi_ipopt"], best)
+    head["speedups"] = speedups
+    speedup_ipopt = speedups["casadi_ipopt"]["speedup"] if ipopt is not None else None
+    speedup_descent = speedups["descent"]["speedup"]
     referee_wall = float(summary.get("referee_wall_seconds", 0.0))
     referee = None
     if "resim_open_loop" in summary:  # the best start's verdict (the study's top-level entries)
@@ -113,25 +259,9 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
             {k: s.get(k) for k in ("index", "kind", "initial_cost", "final_cost", "seconds", "status")}
             for s in summary["starts"]
         ],
-        "head_to_head": {
-            "budget_seconds": budget,
-            "initial_cost": solution.initial_cost,
-            "transcription": {
-                "final_cost": solution.cost,
-                "seconds": solution.solve_seconds,
-                "iterations": solution.iterations,
-                "status": solution.status,
-                "seconds_to_descent_final_cost": reach,
-                "max_constraint_violation": solution.max_constraint_violation,
-            },
-            "descent": {
-                "final_cost": descent_final,
-                "seconds": descent_seconds,
-                "iterations": descent.iterations,
-                "status": descent.status,
-            },
-        },
-        "speedup_vs_gradient_descent": speedup,
+        "head_to_head": head,
+        "speedup_vs_casadi_ipopt": speedup_ipopt,
+        "speedup_vs_gradient_descent": speedup_descent,
         "referee": referee,
     }
     print(f"machine: {rows['machine']}")
@@ -141,16 +271,53 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
     )
     if referee is not None:
         print(f"referee, best start {summary['best_start']}: {study.referee_numbers(summary)}")
-    print(f"{'':24s}{'transcription':>16s}{'descent':>16s}")
-    print(f"{'final cost':24s}{solution.cost:16.4f}{descent_final:16.4f}")
-    print(f"{'seconds':24s}{solution.solve_seconds:16.1f}{descent_seconds:16.1f}")
-    print(f"{'iterations':24s}{str(solution.iterations):>16s}{descent.iterations:16d}")
+    print(head_to_head_table(head))
     print(
-        f"time for the transcription to reach the descent's final cost: "
-        f"{'not reached' if reach is None else f'{reach:.1f} s'}; speedup "
-        f"{'n/a' if speedup is None else f'{speedup:.1f}x'}"
+        "speedup (the other's time to within 1 % of the best final cost, or to its own lowest feasible cost, "
+        "over the default's time to the same level):"
     )
+    for key, name in (("casadi_ipopt", "CasADi + IPOPT"), ("descent", "steepest descent")):
+        detail = speedups.get(key)
+        if detail is None:
+            print(f"  vs {name}: n/a (skipped)")
+        elif detail["speedup"] is None:
+            print(f"  vs {name}: n/a ({detail['reason']})")
+        else:
+            print(
+                f"  vs {name}: {detail['speedup']:.1f}x (cost {detail['level']:.4f}: {detail['other_seconds']:.1f} s "
+                f"against {detail['default_seconds']:.1f} s)"
+            )
     return rows
+
+
+def head_to_head_table(head: dict) -> str:
+    """The side-by-side table: solver, final cost, status, seconds, iterations, seconds to within 1 % of the best."""
+
+    def number(value, form):
+        return "-" if value is None else format(value, form)
+
+    best = head["best_final_cost"]
+    lines = [
+        f"head to head: {head['scheme']}, {head['points']} points, {head['variables']} variables, from start 0's "
+        f"guess (cost {head['initial_cost']:.4f}), {head['budget_seconds']:g} s each; best final cost "
+        f"{number(best, '.4f')}",
+        f"{'solver':24s}{'final cost':>12s}{'status':>20s}{'seconds':>10s}{'iterations':>12s}{'s to 1 % of best':>18s}",
+    ]
+    names = {
+        "transcription": f"default ({head['transcription']['solver']})",
+        "casadi_ipopt": "CasADi + IPOPT (exact)",
+        "descent": "steepest descent",
+    }
+    for key, name in names.items():
+        row = head[key]
+        if "skipped" in row:
+            lines.append(f"{name:24s}  skipped: {row['skipped']}")
+            continue
+        lines.append(
+            f"{name:24s}{row['final_cost']:12.4f}{row['status']:>20s}{row['seconds']:10.1f}"
+            f"{str(row['iterations']):>12s}{number(row['seconds_to_within_1pct_of_best'], '.1f'):>18s}"
+        )
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
