@@ -51,7 +51,7 @@ def plot_accuracies(datasets: dict, methods: Sequence[str], path: str | Path) ->
         default=0.0,
     )
     ax.set_ylim(max(0.0, low - 0.1), 1.0)
-    ax.legend(fontsize=8, loc="lower left", ncol=2)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title("1-NN classification, whole test sets (UCR/UEA archives)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
