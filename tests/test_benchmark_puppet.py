@@ -1,6 +1,7 @@
 """The puppet benchmark runs end to end (quick settings) and reports the keys the issue names."""
 
 import json
+import sys
 
 import pytest
 
@@ -34,6 +35,13 @@ def test_speedup_is_the_others_time_to_its_level_over_the_defaults():
     detail = bench.speedup(run([5.0, 3.0], [0.0, 1.0]), run([5.0, 2.0], [0.0, 9.0]), best=2.0)
     assert detail["speedup"] is None and detail["default_seconds"] is None and "budget" in detail["reason"]
     assert bench.lowest_feasible([3.0, 1.0, 2.0], [0.0, 1.0, 0.0]) == 2.0
+
+
+def test_casadi_is_skipped_when_not_installed(monkeypatch):
+    """casadi is a bench-only dependency: without it the head to head has no IPOPT run (and says so)."""
+    monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi -> ModuleNotFoundError
+    monkeypatch.delitem(sys.modules, "benchmarks.casadi_program", raising=False)
+    assert bench._casadi_ipopt(None, None, 1.0) is None
 
 
 def test_quick_benchmark_writes_the_issues_keys(tmp_path):
