@@ -40,16 +40,21 @@ class PuppetConfig:
         metadata=option("frame rate of the clip (AMC default 120; overrides a BVH's Frame Time)", unit="Hz", above=0.0),
     )
     seconds: float = field(default=6.0, metadata=option("length of the dance imitated", unit="s", above=0.0))
-    knots: int = field(default=201, metadata=option("knots of the transcription", minimum=10))
+    knots: int | None = field(
+        default=None,
+        metadata=option("uniform knots instead of the default graded mesh (--mesh wins if both are given)", minimum=10),
+    )
+    # Hermite-Simpson on a graded mesh: the answer the referee reproduces (docs/schemes.md, measured: windowed
+    # drift ~1 mm RMS / 2.4 mm max against 50 mm RMS for the trapezoid on 201 uniform knots).
     scheme: str = field(
-        default="trapezoid",
+        default="hermite_simpson",
         metadata=option("the collocation scheme (docs/schemes.md)", choices=("trapezoid", "hermite_simpson")),
     )
     mesh: str | None = field(
         default=None,
         metadata=option(
-            "a graded mesh instead of --knots uniform ones: UNTIL:STEP,... in seconds, e.g. 0.3:0.0025,6:0.06 "
-            "(steps of 2.5 ms up to 0.3 s, then 60 ms)"
+            "a graded mesh UNTIL:STEP,... in seconds (default 0.3:0.0025,0.7:0.01,6:0.06: 2.5 ms steps to 0.3 s, "
+            "10 ms to 0.7 s, then 60 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
     starts: int = field(default=4, metadata=option("random sinusoid starts (one DTW start is added)", minimum=1))
@@ -62,16 +67,17 @@ class PuppetConfig:
         default="gauss_newton", metadata=option("the solver of every start", choices=("gauss_newton", "snopt", "ipopt"))
     )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
-    # The issue asks that no start take over 60 s.
+    # Issue 16 asks that every start end within 120 s (warm-up included); 60 Gauss-Newton steps on the default
+    # graded mesh take ~70-110 s in a worker beside another.
     time_limit: float = field(
-        default=55.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+        default=115.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
     descent_steps: int = field(
         default=0, metadata=option("steps of the paper's steepest descent before the solver (0: none)", minimum=0)
     )
-    max_iterations: int = field(default=120, metadata=option("solver iterations per start", minimum=1))
+    max_iterations: int = field(default=60, metadata=option("solver iterations per start", minimum=1))
     start_offset: float = field(
         default=0.0, metadata=option("start of the span in the clip", unit="s", minimum=0.0, aliases=("--offset",))
     )
@@ -97,7 +103,18 @@ class PuppetConfig:
     def quick(cls) -> PuppetConfig:
         # The iteration count, not the time limit, ends the quick solves, and Gauss-Newton is deterministic
         # (QDLDL: one thread, a fixed order), so a seed gives the same numbers; IPOPT is not (SPRAL).
-        return cls(seconds=1.5, knots=31, starts=2, time_limit=300.0, max_iterations=60, plant_checks=False)
+        # The trapezoid on 31 knots: ~20 s with the referee on two cores.  A Hermite-Simpson mesh coarse enough
+        # to be as fast (0.15 s steps) gives answers the referee takes 100 s each to re-simulate, a faithful one
+        # (50 ms steps, 109 points) ~70 s in all (measured), and the tests run the quick study many times.
+        return cls(
+            seconds=1.5,
+            scheme="trapezoid",
+            knots=31,
+            starts=2,
+            time_limit=300.0,
+            max_iterations=60,
+            plant_checks=False,
+        )
 
     def check(self) -> None:
         if self.asf is not None and self.reference is None:
@@ -107,6 +124,19 @@ class PuppetConfig:
         self.weights.check()
         if self.mesh is not None:
             mesh_segments(self.mesh)
+
+    @property
+    def mesh_segments(self) -> list[tuple[float, float]] | None:
+        """The graded mesh's ``[(until, step), ...]`` (``--mesh``, which wins over ``--knots``, else the default
+        mesh unless ``--knots`` asks for uniform knots), or None for ``--knots`` uniform knots."""
+        if self.mesh is not None:
+            return mesh_segments(self.mesh)
+        return None if self.knots is not None else mesh_segments(DEFAULT_MESH)
+
+
+#: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
+#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md)
+DEFAULT_MESH = "0.3:0.0025,0.7:0.01,6:0.06"
 
 
 def mesh_segments(text: str) -> list[tuple[float, float]]:
@@ -140,11 +170,12 @@ def build_setup(config: PuppetConfig):
     from workbench.optim.schemes import graded_knots, scheme_named
     from workbench.puppet.problem import build_puppet_problem
 
-    mesh = None if config.mesh is None else graded_knots(config.seconds, mesh_segments(config.mesh))
+    segments = config.mesh_segments
+    mesh = None if segments is None else graded_knots(config.seconds, segments)
     return build_puppet_problem(
         load_dancer(config),
         config.seconds,
-        config.knots,
+        config.knots if mesh is None else mesh.size,
         config.weights,
         v_min=config.v_min,
         v_max=config.v_max,

@@ -49,7 +49,7 @@ def check_answers(out, summary):
     solved = [s for s in summary["starts"] if s.get("M") is not None]
     labels = summary["solution_labels"]
     assert labels == [f"start_{s['index']}_{s['kind']}" for s in solved]
-    N = summary["settings"]["knots"]
+    N = summary["num_points"]
     with np.load(out / "solution.npz") as data:
         assert str(data["interpolation"]) == INTERPOLATION
         for label, start in zip(labels, solved):

@@ -323,11 +323,14 @@ def scheme_named(name: str) -> CollocationScheme:
 def graded_knots(duration: float, segments) -> np.ndarray:
     """Knots on ``[0, duration]`` with a step per segment: ``segments`` = ``[(until [s], step [s]), ...]``.
 
-    Each segment ends at ``until`` (increasing; the last is extended to ``duration``) and is cut into
-    equal steps no longer than ``step``, so that every segment boundary is a knot.
+    Each segment ends at ``until`` (increasing; the last is extended to ``duration``, and segments
+    beyond ``duration`` are dropped) and is cut into equal steps no longer than ``step``, so that
+    every segment boundary is a knot.
 
     >>> graded_knots(1.0, [(0.1, 0.05), (1.0, 0.3)]).round(3).tolist()
     [0.0, 0.05, 0.1, 0.4, 0.7, 1.0]
+    >>> graded_knots(0.2, [(0.1, 0.05), (0.7, 0.1), (6.0, 0.3)]).round(3).tolist()
+    [0.0, 0.05, 0.1, 0.2]
     """
     duration = float(duration)
     if not (np.isfinite(duration) and duration > 0):
@@ -335,6 +338,8 @@ def graded_knots(duration: float, segments) -> np.ndarray:
     pieces = [np.zeros(1)]
     start = 0.0
     for index, (until, step) in enumerate(segments):
+        if start >= duration:  # a mesh for a longer span: its later segments lie beyond this one
+            break
         until = min(float(until), duration)
         if index == len(segments) - 1:
             until = duration
