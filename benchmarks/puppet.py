@@ -37,7 +37,8 @@ over the time the default solver needs to reach that same level.  ``speedup_vs_c
 ``speedup_vs_gradient_descent`` are None when the default never reaches the level within its budget
 (or at time 0), when ``X`` has no feasible iterate but its start (IPOPT far off the dynamics all
 along), or when CasADi is skipped; ``head_to_head["speedups"]`` gives each one's level, both times
-and, when None, the reason.
+and, when None, the reason (and, when the default never gets there, ``speedup_below``: the bound its
+budget gives).
 
 Everything goes to ``DIR/summary.json`` and is printed side by side.
 """
@@ -108,7 +109,8 @@ def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
     (see the module docstring); each run a dict of ``costs``, ``seconds``, ``violations`` per iterate.
 
     Returns ``{"speedup", "level", "other_seconds", "default_seconds"}`` and, when ``speedup`` is None,
-    ``"reason"``.
+    ``"reason"``; when the default never reaches the level, also ``"speedup_below"``, ``t_other`` over the
+    default's last iterate's time (the speedup is less than that).
     """
     own = lowest_feasible(other_run["costs"], other_run["violations"])
     if best is None:
@@ -120,7 +122,11 @@ def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
     t_default = first_time_at_or_below(default_run["costs"], default_run["seconds"], level, default_run["violations"])
     detail = {"speedup": None, "level": level, "other_seconds": t_other, "default_seconds": t_default}
     if t_default is None:
-        return {**detail, "reason": "the default solver does not reach the level within its budget"}
+        detail["reason"] = "the default solver does not reach the level within its budget"
+        if t_other is not None and default_run["seconds"]:
+            # the default was still above the level at its last iterate: the speedup is below this
+            detail["speedup_below"] = t_other / float(default_run["seconds"][-1])
+        return detail
     if t_other is None or not t_other > 0 or not t_default > 0:
         # t_other = 0: the other's lowest feasible cost is its start's (every later iterate off the dynamics)
         return {**detail, "reason": "the other solver's only feasible level is the start's (no progress, feasibly)"}
@@ -281,7 +287,8 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         if detail is None:
             print(f"  vs {name}: n/a (skipped)")
         elif detail["speedup"] is None:
-            print(f"  vs {name}: n/a ({detail['reason']})")
+            below = f"; below {detail['speedup_below']:.2f}x" if "speedup_below" in detail else ""
+            print(f"  vs {name}: n/a ({detail['reason']}{below})")
         else:
             print(
                 f"  vs {name}: {detail['speedup']:.1f}x (cost {detail['level']:.4f}: {detail['other_seconds']:.1f} s "

@@ -34,6 +34,7 @@ def test_speedup_is_the_others_time_to_its_level_over_the_defaults():
     # The default never reaches the other's level.
     detail = bench.speedup(run([5.0, 3.0], [0.0, 1.0]), run([5.0, 2.0], [0.0, 9.0]), best=2.0)
     assert detail["speedup"] is None and detail["default_seconds"] is None and "budget" in detail["reason"]
+    assert detail["speedup_below"] == pytest.approx(9.0 / 1.0)  # the default was still above 2.02 at 1 s
     assert bench.lowest_feasible([3.0, 1.0, 2.0], [0.0, 1.0, 0.0]) == 2.0
 
 
