@@ -417,6 +417,20 @@ def referee_numbers(report: dict) -> str:
     return "; ".join(parts)
 
 
+def peak_speeds(answer: dict) -> dict:
+    """The best answer's peaks in system time: joint speeds (the nine joint angles' rates, rad/s; the root's two
+    translations excluded), handle speeds ``|u|`` (m/s, the servo bound ``--u-max``-style 3 m/s) and handle
+    accelerations ``|du/dt|`` (m/s^2, by differences between the points: ``t = w(tau)``)."""
+    x, u, t = np.asarray(answer["x"]), np.asarray(answer["u"]), np.asarray(answer["w"])
+    joint_rates = x[:, NUM_Q + 2 : 2 * NUM_Q]
+    acceleration = np.diff(u, axis=0) / np.diff(t)[:, None]
+    return {
+        "peak_joint_speed": float(np.max(np.abs(joint_rates))),
+        "peak_handle_speed": float(np.max(np.abs(u))),
+        "peak_handle_acceleration": float(np.max(np.abs(acceleration))),
+    }
+
+
 def check_answer(config: PuppetConfig, setup, best: dict):
     """``(fonc_residual or None, tracking_error)`` of the best start's answer; prints the reach report."""
     from workbench.puppet.problem import REACH_TOLERANCE, figure_height, tracking_error
@@ -542,6 +556,7 @@ def run(config: PuppetConfig, out) -> dict:
         "affine_map_nonsingular": bijective,
         "fonc_residual": fonc,
         "tracking_error": error,
+        **peak_speeds(best),
         "scheme": config.scheme,
         "num_knots": setup.problem.num_knots,
         "num_points": setup.problem.num_points,

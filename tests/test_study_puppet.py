@@ -212,4 +212,7 @@ def test_quick_hermite_simpson_run_on_a_graded_mesh_reports_its_points_and_first
     assert best["final_cost"] < COST_REDUCTION * best["initial_cost"]
     assert all(s["fonc_residual"] is None or s["fonc_residual"] >= 0 for s in summary["starts"])
     assert summary["fonc_residual"] == best["fonc_residual"]
+    # The handles' speeds are inputs bounded by the servo limit |u| <= 3 m/s (build_puppet_problem's u_max).
+    assert 0 < summary["peak_handle_speed"] <= 3.0 + 1e-9
+    assert summary["peak_joint_speed"] > 0 and summary["peak_handle_acceleration"] > 0
     assert np.load(out / "solution.npz")[f"{summary['solution_labels'][0]}/tau"].shape == (37,)
