@@ -35,10 +35,10 @@ with ``t_S(level)`` the first time solver ``S``'s iterates reach cost ``<= level
 ``X`` needs to get within 1 % of the best final cost (or, if it never does, to its own final cost),
 over the time the default solver needs to reach that same level.  ``speedup_vs_casadi_ipopt`` and
 ``speedup_vs_gradient_descent`` are None when the default never reaches the level within its budget
-(or at time 0), when ``X`` has no feasible iterate but its start (IPOPT far off the dynamics all
-along), or when CasADi is skipped; ``head_to_head["speedups"]`` gives each one's level, both times
-and, when None, the reason (and, when the default never gets there, ``speedup_below``: the bound its
-budget gives).
+(or at time 0), when ``X`` has no feasible iterate below its start's cost (IPOPT off the dynamics
+all along), or when CasADi is skipped; ``head_to_head["speedups"]`` gives each one's level, both times
+and, when None, the reason and the bound the budgets give: ``speedup_below`` when the default never
+gets there, ``speedup_above`` when ``X`` never makes feasible progress.
 
 Everything goes to ``DIR/summary.json`` and is printed side by side.
 """
@@ -110,14 +110,28 @@ def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
 
     Returns ``{"speedup", "level", "other_seconds", "default_seconds"}`` and, when ``speedup`` is None,
     ``"reason"``; when the default never reaches the level, also ``"speedup_below"``, ``t_other`` over the
-    default's last iterate's time (the speedup is less than that).
+    default's last iterate's time (the speedup is less than that); when the other has no feasible iterate
+    below its start's cost, ``"speedup_above"``, the other's whole run over the default's time to within
+    1 % of the best (the speedup at any level from there to the start's cost is more than that).
     """
     own = lowest_feasible(other_run["costs"], other_run["violations"])
     if best is None:
         return {"speedup": None, "reason": "no solver's final point satisfies the dynamics"}
     if own is None:
         return {"speedup": None, "reason": "the other solver has no iterate that satisfies the dynamics"}
-    level = max(own, best + 0.01 * abs(best))
+    within = best + 0.01 * abs(best)
+    if other_run["costs"] and own >= float(other_run["costs"][0]):
+        # No feasible progress: every iterate below the start's cost misses the dynamics (IPOPT's, far off).
+        detail = {"speedup": None, "level": None, "other_seconds": None, "default_seconds": None}
+        detail["reason"] = "the other solver has no iterate below its start's cost that satisfies the dynamics"
+        t_default = first_time_at_or_below(
+            default_run["costs"], default_run["seconds"], within, default_run["violations"]
+        )
+        if t_default is not None and t_default > 0 and other_run["seconds"]:
+            # any level in [best (1 + 0.01), start) takes the other longer than its whole run
+            detail["speedup_above"] = float(other_run["seconds"][-1]) / t_default
+        return detail
+    level = max(own, within)
     t_other = first_time_at_or_below(other_run["costs"], other_run["seconds"], level, other_run["violations"])
     t_default = first_time_at_or_below(default_run["costs"], default_run["seconds"], level, default_run["violations"])
     detail = {"speedup": None, "level": level, "other_seconds": t_other, "default_seconds": t_default}
@@ -128,8 +142,7 @@ def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
             detail["speedup_below"] = t_other / float(default_run["seconds"][-1])
         return detail
     if t_other is None or not t_other > 0 or not t_default > 0:
-        # t_other = 0: the other's lowest feasible cost is its start's (every later iterate off the dynamics)
-        return {**detail, "reason": "the other solver's only feasible level is the start's (no progress, feasibly)"}
+        return {**detail, "reason": "a time to the level is 0 (the level is a start's cost)"}
     return {**detail, "speedup": t_other / t_default}
 
 
@@ -287,8 +300,12 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         if detail is None:
             print(f"  vs {name}: n/a (skipped)")
         elif detail["speedup"] is None:
-            below = f"; below {detail['speedup_below']:.2f}x" if "speedup_below" in detail else ""
-            print(f"  vs {name}: n/a ({detail['reason']}{below})")
+            bound = ""
+            if "speedup_below" in detail:
+                bound = f"; below {detail['speedup_below']:.2f}x"
+            elif "speedup_above" in detail:
+                bound = f"; above {detail['speedup_above']:.2f}x"
+            print(f"  vs {name}: n/a ({detail['reason']}{bound})")
         else:
             print(
                 f"  vs {name}: {detail['speedup']:.1f}x (cost {detail['level']:.4f}: {detail['other_seconds']:.1f} s "

@@ -28,9 +28,11 @@ def test_speedup_is_the_others_time_to_its_level_over_the_defaults():
     # The other gets within 1 % of the best: the level is 1.01, which the default reaches at 3 s.
     detail = bench.speedup(default, run([5.0, 1.005], [0.0, 10.0]), best=1.0)
     assert detail["level"] == pytest.approx(1.01) and detail["speedup"] == pytest.approx(10.0 / 3.0)
-    # Only the other's start satisfies the dynamics: no speedup, and the reason.
-    detail = bench.speedup(default, run([5.0, 0.5], [0.0, 10.0], [0.0, 1e-2]), best=1.0)
+    # Only the other's start satisfies the dynamics (its first stamp after a set-up, as IPOPT's): no
+    # speedup, the reason, and the bound: its whole run (10 s) over the default's time to 1.01 (3 s).
+    detail = bench.speedup(default, run([5.0, 0.5], [0.5, 10.0], [0.0, 1e-2]), best=1.0)
     assert detail["speedup"] is None and "start" in detail["reason"]
+    assert detail["speedup_above"] == pytest.approx(10.0 / 3.0)
     # The default never reaches the other's level.
     detail = bench.speedup(run([5.0, 3.0], [0.0, 1.0]), run([5.0, 2.0], [0.0, 9.0]), best=2.0)
     assert detail["speedup"] is None and detail["default_seconds"] is None and "budget" in detail["reason"]
@@ -47,13 +49,13 @@ def test_casadi_is_skipped_when_not_installed(monkeypatch):
 
 def test_quick_benchmark_writes_the_issues_keys(tmp_path):
     out = tmp_path / "bench"
-    assert bench.main(["--quick", "--budget", "3", "--out", str(out)]) == 0
+    assert bench.main(["--quick", "--budget", "2", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
     for key in ("max_start_seconds", "total_seconds", "speedup_vs_gradient_descent", "speedup_vs_casadi_ipopt"):
         assert key in summary
     assert summary["max_start_seconds"] > 0 and summary["total_seconds"] >= summary["max_start_seconds"]
     head = summary["head_to_head"]
-    assert head["budget_seconds"] == 3.0
+    assert head["budget_seconds"] == 2.0
     solvers = ["transcription", "descent"] + ([] if "skipped" in head["casadi_ipopt"] else ["casadi_ipopt"])
     for name in solvers:
         row = head[name]
