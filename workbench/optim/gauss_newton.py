@@ -20,7 +20,10 @@ exact, ``g`` is the exact cost gradient and ``H`` the Gauss-Newton Hessian of th
 
 The constraints' curvature (``lambda^T c_zz``) is dropped: for a tracking problem whose
 residuals are small this is the classical Gauss-Newton trade, linear convergence at a
-fraction of a Newton step's cost.  One sparse ``L D L^T`` of the (regularised, quasi-definite)
+fraction of a Newton step's cost.  ``GaussNewtonOptions(curvature="convexified")`` adds it back: the
+Lagrangian's Hessian on each point's variables (:meth:`GaussNewtonSQP.curvature_blocks`, with the
+previous QP's multipliers), each point's block convexified (docs/gauss_newton.md: measured on the puppet).
+One sparse ``L D L^T`` of the (regularised, quasi-definite)
 KKT matrix per iteration (QDLDL, :class:`_KKT`) is the whole linear algebra: 0.11 s at 201 knots
 of the marionette (10k variables, 8.4k constraints), where IPOPT's quasi-Newton iterations took
 1.5-3 s each (README, docs/gauss_newton.md).
@@ -54,6 +57,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
@@ -64,7 +68,9 @@ from workbench.optim.status import SolveStatus
 if TYPE_CHECKING:  # the transcription imports this module (lazily): no runtime import back
     from workbench.optim.transcription import Transcription
 
-__all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun"]
+__all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun", "CURVATURES"]
+
+CURVATURES = ("gauss_newton", "convexified")
 
 
 @dataclass
@@ -84,6 +90,10 @@ class GaussNewtonOptions:
         rollout: make every trial point feasible by :meth:`GaussNewtonSQP.rollout` (exact, causal) before
             judging it; False uses only the chord corrections (an infeasible-path SQP).
         verbose: print one line per iteration and per rejected trial.
+        curvature: ``"gauss_newton"`` (the Gauss-Newton Hessian of the cost alone) or ``"convexified"``:
+            add the Lagrangian's curvature at the iterate with the previous QP's multipliers, per point
+            (:meth:`GaussNewtonSQP.curvature_blocks`), each point's block convexified (negative eigenvalues
+            clipped at 0) so the KKT matrix stays quasi-definite.
     """
 
     max_iterations: int = 200
@@ -95,6 +105,7 @@ class GaussNewtonOptions:
     max_backtracks: int = 3
     rollout: bool = True
     verbose: bool = False
+    curvature: str = "gauss_newton"
 
     def check(self) -> None:
         if int(self.max_iterations) < 0:
@@ -107,6 +118,8 @@ class GaussNewtonOptions:
             raise InputError(f"time_limit must be > 0, got {self.time_limit}")
         if int(self.max_backtracks) < 1:
             raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
+        if self.curvature not in CURVATURES:
+            raise InputError(f"curvature must be one of {CURVATURES}, got {self.curvature!r}")
         if not (0 < self.armijo < 1):
             raise InputError(f"armijo must lie in (0, 1), got {self.armijo}")
 
@@ -425,6 +438,191 @@ class GaussNewtonSQP:
         hessian = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
         return float(value), gradient, hessian
 
+    # ------------------------------------------------------- curvature
+    def _curvature_layout(self):
+        """Per point ``p`` the columns (N, w) of its curvature block: ``x_p``, ``u_p``, ``F_p`` and ``theta_p``
+        when the warp is nonparametric (``B`` the identity); built once, so the KKT pattern stays fixed."""
+        if not hasattr(self, "_curvature_columns"):
+            L = self.layout
+            parts = [L.x]
+            if self.m:
+                parts.append(L.u)
+            parts.append(L.F)
+            B = np.asarray(self.B)
+            self._curvature_theta = bool(B.shape[0] == B.shape[1] and np.array_equal(B, np.eye(B.shape[0])))
+            if self._curvature_theta:
+                parts.append(L.theta[:, None])
+            self._curvature_columns = np.hstack(parts)
+            # The residual's curvature is differenced over x[idx] (and u if the residual reads it); over F too
+            # unless R is affine in F (R_F independent of F), which is checked here at point 0's own x, u, t.
+            self._residual_affine_in_F = self._check_affine_in_F()
+        return self._curvature_columns
+
+    def _check_affine_in_F(self) -> bool:
+        rng = np.random.default_rng(0)
+        xk = np.asarray(self.view.x0, float)[self.state_indices]
+        uk = np.zeros(self.m)
+        R_F = [np.asarray(self.form.residual(xk, uk, 0.0, rng.standard_normal(self.nF))[4]) for _ in range(2)]
+        return bool(np.allclose(R_F[0], R_F[1], rtol=1e-12, atol=1e-12 * (1 + np.max(np.abs(R_F[0])))))
+
+    def curvature_blocks(self, z: np.ndarray, lam: np.ndarray):
+        """``(columns (N, w), curvature (N, w, w), gauss_newton (N, w, w))`` at ``z`` with multipliers ``lam``.
+
+        ``lam`` (num_constraints,) are the equality constraints' multipliers in the QP's sign
+        (``H d + J^T lam = -g``: the Lagrangian is ``f + lam^T c``).  ``curvature[p]`` is the part of the
+        Lagrangian's Hessian on point ``p``'s variables (:meth:`_curvature_layout`) that the Gauss-Newton
+        Hessian drops:
+
+        * the residuals' ``sum_i lam_res[p, i] nabla^2 R_i``, by central differences of their Jacobian
+          over ``x[idx]`` (and ``u`` if the residual reads it; over ``F`` too if ``R`` is not affine in
+          ``F``); its curvature in ``t`` is not modelled (the marionette's residual does not read ``t``);
+        * with ``B = I``, the defects' bilinear ``theta_p``-``(x_p, u_p, F_p)`` terms
+          ``sum_{r, i} lam_def[r n + i] beta_rp A[i, l]`` and the effort's ``theta_p``-``u_p`` term
+          ``2 w_p R_u u_p`` (effort ``"paper5"``);
+        * the tracking term's ``2 omega_p (Q e_p)^T nabla^2 h(x_p)``, by central differences of
+          ``h_jacobian`` (none for a linear output).
+
+        ``gauss_newton[p]`` is the Gauss-Newton Hessian's part that is separable by points and lies in
+        the block (``H_uu``; ``H_thth`` when ``B = I``; the tracking ``H_xx`` without an output warp), so
+        that :meth:`_curvature_entries` convexifies their sum and the rest of the Gauss-Newton Hessian,
+        PSD on its own, is left as it is.
+        """
+        columns = self._curvature_layout()
+        view, L = self.view, self.layout
+        N, n, m, nF = self.N, self.n, self.m, self.nF
+        x, u, F, t, theta, c = self._split(z)
+        v = self.B @ theta
+        w = np.asarray(view.weights, float)
+        width = columns.shape[1]
+        ox, ou, oF = 0, n, n + m
+        oth = n + m + nF
+        curv = np.zeros((N, width, width))
+        gn = np.zeros((N, width, width))
+        lam_def = lam[: self.num_defects]
+        lam_res = lam[self.num_defects : self.num_defects + self.num_residuals].reshape(N, nF)
+        idx = self.state_indices
+        # (1) residuals: d/dy_j of lam_res^T [R_x, R_u, R_F] over the differenced columns y_j
+        positions = [ox + idx]  # block positions of the residual's arguments x[idx], u, F
+        if self.uses_u:
+            positions.append(ou + np.arange(m))
+        positions.append(oF + np.arange(nF))
+        res_cols = np.concatenate(positions)
+        num_diff = idx.size + (m if self.uses_u else 0) + (0 if self._residual_affine_in_F else nF)
+        zero_u = np.zeros(m)
+
+        def jac_row(k, xk, uk, Fk):
+            _, R_x, R_u, _, R_F = self.form.residual(xk, uk, t[k], Fk)
+            parts = [R_x]
+            if self.uses_u:
+                parts.append(np.asarray(R_u).reshape(nF, m))
+            parts.append(np.asarray(R_F).reshape(nF, nF))
+            return lam_res[k] @ np.hstack(parts)
+
+        for k in range(N):
+            if not np.any(lam_res[k]):
+                continue
+            args = np.concatenate([x[k, idx], u[k] if self.uses_u else np.zeros(0), F[k]])
+            hess = np.zeros((res_cols.size, res_cols.size))
+            for j in range(num_diff):
+                step = 1e-5 * (1 + abs(args[j]))
+                rows = []
+                for sign in (1.0, -1.0):
+                    a = args.copy()
+                    a[j] += sign * step
+                    xk = a[: idx.size]
+                    uk = a[idx.size : idx.size + m] if self.uses_u else (u[k] if m else zero_u)
+                    rows.append(jac_row(k, xk, uk, a[res_cols.size - nF :]))
+                hess[:, j] = (rows[0] - rows[1]) / (2 * step)
+            if self._residual_affine_in_F:  # the F columns by symmetry (F-F is zero)
+                hess[:, num_diff:] = hess[num_diff:, :].T
+            hess = 0.5 * (hess + hess.T)
+            curv[k][np.ix_(res_cols, res_cols)] += hess
+        # (3) tracking: 2 omega_p (Q e_p)^T nabla^2 h(x_p) over the output states
+        system = view.system
+        omega = view.tracking_scale * w
+        if system.output_matrix is None:
+            out_idx = np.asarray(system.output_state_indices)
+            target = view.target(c)
+            Q = np.asarray(view.Q, float)
+            separable = L.c is None  # the tracking's Gauss-Newton H_xx is then separable by points
+            for k in range(N):
+                yk, hk = system.h_jacobian(x[k])
+                Qe = Q @ (yk - target[k])
+                if separable:
+                    ho = hk[:, out_idx]
+                    gn[k][np.ix_(ox + out_idx, ox + out_idx)] += 2 * omega[k] * ho.T @ Q @ ho
+                hess = np.zeros((out_idx.size, out_idx.size))
+                for jpos, j in enumerate(out_idx):
+                    step = 1e-5 * (1 + abs(x[k, j]))
+                    rows = []
+                    for sign in (1.0, -1.0):
+                        xk = x[k].copy()
+                        xk[j] += sign * step
+                        rows.append(Qe @ system.h_jacobian(xk)[1][:, out_idx])
+                    hess[:, jpos] = (rows[0] - rows[1]) / (2 * step)
+                curv[k][np.ix_(ox + out_idx, ox + out_idx)] += omega[k] * (hess + hess.T)  # 2 omega * sym
+        elif L.c is None:
+            C = np.asarray(system.output_matrix, float)
+            out_idx = np.flatnonzero(np.any(C != 0, axis=0))
+            Co = C[:, out_idx]
+            block = Co.T @ np.asarray(view.Q, float) @ Co
+            gn[:, (ox + out_idx)[:, None], (ox + out_idx)[None, :]] += 2 * omega[:, None, None] * block[None]
+        R_u = np.asarray(view.R_u, float)
+        effort = bool(m and np.any(R_u != 0))
+        if effort:
+            scale = w / view.duration if view.effort == "system_time_average" else w * v
+            gn[:, ou : ou + m, ou : ou + m] += 2 * scale[:, None, None] * R_u[None]
+        if self._curvature_theta:
+            if view.R_v > 0 and view.effort != "system_time_average":
+                gn[:, oth, oth] += 2 * view.R_v * w
+            # (2) defects: row r, state i holds beta_rp v_p g_p[i], g_p = A_x x_p + A_u u_p + A_F F_p
+            T = self._terms
+            Lam = np.zeros((N, n))
+            np.add.at(Lam, T.g_points, T.g_coefficients[:, None] * lam_def.reshape(-1, n)[T.g_rows])
+            cross = [(ox, Lam @ np.asarray(self.form.A_x, float)), (oF, Lam @ np.asarray(self.form.A_F, float))]
+            if m:
+                cross.append((ou, Lam @ np.asarray(self.form.A_u, float)))
+            # (4) effort: d^2/dtheta_p du_p of w_p v_p u_p^T R_u u_p
+            if effort and view.effort != "system_time_average":
+                cross.append((ou, 2 * w[:, None] * (u @ R_u)))
+            for offset, values in cross:
+                size = values.shape[1]
+                curv[:, oth, offset : offset + size] += values
+                curv[:, offset : offset + size, oth] += values
+        return columns, curv, gn
+
+    @staticmethod
+    def convexify(blocks: np.ndarray) -> np.ndarray:
+        """Each symmetric block (N, w, w) with its negative eigenvalues clipped at 0 (PSD)."""
+        blocks = 0.5 * (blocks + np.swapaxes(blocks, 1, 2))
+        # One LAPACK call per block: NumPy's batched eigh took 23 ms per 50 x 50 block here, this 0.6 ms.
+        out = np.empty_like(blocks)
+        for k, block in enumerate(blocks):
+            eigenvalues, vectors = scipy.linalg.eigh(block, driver="evr")
+            out[k] = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
+        return out
+
+    def _curvature_entries(self, z, lam):
+        """The convexified curvature as Hessian entries ``(rows, cols, values)`` on a fixed pattern (the
+        dense per-point blocks, zeros when ``lam`` is None): ``convexify(gn + curvature) - gn``."""
+        columns = self._curvature_layout()
+        N, width = columns.shape
+        rows = np.repeat(columns, width, axis=1).ravel()
+        cols = np.tile(columns, (1, width)).ravel()
+        if lam is None:
+            return rows, cols, np.zeros(rows.size)
+        _, curv, gn = self.curvature_blocks(z, lam)
+        return rows, cols, (self.convexify(gn + curv) - gn).ravel()
+
+    def lagrangian_hessian(self, z: np.ndarray, lam: np.ndarray) -> sp.csr_matrix:
+        """The Gauss-Newton Hessian plus the (unconvexified) curvature of :meth:`curvature_blocks` (CSR)."""
+        _, _, (hr, hc, hd) = self._cost_derivatives(z)
+        columns, curv, _ = self.curvature_blocks(z, lam)
+        width = columns.shape[1]
+        rows = np.concatenate([hr, np.repeat(columns, width, axis=1).ravel()])
+        cols = np.concatenate([hc, np.tile(columns, (1, width)).ravel()])
+        return sp.csr_matrix((np.concatenate([hd, curv.ravel()]), (rows, cols)), shape=(self.num_vars, self.num_vars))
+
     # ------------------------------------------------------ optimality
     def reduced_gradient(self, z: np.ndarray) -> np.ndarray:
         """The cost's gradient in the controls ``(u, theta, c)`` along the constraints, by the discrete costates.
@@ -735,7 +933,16 @@ class GaussNewtonSQP:
         delta = float(options.damping)
         mu = 0.0
         nz = self.num_vars
+        convexified = options.curvature == "convexified"
+
+        def hessian(z, H_entries, lam):  # the Gauss-Newton entries, and the convexified curvature's
+            if not convexified:
+                return H_entries
+            extra = self._curvature_entries(z, lam)
+            return tuple(np.concatenate([a, b]) for a, b in zip(H_entries, extra))
+
         cost, grad, H_entries = self._cost_derivatives(z)
+        H_entries = hessian(z, H_entries, None)  # zeros: no multipliers yet, but the pattern is fixed
         c, J_entries = self._constraints(z, jacobian=True)
         history = [(cost, float(np.max(np.abs(c), initial=0.0)), 0.0)]
         # The answer is the last iterate if it satisfies the constraints, else the best one that did
@@ -896,6 +1103,7 @@ class GaussNewtonSQP:
                 active &= self.equal | (gap <= 1e-12 * (1.0 + np.abs(z)))
                 iteration += 1
                 cost, grad, H_entries = self._cost_derivatives(z)
+                H_entries = hessian(z, H_entries, lam[:num_eq])
                 c, J_entries = self._constraints(z, jacobian=True)
                 J_all = self._kkt_entries(J_entries)
                 seconds = elapsed()
