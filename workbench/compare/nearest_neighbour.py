@@ -575,5 +575,5 @@ def learn_window(
         accuracies[percent] = correct / n
         previous = percent
     best_percent = min(accuracies, key=lambda p: (-accuracies[p], p))
-    counts = {"full_window_pairs": n * (n - 1) // 2, "banded_computed": computed, "banded_pruned_or_cached": pruned}
+    counts = {"full_window_pairs": n * (n - 1) // 2, "banded_computed": computed, "banded_pruned": pruned}
     return float(best_percent), window_samples(best_percent, K), accuracies, counts
