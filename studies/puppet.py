@@ -66,9 +66,20 @@ class PuppetConfig:
     solver: str = field(
         default="gauss_newton", metadata=option("the solver of every start", choices=("gauss_newton", "snopt", "ipopt"))
     )
+    # The Lagrangian's curvature, convexified per point (GaussNewtonOptions.curvature, docs/gauss_newton.md):
+    # measured on the default program at 120 s, 3.47 and 3.49 from starts 0 and 1 against plain Gauss-Newton's
+    # 4.18 and 5.08, whose model overpredicted every step.  The quick run keeps plain Gauss-Newton (30 s
+    # instead of 51 s, measured; the tests run it many times).
+    curvature: str = field(
+        default="convexified",
+        metadata=option(
+            "the Gauss-Newton model's curvature: the cost's only, or with the constraints' convexified",
+            choices=("gauss_newton", "convexified"),
+        ),
+    )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
-    # Issue 16 asks that every start end within 120 s (warm-up included); 60 Gauss-Newton steps on the default
-    # graded mesh take ~70-110 s in a worker beside another.
+    # Issue 16 asks that every start end within 120 s (warm-up included): on the default graded mesh a
+    # convexified Gauss-Newton step takes 1-3 s in a worker beside another, so the time limit ends the starts.
     time_limit: float = field(
         default=115.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
@@ -110,6 +121,7 @@ class PuppetConfig:
             seconds=1.5,
             scheme="trapezoid",
             knots=31,
+            curvature="gauss_newton",
             starts=2,
             time_limit=300.0,
             max_iterations=60,
@@ -185,11 +197,13 @@ def build_setup(config: PuppetConfig):
     )
 
 
-def solver_options(solver: str) -> dict:
+def solver_options(solver: str, curvature: str = "convexified") -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
     infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
     measured, a monotone descent 12.6 -> 6.3 in 55 s at 201 knots, where the default had not come back."""
+    if solver == "gauss_newton":
+        return {"curvature": curvature}
     if solver != "ipopt":
         return {}
     # From a warm (descent) start, a small initial barrier parameter and bound push keep IPOPT where it
@@ -276,7 +290,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         time_limit=remaining,
         progress=progress,
         progress_seconds=10.0,
-        solver_options=solver_options(config.solver),
+        solver_options=solver_options(config.solver, config.curvature),
     )
     seconds = time.perf_counter() - started
     print(
