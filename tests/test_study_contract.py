@@ -14,9 +14,11 @@ from workbench.study.cli import _shown, config_options
 
 PROJECT = Path(__file__).resolve().parents[1]
 NOT_STUDIES = {"__init__", "registry"}
+# A module the puppet benchmark imports (CasADi + IPOPT on the puppet's program), not a benchmark of its own.
+NOT_BENCHMARKS = {"__init__", "casadi_program"}
 MODULES = sorted(
     [f"studies.{p.stem}" for p in (PROJECT / "studies").glob("*.py") if p.stem not in NOT_STUDIES]
-    + [f"benchmarks.{p.stem}" for p in (PROJECT / "benchmarks").glob("*.py") if p.stem != "__init__"]
+    + [f"benchmarks.{p.stem}" for p in (PROJECT / "benchmarks").glob("*.py") if p.stem not in NOT_BENCHMARKS]
     + [f"examples.{p.stem}" for p in (PROJECT / "examples").glob("*.py") if p.stem != "__init__"]
 )
 

@@ -127,6 +127,7 @@ _LOCATION = {
     "GaussNewtonOptions": "workbench.optim.gauss_newton",
     "GaussNewtonSQP": "workbench.optim.gauss_newton",
     "GaussNewtonRun": "workbench.optim.gauss_newton",
+    "CURVATURES": "workbench.optim.gauss_newton",
     "TrackingProblem": "workbench.optim.problem",
     "as_weight_matrix": "workbench.optim.problem",
     "DecisionLayout": "workbench.optim.program_view",
