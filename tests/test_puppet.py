@@ -48,17 +48,29 @@ def test_docstring_examples_hold():
     assert doctest.testmod(puppet).failed == 0
 
 
+def test_tracking_error_weights_time_not_knots():
+    """A graded mesh's many knots at the start count for their duration: 0.3 m off on [0, 0.1] s only."""
+    tau = np.concatenate([np.linspace(0.0, 0.1, 41), np.linspace(0.1, 1.0, 10)[1:]])
+    target = np.zeros((tau.size, 10, 2))
+    points = target.copy()
+    points[tau <= 0.1, :, 0] = 0.3  # and 0 from the next knot, 0.2 s, on
+    # Trapezoid in time: 0.1 s at 0.09 m^2, then the interval [0.1, 0.2] s at (0.09 + 0) / 2; per knot it
+    # would be 41 of 50 knots at 0.09 m^2 (0.27 m RMS instead of 0.116 m).
+    assert tracking_error(points, target, tau, 1.0)["rms"] == pytest.approx(np.sqrt(0.009 + 0.0045), rel=1e-12)
+
+
 def test_tracking_error_is_zero_on_the_target_and_flags_an_unreachable_one():
     tau = np.linspace(0.0, 1.0, 5)
     target = np.random.default_rng(0).standard_normal((5, 10, 2))
     same = tracking_error(target, target, tau, height=1.0)
     assert same["rms"] == 0.0 and same["max"] == 0.0 and same["reachable"]
-    # Every point 0.2 m off along x, one point 0.5 m: rms = sqrt((49 * 0.04 + 0.25) / 50).
+    # Every point 0.2 m off along x, one point 0.5 m at the interior knot 3, whose trapezoid weight is 1/4 of
+    # the span: rms^2 = 3/4 0.04 + 1/4 (9 * 0.04 + 0.25) / 10.
     points = target.copy()
     points[..., 0] += 0.2
     points[3, 6, 0] += 0.3
     error = tracking_error(points, target, tau, height=0.5)
-    assert error["rms"] == pytest.approx(np.sqrt((49 * 0.04 + 0.25) / 50), rel=1e-12)
+    assert error["rms"] == pytest.approx(np.sqrt(0.75 * 0.04 + 0.25 * (9 * 0.04 + 0.25) / 10), rel=1e-12)
     assert error["max"] == pytest.approx(0.5, rel=1e-12)
     assert (error["worst_point"], error["worst_time"]) == ("left_knee", 0.75)
     assert error["relative_rms"] == pytest.approx(error["rms"] / 0.5)

@@ -104,8 +104,10 @@ def figure_height(points: np.ndarray) -> float:
 def tracking_error(points: np.ndarray, target: np.ndarray, tau: np.ndarray, height: float) -> dict:
     """How far the puppet's points end from the (warped) dancer's: ``points``, ``target`` (N, 10, 2) [m].
 
-    Returns ``rms`` (over knots and points) and ``max`` distances [m], the point and time [s] of the
-    largest, ``relative_rms = rms / height`` and ``reachable = relative_rms <= REACH_TOLERANCE``.
+    Returns ``rms`` (over time and points: the trapezoid rule in ``tau`` over the knots, so that a graded
+    mesh's fine start does not outweigh the rest of the dance; on uniform knots the ends count half) and
+    ``max`` distances [m], the point and time [s] of the largest, ``relative_rms = rms / height`` and
+    ``reachable = relative_rms <= REACH_TOLERANCE``.
 
     >>> tau = np.array([0.0, 1.0])
     >>> points = np.zeros((2, 10, 2)); target = np.zeros((2, 10, 2)); target[1, 0] = [0.3, 0.4]
@@ -115,7 +117,12 @@ def tracking_error(points: np.ndarray, target: np.ndarray, tau: np.ndarray, heig
     """
     distance = np.linalg.norm(np.asarray(points, float) - np.asarray(target, float), axis=2)  # (N, 10)
     k, i = np.unravel_index(int(np.argmax(distance)), distance.shape)
-    rms = float(np.sqrt(np.mean(distance**2)))
+    tau = np.asarray(tau, float)
+    h = np.diff(tau)
+    weights = np.zeros(tau.size)
+    weights[:-1] += h / 2
+    weights[1:] += h / 2
+    rms = float(np.sqrt(np.sum(weights * np.mean(distance**2, axis=1)) / (tau[-1] - tau[0])))
     return {
         "rms": rms,
         "max": float(distance[k, i]),

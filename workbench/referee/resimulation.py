@@ -90,10 +90,11 @@ class Resimulation:
         knot_drift: (N,) at each knot the largest drift of a point (marionette) or output coordinate.
         cost: the cost (5)/(34)/(7) of the simulated motion (Simpson on the fine grid); cost_terms: its terms.
         reported_cost: the answer's own cost; cost_relative_error: ``|cost - reported| / reported``.
-        rms_drift, max_drift: RMS and largest drift over the knots and points (or coordinates), in
-            ``drift_unit`` (metres of the marionette's points, else output units).
-        tracking_rms: RMS distance of the simulated outputs from ``target`` at the knots, same unit;
-            reported_tracking_rms: the answer's own.
+        rms_drift, max_drift: RMS (over time, by the trapezoid rule in ``tau`` on the knots, and over the
+            points or coordinates: a graded mesh's fine start counts for its duration, not its knot count) and
+            largest drift, in ``drift_unit`` (metres of the marionette's points, else output units).
+        tracking_rms: RMS (the same way) distance of the simulated outputs from ``target`` at the knots, same
+            unit; reported_tracking_rms: the answer's own.
         growth_rate: [1/s] open loop only (else None), see :func:`growth_rate`.
         feedback_ratio: closed loop only (else None): RMS of ``u - u_nominal`` over RMS of ``u_nominal``.
         integrator, accuracy: what integrated it, and its tolerance (Drake's target accuracy or scipy's rtol).
@@ -333,6 +334,16 @@ def _output_warp_cost(problem, solution) -> float:
     return float(problem.output_warp.regularizer(solution.c)[0])
 
 
+def _time_rms(distances: np.ndarray, tau: np.ndarray) -> float:
+    """``sqrt(int mean_g d^2 dtau / T)`` of per-knot distances (N, G), by the trapezoid rule on the knots ``tau``."""
+    tau = np.asarray(tau, float)
+    h = np.diff(tau)
+    weights = np.zeros(tau.size)
+    weights[:-1] += h / 2
+    weights[1:] += h / 2
+    return float(np.sqrt(np.sum(weights * np.mean(np.asarray(distances, float) ** 2, axis=1)) / (tau[-1] - tau[0])))
+
+
 def _drift_groups(system) -> tuple[int, str]:
     if _is_marionette(system):
         return 2, "m (distance of each of the marionette's ten points)"
@@ -553,9 +564,9 @@ def _run(
         cost = float(sum(terms.values()))
         distances = _distances(Y[knots], reported_y, group)
         knot_drift = distances.max(axis=1)
-        rms_drift = float(np.sqrt(np.mean(distances**2)))
+        rms_drift = _time_rms(distances, traj.tau)
         max_drift = float(distances.max())
-        tracking_rms = float(np.sqrt(np.mean(_distances(Y[knots], reported_target, group) ** 2)))
+        tracking_rms = _time_rms(_distances(Y[knots], reported_target, group), traj.tau)
         if feedback:
             ratio = (
                 float(np.sqrt(feedback_sq / nominal_sq)) if nominal_sq > 0 else (0.0 if feedback_sq == 0 else np.inf)
@@ -582,7 +593,7 @@ def _run(
         max_drift=max_drift,
         drift_unit=unit,
         tracking_rms=tracking_rms,
-        reported_tracking_rms=float(np.sqrt(np.mean(_distances(reported_y, reported_target, group) ** 2))),
+        reported_tracking_rms=_time_rms(_distances(reported_y, reported_target, group), traj.tau),
         growth_rate=growth,
         feedback_ratio=ratio,
         integrator=engine.integrator,
