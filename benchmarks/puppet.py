@@ -175,7 +175,7 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         tolerance=config.tolerance,
         max_iterations=100000,
         time_limit=budget,
-        solver_options=study.solver_options(config.solver, config.curvature),
+        solver_options=study.solver_options(config.solver, config.curvature, config.feasible_path),
     )
     ipopt = _casadi_ipopt(transcription, guess, budget)
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)

@@ -77,6 +77,16 @@ class PuppetConfig:
             choices=("gauss_newton", "convexified"),
         ),
     )
+    # Infeasible-path by default: every trial point made feasible by the rollout inherits the motion's open-loop
+    # instability (growth ~3 /s), which keeps the steps short; measured at 115 s, 2.99 and 3.20 from starts 0
+    # and 1 without the rollout against 3.47 and 3.48 with it (both ending feasible to 1e-8; the 2.99 answer
+    # passes every referee bar).
+    feasible_path: bool = field(
+        default=False,
+        metadata=option(
+            "Gauss-Newton: make every trial point feasible by the scheme's rollout (else chord corrections)"
+        ),
+    )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     # Issue 16 asks that every start end within 120 s (warm-up included): on the default graded mesh a
     # convexified Gauss-Newton step takes 1-3 s in a worker beside another, so the time limit ends the starts.
@@ -122,6 +132,7 @@ class PuppetConfig:
             scheme="trapezoid",
             knots=31,
             curvature="gauss_newton",
+            feasible_path=True,
             starts=2,
             time_limit=300.0,
             max_iterations=60,
@@ -197,13 +208,13 @@ def build_setup(config: PuppetConfig):
     )
 
 
-def solver_options(solver: str, curvature: str = "convexified") -> dict:
+def solver_options(solver: str, curvature: str = "convexified", feasible_path: bool = False) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
     infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
     measured, a monotone descent 12.6 -> 6.3 in 55 s at 201 knots, where the default had not come back."""
     if solver == "gauss_newton":
-        return {"curvature": curvature}
+        return {"curvature": curvature, "rollout": feasible_path}
     if solver != "ipopt":
         return {}
     # From a warm (descent) start, a small initial barrier parameter and bound push keep IPOPT where it
@@ -290,7 +301,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         time_limit=remaining,
         progress=progress,
         progress_seconds=10.0,
-        solver_options=solver_options(config.solver, config.curvature),
+        solver_options=solver_options(config.solver, config.curvature, config.feasible_path),
     )
     seconds = time.perf_counter() - started
     print(
