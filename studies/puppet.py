@@ -77,12 +77,11 @@ class PuppetConfig:
             choices=("gauss_newton", "convexified"),
         ),
     )
-    # Infeasible-path by default: every trial point made feasible by the rollout inherits the motion's open-loop
-    # instability (growth ~3 /s), which keeps the steps short; measured at 115 s, 2.99 and 3.20 from starts 0
-    # and 1 without the rollout against 3.47 and 3.48 with it (both ending feasible to 1e-8; the 2.99 answer
-    # passes every referee bar).
+    # The rollout keeps every trial point on the dynamics.  Without it (an infeasible-path SQP, chord corrections)
+    # the costs fall further in 115 s (measured: 2.59-3.20 against 3.47-4.08 with it), but two of four random
+    # starts then missed the referee's 5 mm windowed bar (22.7 and 7.0 mm) and the DTW start failed.
     feasible_path: bool = field(
-        default=False,
+        default=True,
         metadata=option(
             "Gauss-Newton: make every trial point feasible by the scheme's rollout (else chord corrections)"
         ),
@@ -132,7 +131,6 @@ class PuppetConfig:
             scheme="trapezoid",
             knots=31,
             curvature="gauss_newton",
-            feasible_path=True,
             starts=2,
             time_limit=300.0,
             max_iterations=60,
@@ -208,7 +206,7 @@ def build_setup(config: PuppetConfig):
     )
 
 
-def solver_options(solver: str, curvature: str = "convexified", feasible_path: bool = False) -> dict:
+def solver_options(solver: str, curvature: str = "convexified", feasible_path: bool = True) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
     infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
