@@ -337,6 +337,9 @@ class _IterationRecorder(ca.Callback):
         self.cost: list[float] = []
         self.violation: list[float] = []
         self.seconds: list[float] = []
+        #: what interrupted the solve from inside this callback (a signal's KeyboardInterrupt arrives here,
+        #: where CasADi would turn it into IPOPT's "NonIpopt_Exception_Thrown" and return)
+        self.interrupted: BaseException | None = None
         self.construct("iteration_recorder", {})
 
     def get_n_in(self):
@@ -362,6 +365,13 @@ class _IterationRecorder(ca.Callback):
         return ca.Sparsity(0, 0)
 
     def eval(self, arg):
+        try:
+            return self._record(arg)
+        except KeyboardInterrupt as error:  # the study's Interrupted too: kept, so that solve_casadi_ipopt re-raises it
+            self.interrupted = error
+            raise
+
+    def _record(self, arg):
         stamp = time.perf_counter() - self.started
         values = dict(zip((ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())), arg))
         g = np.asarray(values["g"]).reshape(-1)
@@ -450,7 +460,14 @@ def solve_casadi_ipopt(
         settings["ipopt.max_wall_time"] = float(time_limit)
     settings.update(options or {})
     solver = ca.nlpsol("ipopt_casadi", "ipopt", program.nlp, settings)
-    result = solver(x0=z0, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
+    try:
+        result = solver(x0=z0, lbx=program.lbx, ubx=program.ubx, lbg=program.lbg, ubg=program.ubg)
+    except RuntimeError:
+        if recorder.interrupted is not None:
+            raise recorder.interrupted from None
+        raise
+    if recorder.interrupted is not None:  # a signal during the solve: end the benchmark, not just this solve
+        raise recorder.interrupted
     seconds = time.perf_counter() - started
     stats = solver.stats()
     ipopt_status = str(stats.get("return_status", "unknown"))

@@ -138,6 +138,23 @@ def test_short_ipopt_solve_reduces_the_cost_and_ends_feasible(small_puppet):
     assert run.seconds_to_within(run.cost, feasibility=1e-5) is not None
 
 
+def test_an_interrupt_during_the_solve_ends_it_instead_of_being_swallowed(small_puppet, monkeypatch):
+    """SIGINT/SIGTERM reach Python in IPOPT's iteration callback; CasADi would report them as a failed solve."""
+    import benchmarks.casadi_program as module
+
+    transcription, z0, program = small_puppet
+    record = module._IterationRecorder._record
+
+    def interrupted_at_the_third_iterate(self, arg):
+        if len(self.cost) == 2:
+            raise KeyboardInterrupt
+        return record(self, arg)
+
+    monkeypatch.setattr(module._IterationRecorder, "_record", interrupted_at_the_third_iterate)
+    with pytest.raises(KeyboardInterrupt):
+        solve_casadi_ipopt(transcription, z0, time_limit=20.0, max_iterations=400, program=program)
+
+
 def test_library_never_imports_casadi():
     """casadi is a benchmark-only dependency (the ``bench`` extra): no module under ``workbench/`` imports it."""
     library = Path(__file__).resolve().parents[1] / "workbench"
