@@ -356,11 +356,9 @@ def first_order_residual(transcription, solution, guess, label: str) -> float | 
     Relative to the start's own guess: the identity guess (zero input, the puppet hanging still) has a near-zero
     gradient, which made the ratio meaningless (9800 on the default run).
     """
-    from workbench.optim.gauss_newton import GaussNewtonSQP
-    from workbench.optim.program_view import program_view
     from workbench.optim.solution import InitialGuess
 
-    engine = transcription._gauss_newton or GaussNewtonSQP(program_view(transcription))
+    engine = transcription.gauss_newton()
     answer = engine.rollout(
         transcription.initial_vector(InitialGuess(x=solution.x, u=solution.u, theta=solution.theta, c=solution.c))
     )

@@ -135,6 +135,25 @@ class _Packing:
         return Point(u.copy(), theta.copy(), None if c is None else c.copy())
 
 
+def _next_step(step_rule: str, s: np.ndarray, y: np.ndarray, metric: np.ndarray, trial_alpha: float) -> float:
+    """The next first trial step: Barzilai-Borwein ``s'Ms / s'y`` when asked and ``s'y > 0``, else twice the last."""
+    sy = float(s @ y)
+    if step_rule == "bb" and sy > 0:
+        return float(s @ (metric * s)) / sy
+    return 2.0 * trial_alpha
+
+
+def _stopping(norm, norm0, tolerance, decrease, cost, cost_tolerance, elapsed, time_limit):
+    """``(status, message)`` when the descent should stop after this step (converged, stalled, timed out), else None."""
+    if norm <= tolerance * norm0:
+        return SolveStatus.CONVERGED, f"projected gradient norm {norm:.3g} <= {tolerance:g} x initial {norm0:.3g}"
+    if decrease <= cost_tolerance * max(1.0, abs(cost)):
+        return SolveStatus.STALLED, f"cost decrease {decrease:.3g} below cost_tolerance"
+    if time_limit is not None and elapsed >= time_limit:
+        return SolveStatus.TIME_LIMIT, f"time limit {time_limit} s reached"
+    return None
+
+
 def descend(
     problem: TrackingProblem,
     guess: InitialGuess | None = None,
@@ -242,22 +261,12 @@ def descend(
         norms.append(norm)
         if progress is not None:
             progress(iterations, cost, elapsed)
-        sy = float(s @ y)
-        if step_rule == "bb" and sy > 0:
-            alpha = float(s @ (metric * s)) / sy
-        else:
-            alpha = 2.0 * trial_alpha
-        if norm <= tolerance * norm0:
-            status, message = (
-                SolveStatus.CONVERGED,
-                f"projected gradient norm {norm:.3g} <= {tolerance:g} x initial {norm0:.3g}",
-            )
-        elif decrease <= cost_tolerance * max(1.0, abs(cost)):
-            status, message = SolveStatus.STALLED, f"cost decrease {decrease:.3g} below cost_tolerance"
-            break
-        elif time_limit is not None and elapsed >= time_limit:
-            status, message = SolveStatus.TIME_LIMIT, f"time limit {time_limit} s reached"
-            break
+        alpha = _next_step(step_rule, s, y, metric, trial_alpha)
+        verdict = _stopping(norm, norm0, tolerance, decrease, cost, cost_tolerance, elapsed, time_limit)
+        if verdict is not None:
+            status, message = verdict
+            if status is not SolveStatus.CONVERGED:
+                break
     traj = gradient.trajectory
     return DescentResult(
         tau=problem.tau,
@@ -331,7 +340,7 @@ def _descend_on_program(
     # The clock starts once the program is built (as the transcription's solvers are timed).
     start_clock = time.perf_counter()
     L = engine.layout
-    controls = np.concatenate([L.u.ravel(), L.theta] + ([] if L.c is None else [L.c]))
+    controls = engine.control_indices
     dependent = np.setdiff1d(np.arange(engine.num_vars), controls)
     lower, upper = engine.lb[controls], engine.ub[controls]
     theta_slice = slice(L.u.size, L.u.size + L.theta.size)
@@ -446,22 +455,12 @@ def _descend_on_program(
         violations.append(violation(z))
         if progress is not None:
             progress(iterations, cost, elapsed)
-        sy = float(s @ y)
-        if step_rule == "bb" and sy > 0:
-            alpha = float(s @ (metric * s)) / sy
-        else:
-            alpha = 2.0 * trial_alpha
-        if norm <= tolerance * norm0:
-            status, message = (
-                SolveStatus.CONVERGED,
-                f"projected gradient norm {norm:.3g} <= {tolerance:g} x initial {norm0:.3g}",
-            )
-        elif decrease <= cost_tolerance * max(1.0, abs(cost)):
-            status, message = SolveStatus.STALLED, f"cost decrease {decrease:.3g} below cost_tolerance"
-            break
-        elif time_limit is not None and elapsed >= time_limit:
-            status, message = SolveStatus.TIME_LIMIT, f"time limit {time_limit} s reached"
-            break
+        alpha = _next_step(step_rule, s, y, metric, trial_alpha)
+        verdict = _stopping(norm, norm0, tolerance, decrease, cost, cost_tolerance, elapsed, time_limit)
+        if verdict is not None:
+            status, message = verdict
+            if status is not SolveStatus.CONVERGED:
+                break
     parts = transcription.unpack(z)
     terms = transcription.cost_terms(parts["x"], parts["u"], parts["theta"], parts["c"])
     return DescentResult(

@@ -158,6 +158,11 @@ class GaussNewtonSQP:
         self.uses_u = bool(form.uses_input and m)
         self.uses_t = bool(form.uses_time)
         self.num_defects = self._terms.num_rows * n
+        # The controls w = (u, theta, c), which the rollout takes as given, and the variables it fixes from them
+        # (x after x_0, every F, t after t_0): the split of reduced_gradient and of the descent on any scheme.
+        L = view.layout
+        self.control_indices = np.concatenate([L.u.ravel(), L.theta] + ([] if L.c is None else [L.c]))
+        self.dependent_indices = np.concatenate([L.x[1:].ravel(), L.F.ravel(), L.t[1:]])
         self.num_residuals = N * nF
         self.num_constraints = self.num_defects + self.num_residuals + (N - 1)
         self._build_patterns()
@@ -298,7 +303,7 @@ class GaussNewtonSQP:
         x, u, F, t, theta, _ = self._split(z)
         v = self.B @ theta
         g = self._g(x, u, F)
-        defects = self.scheme.defects(self.tau, x, v[:, None] * g).ravel()
+        defects = self._terms.apply(x, v[:, None] * g).ravel()  # the terms built once, not per evaluation
         residuals, residual_data = self._residuals(z, jacobian)
         times = t[1:] - t[:-1] - self.D @ theta
         c = np.concatenate([defects, residuals, times])
@@ -634,11 +639,9 @@ class GaussNewtonSQP:
         and ``dJ/dw = g_w - J_w^T lambda`` is the gradient whose vanishing is the FONCs (12)-(13), (28),
         (35)/(40)-(41) of the discretised problem.  Returns (num_vars,), zero outside ``w``.
         """
-        L = self.layout
         _, g, _ = self._cost_derivatives(z)
         _, J = self.constraints_jacobian(z)
-        dependent = np.concatenate([L.x[1:].ravel(), L.F.ravel(), L.t[1:]])
-        controls = np.concatenate([L.u.ravel(), L.theta] + ([] if L.c is None else [L.c]))
+        dependent, controls = self.dependent_indices, self.control_indices
         J = J.tocsc()
         J_y, J_w = J[:, dependent], J[:, controls]
         if J_y.shape[0] != J_y.shape[1]:

@@ -106,6 +106,13 @@ class DefectTerms(NamedTuple):
     g_coefficients: np.ndarray
     num_rows: int
 
+    def apply(self, x: np.ndarray, vg: np.ndarray) -> np.ndarray:
+        """``d`` (num_rows, n) of states ``x`` (N, n) and rates ``vg`` (N, n): ``sum alpha x + sum beta vg`` per row."""
+        d = np.zeros((self.num_rows, x.shape[1]))
+        np.add.at(d, self.x_rows, self.x_coefficients[:, None] * x[self.x_points])
+        np.add.at(d, self.g_rows, self.g_coefficients[:, None] * vg[self.g_points])
+        return d
+
     def matrices(self, num_points: int):
         """``(S_x, S_g)`` dense (num_rows, num_points): ``d = S_x x + S_g (v g)`` for (num_points, n) ``x``, ``vg``."""
         S_x = np.zeros((self.num_rows, num_points))
@@ -143,11 +150,7 @@ class _NewtonStages:
 
     def defects(self, tau: np.ndarray, x: np.ndarray, vg: np.ndarray) -> np.ndarray:
         """``d`` (num_rows, n) of states ``x`` (N, n) and rates ``vg = v g`` (N, n) on the points ``tau``."""
-        terms = self.defect_terms(tau)
-        d = np.zeros((terms.num_rows, x.shape[1]))
-        np.add.at(d, terms.x_rows, terms.x_coefficients[:, None] * x[terms.x_points])
-        np.add.at(d, terms.g_rows, terms.g_coefficients[:, None] * vg[terms.g_points])
-        return d
+        return self.defect_terms(tau).apply(x, vg)
 
     def defect_terms(self, tau: np.ndarray) -> DefectTerms:  # pragma: no cover - every scheme defines it
         raise NotImplementedError

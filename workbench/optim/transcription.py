@@ -558,9 +558,7 @@ class Transcription:
         L = self.layout
         z[L.x], z[L.u], z[L.t], z[L.theta] = x, u, t, theta
         z[L.F] = np.array([self._auxiliary(x[k], u[k], t[k]) for k in range(pb.num_points)])
-        if self._gauss_newton is None:
-            self._gauss_newton = GaussNewtonSQP(program_view(self))
-        rolled = self._gauss_newton.rollout(z)
+        rolled = self.gauss_newton().rollout(z)
         return x if rolled is None else rolled[L.x]
 
     def _auxiliary(self, x, u, t) -> np.ndarray:
@@ -571,6 +569,12 @@ class Transcription:
         return -np.linalg.solve(R_F, R0)
 
     # ------------------------------------------------------------------ solve
+    def gauss_newton(self) -> GaussNewtonSQP:
+        """The Gauss-Newton SQP of this program (built once, on first use): its rollout, reduced gradient, solve."""
+        if self._gauss_newton is None:
+            self._gauss_newton = GaussNewtonSQP(program_view(self))
+        return self._gauss_newton
+
     def _solve_gauss_newton(
         self, z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
     ) -> GaussNewtonRun:
@@ -582,9 +586,7 @@ class Transcription:
             fields[key] = value
         options = GaussNewtonOptions(**fields)
         options.check()
-        if self._gauss_newton is None:
-            self._gauss_newton = GaussNewtonSQP(program_view(self))
-        engine = self._gauss_newton
+        engine = self.gauss_newton()
         started = time.perf_counter()
         try:
             return engine.solve(z0, options, progress=progress, progress_seconds=progress_seconds)
