@@ -13,7 +13,7 @@ the ``bench`` extra).  Three pieces:
   (same decision vector ``z`` in the order of ``transcription.layout``; the same constraints in the
   order of :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.constraints`: the scheme's defects
   ``(num_rows n,)``, the residuals ``(N nF,)``, the time recursion ``(N-1,)``, then the time warp's
-  rate rows when they are not a box; the same simple bounds ``transcription.bounds()``; the same
+  rate rows when they are not a box, then the input-rate rows (``transcription.linear_rows``); the same simple bounds ``transcription.bounds()``; the same
   cost (5)/(34)/(7) by the scheme's quadrature plus the affine output warp's regulariser (37)), for
   any collocation scheme through ``problem.scheme.defect_terms(problem.tau)``.
 * :func:`solve_casadi_ipopt`: ``casadi.nlpsol("ipopt")`` with MUMPS and the exact Hessian of the
@@ -160,8 +160,8 @@ def marionette_output_symbolic(system: Marionette) -> ca.Function:
 
 
 def _sparse(matrix) -> ca.DM:
-    """A numpy matrix as a sparse CasADi constant (its structural nonzeros only)."""
-    coo = sp.coo_matrix(np.asarray(matrix, float))
+    """A numpy or scipy.sparse matrix as a sparse CasADi constant (its structural nonzeros only)."""
+    coo = sp.coo_matrix(matrix if sp.issparse(matrix) else np.asarray(matrix, float))
     rows, cols = coo.shape
     return ca.DM.triplet(coo.row.tolist(), coo.col.tolist(), coo.data.tolist(), rows, cols)
 
@@ -185,8 +185,8 @@ class CasadiProgram:
     (num_vars,) the simple bounds; ``lbg``, ``ubg`` (num_constraints,) the constraint bounds (zero for the
     equality rows); ``num_equalities`` the rows compared with
     :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.constraints` (defects, residuals, time
-    recursion, in its order), the rest being the time warp's rate rows when they are not a box;
-    ``cost`` and ``constraints`` CasADi functions of ``z`` (``constraints`` returns all ``g``);
+    recursion, in its order), the rest being the time warp's rate rows when they are not a box and the
+    input-rate rows; ``cost`` and ``constraints`` CasADi functions of ``z`` (``constraints`` returns all ``g``);
     ``build_seconds`` [s] to build the graph.
     """
 
@@ -285,6 +285,11 @@ def casadi_program(
         equalities.append(ca.mtimes(_sparse(rates.A), theta))
         lbg.append(np.asarray(rates.lower, float))
         ubg.append(np.asarray(rates.upper, float))
+    linear = transcription.linear_rows  # the input-rate rows over z (workbench.optim.linear_rows)
+    if linear.num_rows:
+        equalities.append(ca.mtimes(_sparse(linear.A), z))
+        lbg.append(np.asarray(linear.lower, float))
+        ubg.append(np.asarray(linear.upper, float))
     g = ca.vertcat(*equalities)
 
     # cost (5)/(34)/(7) by the scheme's quadrature, plus (37)

@@ -57,6 +57,16 @@ class PuppetConfig:
             "10 ms to 0.7 s, then 60 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
+    # A servo's: a 20 kg cm servo turning a 30 cm lever whose tip carries a quarter of the 0.8 kg puppet,
+    # (2 N m / 0.3 m - 0.2 kg g) / ~0.23 kg ~ 20 m/s^2 (README).  The handles then start at rest.
+    handle_acceleration: float = field(
+        default=20.0,
+        metadata=option(
+            "bound on the handles' acceleration |du/dt| in system time (inf: none); the handles start at rest",
+            unit="m/s^2",
+            above=0.0,
+        ),
+    )
     starts: int = field(default=4, metadata=option("random sinusoid starts (one DTW start is added)", minimum=1))
     seed: int = field(default=0, metadata=option("seed of the random starts", minimum=0))
     # The workbench's Gauss-Newton SQP on the transcription (workbench.optim.gauss_newton), not SNOPT or IPOPT:
@@ -203,6 +213,7 @@ def build_setup(config: PuppetConfig):
         start_offset=config.start_offset,
         scheme=scheme_named(config.scheme),
         mesh=mesh,
+        handle_acceleration=config.handle_acceleration,
     )
 
 

@@ -101,8 +101,9 @@ def test_symbolic_output_matches_point_positions(marionette):
 
 @pytest.fixture(scope="module", params=[TRAPEZOID, HERMITE_SIMPSON], ids=lambda scheme: scheme.name)
 def small_puppet(request):
-    """The 0.5 s, 11-knot puppet: its transcription, start 0's guess and the CasADi program."""
-    setup = build_puppet_problem(builtin_dancer(), 0.5, 11, scheme=request.param)
+    """The 0.5 s, 11-knot puppet with the study's handle-acceleration bound: its transcription, start 0's guess
+    and the CasADi program."""
+    setup = build_puppet_problem(builtin_dancer(), 0.5, 11, scheme=request.param, handle_acceleration=20.0)
     transcription = Transcription(setup.problem, rollout="discrete")
     z0 = transcription.initial_vector(random_start(setup, 0))
     return transcription, z0, casadi_program(transcription)
@@ -119,6 +120,12 @@ def test_casadi_program_equals_gauss_newton_constraints_and_cost_at_a_random_poi
     expected = engine.constraints(z)
     assert np.max(np.abs(g[: program.num_equalities] - expected)) <= 1e-12 * max(1.0, np.abs(expected).max())
     assert cost == pytest.approx(engine.cost(z), rel=1e-12)
+    # The rest of g: the input-rate rows (the nonparametric warp's rate bounds are a box, no rows), same bounds.
+    rows = transcription.linear_rows
+    assert rows.num_rows == 2 * (transcription.problem.num_points - 1) * 8
+    np.testing.assert_allclose(g[program.num_equalities :], rows.A @ z, rtol=1e-14, atol=1e-14)
+    np.testing.assert_array_equal(program.lbg[program.num_equalities :], rows.lower)
+    np.testing.assert_array_equal(program.ubg[program.num_equalities :], rows.upper)
     lower, upper = transcription.bounds()
     np.testing.assert_array_equal(program.lbx, lower)
     np.testing.assert_array_equal(program.ubx, upper)

@@ -215,6 +215,34 @@ def test_the_answer_trajectory_reads_a_hermite_simpson_input_as_its_quadratic():
     assert traj.u_at(0.7)[0] == pytest.approx(quadratic(0.7), abs=1e-14)
 
 
+def test_the_answer_trajectory_reads_a_hermite_simpson_rate_as_its_quadratic_and_integrates_it():
+    # The scheme collocates v f at an interval's three points: its v is the quadratic through them, and
+    # t = int v the cubic.  A quadratic v is reproduced exactly, t to roundoff, and tau_of_t inverts t_at
+    # on both the array and the scalar (simulator) paths.
+    from workbench.referee.trajectory import AnswerTrajectory
+
+    tau = HERMITE_SIMPSON.points(np.array([0.0, 0.2, 0.5]))
+    rate = lambda s: 1.0 + 0.5 * s + 2.0 * s**2  # noqa: E731
+    W = lambda s: s + 0.25 * s**2 + 2.0 * s**3 / 3.0  # noqa: E731 - int_0^s rate
+    traj = AnswerTrajectory(
+        tau, np.zeros((5, 2)), np.zeros((5, 1)), rate(tau), DampedOscillator(), input_interpolation="quadratic"
+    )
+    s = np.linspace(0.0, 0.5, 37)
+    np.testing.assert_allclose(traj.v_at(s), rate(s), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(traj.t_at(s), W(s), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(traj.t_knots, W(tau), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(traj.tau_of_t(W(s)), s, rtol=0, atol=1e-14)
+    assert max(abs(traj.tau_of_t(float(w)) - x) for w, x in zip(W(s), s)) <= 1e-14
+    # A rate whose quadratic dips to 0 inside an interval has no increasing t: refused, naming the interval.
+    dipping = np.array(
+        [1.0, 0.02, 3.0, 1.0, 1.0]
+    )  # v = 1 - 5.92 s + 7.92 s^2 on the first interval: -0.11 at sigma = 0.37
+    with pytest.raises(InputError, match=r"inside \[0, 0.2\] s"):
+        AnswerTrajectory(
+            tau, np.zeros((5, 2)), np.zeros((5, 1)), dipping, DampedOscillator(), input_interpolation="quadratic"
+        )
+
+
 def test_a_hermite_simpson_answer_is_reproduced_at_fourth_order_by_the_referee():
     """The scheme's states under sampled inputs, re-simulated (DOP853, rtol 1e-10) under the quadratic input
     they stand for: the drift falls as H^4 (observed order 3.93 from 21 to 41 knots)."""

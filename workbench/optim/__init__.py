@@ -25,6 +25,8 @@ _LOCATION = {
     "GaussNewtonSQP": "workbench.optim.gauss_newton",
     "GaussNewtonRun": "workbench.optim.gauss_newton",
     "CURVATURES": "workbench.optim.gauss_newton",
+    "LinearRows": "workbench.optim.linear_rows",
+    "input_rate_rows": "workbench.optim.linear_rows",
     "TrackingProblem": "workbench.optim.problem",
     "as_weight_matrix": "workbench.optim.problem",
     "DecisionLayout": "workbench.optim.program_view",

@@ -183,7 +183,12 @@ def descend(
         raise InputError(f"step_rule must be 'bb' or 'previous', got {step_rule!r}")
     if int(max_iterations) < 0:
         raise InputError(f"max_iterations must be >= 0, got {max_iterations}")
-    if not isinstance(getattr(problem, "scheme", None) or TRAPEZOID, TrapezoidScheme):
+    # The costate path projects onto boxes only: input-rate rows (linear in u and t) go by the program's path,
+    # whose trials are rolled out before the rows are checked (a trial outside them is rejected).
+    if (
+        not isinstance(getattr(problem, "scheme", None) or TRAPEZOID, TrapezoidScheme)
+        or getattr(problem, "u_rate_max", None) is not None
+    ):
         return _descend_on_program(
             problem,
             guess,
@@ -325,8 +330,9 @@ def _descend_on_program(
     ``parameter_metric`` for other ``theta``, 1 for ``c``.  ``P`` clips ``w`` onto the program's simple
     bounds (the input bounds, and ``v_min <= theta <= v_max`` when the warp's rate bounds are a box); a
     trial is rejected when its forward pass fails, when ``theta`` leaves the warp's general rate rows
-    (``lower <= A theta <= upper``, a polynomial or b-spline warp), or when the rolled-out states or
-    forces leave their bounds by more than the current point does.  The first trial step, the
+    (``lower <= A theta <= upper``, a polynomial or b-spline warp), when the rolled-out states or
+    forces leave their bounds by more than the current point does, or when the rolled-out trial leaves
+    the input-rate rows (``problem.u_rate_max``: they read ``t``, which the rollout fixes).  The first trial step, the
     Barzilai-Borwein rule, Armijo's test and the stopping rules are :func:`descend`'s; the time limit is
     also checked between rejected trials, and the clock starts once the transcription is built.  ``fonc_residual`` is the projected norm's ratio to its
     initial value; ``violation_history`` and ``max_constraint_violation`` the largest violation of any
@@ -343,7 +349,6 @@ def _descend_on_program(
     controls = engine.control_indices
     dependent = np.setdiff1d(np.arange(engine.num_vars), controls)
     lower, upper = engine.lb[controls], engine.ub[controls]
-    theta_slice = slice(L.u.size, L.u.size + L.theta.size)
     weights = np.asarray(problem.quadrature_weights, float)
     B = np.asarray(engine.B)
     if B.shape[0] == B.shape[1] and np.array_equal(B, np.eye(B.shape[0])):
@@ -359,22 +364,33 @@ def _descend_on_program(
     def project(w: np.ndarray) -> np.ndarray:
         return np.clip(w, lower, upper)
 
-    def rows_hold(w: np.ndarray) -> bool:
-        if not engine.num_rows:
+    num_warp_rows = engine.num_warp_rows
+    warp_rows = engine.row_A[:num_warp_rows]
+
+    def warp_rows_hold(z: np.ndarray) -> bool:  # the warp's rows read theta alone: checked before the rollout
+        if not num_warp_rows:
             return True
-        values = engine.row_A @ w[theta_slice]
-        return bool(np.all(values >= engine.row_lower - 1e-12) and np.all(values <= engine.row_upper + 1e-12))
+        values = warp_rows @ z
+        return bool(
+            np.all(values >= engine.row_lower[:num_warp_rows] - 1e-12)
+            and np.all(values <= engine.row_upper[:num_warp_rows] + 1e-12)
+        )
+
+    linear_rows = transcription.linear_rows
+
+    def row_violation(z: np.ndarray) -> float:  # every row (the input-rate rows read the rolled-out t)
+        worst = linear_rows.violation(z)
+        if engine.num_rows:
+            values = engine.row_A @ z
+            worst = max(worst, float(np.max(engine.row_lower - values)), float(np.max(values - engine.row_upper)))
+        return worst
 
     def bound_violation(z: np.ndarray) -> float:
         below, above = engine.lb[dependent] - z[dependent], z[dependent] - engine.ub[dependent]
         return float(max(0.0, np.max(below, initial=0.0), np.max(above, initial=0.0)))
 
     def violation(z: np.ndarray) -> float:
-        worst = max(float(np.max(np.abs(engine.constraints(z)), initial=0.0)), bound_violation(z))
-        if engine.num_rows:
-            values = engine.row_A @ z[L.theta]
-            worst = max(worst, float(np.max(engine.row_lower - values)), float(np.max(values - engine.row_upper)))
-        return worst
+        return max(float(np.max(np.abs(engine.constraints(z)), initial=0.0)), bound_violation(z), row_violation(z))
 
     def projected_norm(w: np.ndarray, g: np.ndarray) -> float:
         at_lower = finite_lower & (w <= lower_or_0 + 1e-9 * (1 + np.abs(lower_or_0))) & (g > 0)
@@ -384,15 +400,17 @@ def _descend_on_program(
 
     z = transcription.initial_vector(guess)
     w = project(z[controls])
-    if not rows_hold(w):
-        raise InputError(f"initial guess: v = B theta leaves [v_min, v_max] = [{problem.v_min}, {problem.v_max}]")
     z[controls] = w
+    if not warp_rows_hold(z):
+        raise InputError(f"initial guess: v = B theta leaves [v_min, v_max] = [{problem.v_min}, {problem.v_max}]")
     rolled = engine.rollout(z)
     if rolled is None:
         raise SolverError(
             f"forward pass of {problem.system.name} on the {engine.scheme.name} scheme failed at the guess"
         )
     z = rolled
+    if row_violation(z) > 1e-9:
+        raise InputError(f"initial guess: {transcription.linear_rows.worst(z)} (the descent keeps every row)")
     cost = engine.cost(z)
     g = engine.reduced_gradient(z)[controls]
     forward_passes, gradients = 1, 1
@@ -416,14 +434,14 @@ def _descend_on_program(
                 timed_out = True
                 break
             w_trial = project(w + trial_alpha * direction)
-            if not rows_hold(w_trial):
-                trial_alpha *= shrink
-                continue
             candidate = z.copy()
             candidate[controls] = w_trial
+            if not warp_rows_hold(candidate):
+                trial_alpha *= shrink
+                continue
             forward_passes += 1
             rolled = engine.rollout(candidate)
-            if rolled is None or bound_violation(rolled) > allowed:
+            if rolled is None or bound_violation(rolled) > allowed or row_violation(rolled) > 1e-9:
                 trial_alpha *= shrink
                 continue
             trial_cost = engine.cost(rolled)

@@ -42,7 +42,10 @@ polynomial warp (26), a b-spline whose nodes are not knots; :meth:`~workbench.wa
 a held row enters the QP as one more equality row of the KKT system,
 ``a_r^T (theta + d_theta) = bound_r``, and it is released when its multiplier ``lambda_r`` has the
 wrong sign (``> 0`` on a lower bound, ``< 0`` on an upper one); rows implied by the held ones are
-left out, so the KKT system stays nonsingular.
+left out, so the KKT system stays nonsingular.  The program's other linear rows (the input-rate bound,
+thousands of rows that an active set would add one step at a time) are kept by a log barrier on their
+slacks whose weight ``mu`` falls to ``barrier_final`` (:meth:`GaussNewtonSQP._build_barrier`,
+docs/gauss_newton.md).
 
 The solver reads the program through a :class:`~workbench.optim.program_view.ProgramView` (layout,
 blocks, bounds, the collocation scheme), never the transcription itself; the defects' coefficients
@@ -94,6 +97,12 @@ class GaussNewtonOptions:
             add the Lagrangian's curvature at the iterate with the previous QP's multipliers, per point
             (:meth:`GaussNewtonSQP.curvature_blocks`), each point's block convexified (negative eigenvalues
             clipped at 0) so the KKT matrix stays quasi-definite.
+        barrier, barrier_final: the log barrier's weight on the program's linear rows (the input-rate
+            bound) at the start and at the end: the iterates stay strictly inside the rows, and each time
+            the barrier problem is solved (predicted decrease below ``max(tolerance, mu) (1 + J)``) ``mu``
+            falls to ``max(barrier_final, min(mu / 5, mu^1.5))``; convergence is declared at ``barrier_final``
+            only (the barrier then moves the cost by at most ``barrier_final`` times the dance's length
+            per row side, ~1e-5 on the puppet).
     """
 
     max_iterations: int = 200
@@ -106,11 +115,13 @@ class GaussNewtonOptions:
     rollout: bool = True
     verbose: bool = False
     curvature: str = "gauss_newton"
+    barrier: float = 1e-2
+    barrier_final: float = 1e-9
 
     def check(self) -> None:
         if int(self.max_iterations) < 0:
             raise InputError(f"max_iterations must be >= 0, got {self.max_iterations}")
-        for name in ("tolerance", "feasibility_tolerance", "damping"):
+        for name in ("tolerance", "feasibility_tolerance", "damping", "barrier", "barrier_final"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be finite and > 0, got {value}")
@@ -118,6 +129,8 @@ class GaussNewtonOptions:
             raise InputError(f"time_limit must be > 0, got {self.time_limit}")
         if int(self.max_backtracks) < 1:
             raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
+        if self.barrier_final > self.barrier:
+            raise InputError(f"barrier_final = {self.barrier_final:g} must not exceed barrier = {self.barrier:g}")
         if self.curvature not in CURVATURES:
             raise InputError(f"curvature must be one of {CURVATURES}, got {self.curvature!r}")
         if not (0 < self.armijo < 1):
@@ -229,23 +242,113 @@ class GaussNewtonSQP:
     def _build_bounds(self):
         """Simple bounds: the program's own bounding boxes (``x_0``, ``t_0``, ``u``, ``x``, ``F``, ``c``, and
         the rate bounds when the warp states them as a box on ``theta``), so that the solvers hold exactly
-        the same ones; and the warp's general rows ``lower <= A theta <= upper`` otherwise."""
+        the same ones.  Rows ``lower <= A z <= upper``: the warp's general rows ``lower <= A theta <= upper``
+        (when not a box) first, then the program's linear rows (the input-rate bound), all over ``z``."""
         view = self.view
         self.lb, self.ub = np.array(view.lower, float), np.array(view.upper, float)
         self.equal = self.lb == self.ub
         bounds = view.warp_bounds
         if bounds.box:
-            A = np.zeros((0, view.num_theta))
-            lower = upper = np.zeros(0)
+            warp_A = np.zeros((0, view.num_theta))
+            warp_lower = warp_upper = np.zeros(0)
         else:
-            A = np.asarray(bounds.A, float)
-            lower, upper = np.asarray(bounds.lower, float), np.asarray(bounds.upper, float)
-        self.row_A, self.row_lower, self.row_upper = A, lower, upper
-        self.num_rows = A.shape[0]
-        self.row_equal = lower == upper
+            warp_A = np.asarray(bounds.A, float)
+            warp_lower, warp_upper = np.asarray(bounds.lower, float), np.asarray(bounds.upper, float)
+        # The warp's rows, dense in theta, for the span tests (a few dozen rows over a few parameters).
+        self._warp_A = warp_A
+        self.num_warp_rows = warp_A.shape[0]
+        Aw = sp.coo_matrix(warp_A)
+        warp_rows = sp.csr_matrix(
+            (Aw.data, (Aw.row, self.layout.theta[Aw.col])), shape=(warp_A.shape[0], self.num_vars)
+        )
+        self.row_A = warp_rows
+        self._row_abs = abs(self.row_A)
+        self.row_lower, self.row_upper = warp_lower, warp_upper
+        self.num_rows = self.row_A.shape[0]
+        self.row_equal = self.row_lower == self.row_upper
         # Their constant entries in the KKT system's constraint block, after the equality constraints.
-        Ac = sp.coo_matrix(A)
-        self._row_entries = (self.num_constraints + Ac.row, self.layout.theta[Ac.col], Ac.data)
+        Ac = self.row_A.tocoo()
+        self._row_entries = (self.num_constraints + Ac.row, Ac.col, Ac.data)
+        self._build_barrier(view.linear_rows)
+
+    def _build_barrier(self, linear):
+        """The program's linear rows (the input-rate bound) as slacks ``s = G z - h > 0`` of a log barrier.
+
+        Each finite side of a row ``lower <= a^T z <= upper`` is one slack: ``a^T z - lower`` or
+        ``upper - a^T z``, weighted by the row's ``weights`` (its interval of reference time).  The barrier
+        ``b(z) = -sum_r omega_r log s_r`` has the gradient ``-G^T (omega / s)`` and the Hessian
+        ``G^T diag(omega / s^2) G``, positive semidefinite, whose entries (four columns per input-rate row,
+        so 16 per slack) are on a fixed pattern built here.
+        """
+        A = sp.csr_matrix(linear.A)
+        lower_side = np.isfinite(linear.lower)
+        upper_side = np.isfinite(linear.upper)
+        weights = linear.row_weights
+        G = sp.vstack([A[lower_side], -A[upper_side]]).tocsr()
+        self._slack_G = G
+        self._slack_h = np.concatenate([linear.lower[lower_side], -linear.upper[upper_side]])
+        self._slack_weights = np.concatenate([weights[lower_side], weights[upper_side]])
+        self._slack_labels = (
+            [linear.labels[r] for r in np.flatnonzero(lower_side)]
+            + [linear.labels[r] for r in np.flatnonzero(upper_side)]
+            if linear.labels
+            else []
+        )
+        self.num_slacks = G.shape[0]
+        if not self.num_slacks:
+            self._barrier_pattern = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros(0, int))
+            return
+        slack_of_entry, r_idx, c_idx, coefficient = [], [], [], []
+        G.sort_indices()
+        for r in range(self.num_slacks):
+            cols = G.indices[G.indptr[r] : G.indptr[r + 1]]
+            vals = G.data[G.indptr[r] : G.indptr[r + 1]]
+            r_idx.append(np.repeat(cols, cols.size))
+            c_idx.append(np.tile(cols, cols.size))
+            coefficient.append(np.outer(vals, vals).ravel())
+            slack_of_entry.append(np.full(cols.size**2, r))
+        self._barrier_pattern = (
+            np.concatenate(r_idx),
+            np.concatenate(c_idx),
+            np.concatenate(coefficient),
+            np.concatenate(slack_of_entry),
+        )
+
+    def slacks(self, z: np.ndarray) -> np.ndarray:
+        """(num_slacks,) the linear rows' slacks ``G z - h`` at ``z`` (> 0 strictly inside)."""
+        return self._slack_G @ z - self._slack_h if self.num_slacks else np.zeros(0)
+
+    def _barrier_value(self, z: np.ndarray) -> float:
+        """``-sum omega log s`` (``inf`` when a slack is not positive)."""
+        if not self.num_slacks:
+            return 0.0
+        s = self.slacks(z)
+        if np.any(s <= 0):
+            return np.inf
+        return float(-np.sum(self._slack_weights * np.log(s)))
+
+    def _barrier_derivatives(self, z: np.ndarray, mu: float):
+        """``(mu b, mu grad b, mu Hessian entries (rows, cols, values))`` at a strictly feasible ``z``."""
+        rows, cols, coefficient, slack_of_entry = self._barrier_pattern
+        if not self.num_slacks:
+            return 0.0, np.zeros(self.num_vars), (rows, cols, coefficient)
+        s = self.slacks(z)
+        omega = self._slack_weights
+        with np.errstate(divide="ignore", invalid="ignore"):
+            value = float(-np.sum(omega * np.log(s))) if np.all(s > 0) else np.inf
+            grad = -(self._slack_G.T @ (omega / s))
+            curvature = (omega / s**2)[slack_of_entry] * coefficient
+        return mu * value, mu * grad, (rows, cols, mu * curvature)
+
+    def _barrier_step_limit(self, z: np.ndarray, d: np.ndarray, fraction: float = 0.995) -> float:
+        """The largest ``a <= 1`` with ``s(z + a d) >= (1 - fraction) s(z)`` (fraction to the boundary)."""
+        if not self.num_slacks:
+            return 1.0
+        s, Gd = self.slacks(z), self._slack_G @ d
+        falling = Gd < 0
+        if not np.any(falling):
+            return 1.0
+        return float(min(1.0, np.min(fraction * s[falling] / -Gd[falling])))
 
     def _build_constant_hessian(self):
         """The time-warp term's exact Hessian ``2 R_v B^T W B`` as (rows, cols, values) in ``z``."""
@@ -600,10 +703,16 @@ class GaussNewtonSQP:
     def convexify(blocks: np.ndarray) -> np.ndarray:
         """Each symmetric block (N, w, w) with its negative eigenvalues clipped at 0 (PSD)."""
         blocks = 0.5 * (blocks + np.swapaxes(blocks, 1, 2))
-        # One LAPACK call per block: NumPy's batched eigh took 23 ms per 50 x 50 block here, this 0.6 ms.
+        # One LAPACK call per block, by divide and conquer (?syevd, NumPy's driver; 0.22 ms per 50 x 50 block).
+        # Not MRRR (?syevr, driver="evr"): it stops with "Internal Error" (INFO > 0) on some of these blocks,
+        # whose eigenvalues cluster at 0 (scipy#17880; met at iteration 21 of the puppet's DTW start, default
+        # mesh, no rollout).  QR (?syev) is the fallback should ?syevd not converge.
         out = np.empty_like(blocks)
         for k, block in enumerate(blocks):
-            eigenvalues, vectors = scipy.linalg.eigh(block, driver="evr")
+            try:
+                eigenvalues, vectors = scipy.linalg.eigh(block, driver="evd")
+            except np.linalg.LinAlgError:
+                eigenvalues, vectors = scipy.linalg.eigh(block, driver="ev")
             out[k] = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
         return out
 
@@ -629,7 +738,7 @@ class GaussNewtonSQP:
         return sp.csr_matrix((np.concatenate([hd, curv.ravel()]), (rows, cols)), shape=(self.num_vars, self.num_vars))
 
     # ------------------------------------------------------ optimality
-    def reduced_gradient(self, z: np.ndarray) -> np.ndarray:
+    def reduced_gradient(self, z: np.ndarray, barrier_mu: float | None = None) -> np.ndarray:
         """The cost's gradient in the controls ``(u, theta, c)`` along the constraints, by the discrete costates.
 
         The constraints are causal: at a feasible ``z`` they fix the dependent variables ``y`` (``x`` after
@@ -638,8 +747,16 @@ class GaussNewtonSQP:
         the scheme's defects (for the trapezoid, those of the paper's (27) up to the quadrature weights),
         and ``dJ/dw = g_w - J_w^T lambda`` is the gradient whose vanishing is the FONCs (12)-(13), (28),
         (35)/(40)-(41) of the discretised problem.  Returns (num_vars,), zero outside ``w``.
+
+        With linear rows (the input-rate bound) the gradient is that of the cost plus ``barrier_mu`` times
+        their log barrier (default :class:`GaussNewtonOptions`' ``barrier_final``): the barrier's gradient
+        ``-mu G^T (omega / s)`` is the rows' term ``-G^T lambda`` of the KKT conditions with the interior
+        multipliers ``lambda = mu omega / s``, so at a converged solve it vanishes with the rest.
         """
         _, g, _ = self._cost_derivatives(z)
+        if self.num_slacks:
+            mu = GaussNewtonOptions.barrier_final if barrier_mu is None else float(barrier_mu)
+            g = g + self._barrier_derivatives(z, mu)[1]
         _, J = self.constraints_jacobian(z)
         dependent, controls = self.dependent_indices, self.control_indices
         J = J.tocsc()
@@ -798,48 +915,49 @@ class GaussNewtonSQP:
         return rolled
 
     # ------------------------------------------------------- warp rows
-    def _row_rhs(self, theta, row_side):
-        """The held rows' right-hand sides ``bound_r - a_r^T theta`` (0 for the others): the QP lands on them."""
+    def _row_rhs(self, z, row_side):
+        """The held rows' right-hand sides ``bound_r - a_r^T z`` (0 for the others): the QP lands on them."""
         if not self.num_rows:
             return np.zeros(0)
-        Av = self.row_A @ theta
-        return np.where(row_side < 0, self.row_lower - Av, np.where(row_side > 0, self.row_upper - Av, 0.0))
+        Az = self.row_A @ z
+        return np.where(row_side < 0, self.row_lower - Az, np.where(row_side > 0, self.row_upper - Az, 0.0))
 
     def _row_basis(self, row_side):
-        """An orthonormal basis (nθ, r) of the held rows' span."""
-        held = self.row_A[row_side != 0]
+        """An orthonormal basis (nθ, r) of the held warp rows' span."""
+        held = self._warp_A[row_side[: self.num_warp_rows] != 0]
         if held.shape[0] == 0:
-            return np.zeros((self.row_A.shape[1], 0))
+            return np.zeros((self._warp_A.shape[1], 0))
         q, r = np.linalg.qr(held.T)
         keep = np.abs(np.diag(r)) > 1e-10 * max(1.0, float(np.max(np.abs(r))))
         return q[:, keep]
 
-    def _independent(self, rows, basis):
-        """Mask of ``rows`` (r, nθ) not in the span of ``basis`` (relative 1e-10)."""
-        residual = rows - (rows @ basis) @ basis.T
-        return np.linalg.norm(residual, axis=1) > 1e-10 * np.maximum(np.linalg.norm(rows, axis=1), 1e-300)
+    def _independent(self, rows, row_side):
+        """Mask of the warp rows ``rows`` (indices) not in the span of the held ones (relative 1e-10)."""
+        A = self._warp_A[np.asarray(rows, int)]
+        basis = self._row_basis(row_side)
+        residual = A - (A @ basis) @ basis.T
+        return np.linalg.norm(residual, axis=1) > 1e-10 * np.maximum(np.linalg.norm(A, axis=1), 1e-300)
 
-    def _row_step_limit(self, theta, d_theta, row_side):
+    def _row_step_limit(self, z, d, row_side):
         """``(limit, blocking rows, sides)``: the largest ``a <= 1`` keeping the free rows within their bounds.
 
-        Rows in the span of the held ones are left out (they are fixed while those are held); a row is
+        Rows dependent on the held ones are left out (they are fixed while those are held); a row is
         moving only if ``|a_r^T d|`` exceeds the roundoff of its products.
         """
         empty = np.zeros(0, int)
         if not self.num_rows:
             return 1.0, empty, empty
-        A = self.row_A
         free = row_side == 0
         if not np.any(free):
             return 1.0, empty, empty
-        free[free] = self._independent(A[free], self._row_basis(row_side))
-        Av, Ad = A @ theta, A @ d_theta
-        noise = 1e-13 * (np.abs(A) @ np.abs(d_theta)) + 1e-300
-        down = free & (Ad < -noise)
+        free[free] = self._independent(np.flatnonzero(free), row_side)
+        Az, Ad = self.row_A @ z, self.row_A @ d
+        noise = 1e-13 * (self._row_abs @ np.abs(d)) + 1e-300
+        down = free & (Ad < -noise) & np.isfinite(self.row_lower)
         up = free & (Ad > noise) & np.isfinite(self.row_upper)
         limits = np.full(self.num_rows, np.inf)
-        limits[down] = np.maximum(Av[down] - self.row_lower[down], 0.0) / -Ad[down]
-        limits[up] = np.maximum(self.row_upper[up] - Av[up], 0.0) / Ad[up]
+        limits[down] = np.maximum(Az[down] - self.row_lower[down], 0.0) / -Ad[down]
+        limits[up] = np.maximum(self.row_upper[up] - Az[up], 0.0) / Ad[up]
         limit = float(np.min(limits))
         if limit >= 1.0:
             return 1.0, empty, empty
@@ -850,23 +968,27 @@ class GaussNewtonSQP:
     def _hold_rows(self, row_side, blocking, sides):
         """Hold the blocking rows one at a time, skipping those in the span of the rows already held."""
         for r, side in zip(blocking, sides):
-            if self._independent(self.row_A[r : r + 1], self._row_basis(row_side))[0]:
+            if self._independent([r], row_side)[0]:
                 row_side[r] = side
 
-    def _rows_hold(self, theta, reference_theta):
-        """Whether ``theta`` keeps every row within its bounds, or at most as far out as ``reference_theta``."""
+    def _rows_hold(self, z, reference_z):
+        """Whether ``z`` keeps every row within its bounds, or at most as far out as ``reference_z``."""
         if not self.num_rows:
             return True
-        A = self.row_A
-        slack = 1e-12 * (1.0 + np.abs(self.row_lower))
-        Av, Av0 = A @ theta, A @ reference_theta
-        low_floor = np.minimum(Av0 - self.row_lower, 0.0) - slack
-        ok = np.all(Av - self.row_lower >= low_floor)
-        finite = np.isfinite(self.row_upper)
-        if np.any(finite):
-            high_floor = np.minimum(self.row_upper[finite] - Av0[finite], 0.0) - slack[finite]
-            ok = ok and bool(np.all(self.row_upper[finite] - Av[finite] >= high_floor))
-        return bool(ok)
+        Az, Az0 = self.row_A @ z, self.row_A @ reference_z
+        with np.errstate(invalid="ignore"):
+            ok = True
+            finite = np.isfinite(self.row_lower)
+            if np.any(finite):
+                slack = 1e-12 * (1.0 + np.abs(self.row_lower[finite]))
+                floor = np.minimum(Az0[finite] - self.row_lower[finite], 0.0) - slack
+                ok = bool(np.all(Az[finite] - self.row_lower[finite] >= floor))
+            finite = np.isfinite(self.row_upper)
+            if ok and np.any(finite):
+                slack = 1e-12 * (1.0 + np.abs(self.row_upper[finite]))
+                floor = np.minimum(self.row_upper[finite] - Az0[finite], 0.0) - slack
+                ok = bool(np.all(self.row_upper[finite] - Az[finite] >= floor))
+        return ok
 
     def _restore(self, z, kkt, active, row_side, tolerance, max_steps: int = 10):
         """Chord steps back onto the constraints from a trial point (second-order corrections).
@@ -886,11 +1008,10 @@ class GaussNewtonSQP:
         for _ in range(max_steps):
             if violation <= tolerance:
                 break
-            theta = z[self.layout.theta]
-            correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)]))[:nz]
+            correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(z, row_side)]))[:nz]
             correction[active] = 0.0
             candidate = np.clip(z + correction, self.lb, self.ub)
-            if not self._rows_hold(candidate[self.layout.theta], theta):
+            if not self._rows_hold(candidate, z):
                 break
             candidate_c = self.constraints(candidate)
             if not np.all(np.isfinite(candidate_c)):
@@ -944,16 +1065,38 @@ class GaussNewtonSQP:
             extra = self._curvature_entries(z, lam)
             return tuple(np.concatenate([a, b]) for a, b in zip(H_entries, extra))
 
-        cost, grad, H_entries = self._cost_derivatives(z)
+        # The linear rows' log barrier (interior: the start must be strictly inside them).
+        barrier_mu = float(options.barrier) if self.num_slacks else 0.0
+        if self.num_slacks and np.any(self.slacks(z) <= 0):
+            r = int(np.argmin(self.slacks(z)))
+            label = self._slack_labels[r] if self._slack_labels else f"slack {r}"
+            raise InputError(
+                f"the start is not strictly inside the program's linear rows: {label} (slack {self.slacks(z)[r]:.3g})"
+            )
+
+        def objective(z):  # the cost plus the barrier (inf outside the rows)
+            value = self.cost(z)
+            return value + barrier_mu * self._barrier_value(z) if self.num_slacks else value
+
+        def objective_derivatives(z):  # (objective, gradient, Hessian entries, the cost alone)
+            value, gradient, entries = self._cost_derivatives(z)
+            if not self.num_slacks:
+                return value, gradient, entries, value
+            b, gb, Hb = self._barrier_derivatives(z, barrier_mu)
+            return value + b, gradient + gb, tuple(np.concatenate([a, e]) for a, e in zip(entries, Hb)), value
+
+        cost, grad, H_entries, true_cost = objective_derivatives(z)
         H_entries = hessian(z, H_entries, None)  # zeros: no multipliers yet, but the pattern is fixed
         c, J_entries = self._constraints(z, jacobian=True)
-        history = [(cost, float(np.max(np.abs(c), initial=0.0)), 0.0)]
+        history = [(true_cost, float(np.max(np.abs(c), initial=0.0)), 0.0)]
         # The answer is the last iterate if it satisfies the constraints, else the best one that did
         # (a held state bound can leave the last steps' chord corrections slightly off the dynamics).
-        best_feasible = (cost, z.copy()) if history[0][1] <= options.feasibility_tolerance else None
+        best_feasible = (true_cost, z.copy()) if history[0][1] <= options.feasibility_tolerance else None
+        recorded = z  # the iterate of history[-1]: what a numerical failure mid-solve returns
         status, message = SolveStatus.MAX_ITERATIONS, f"stopped after {options.max_iterations} iterations"
         last_report = 0.0
         iteration = factorisations = 0
+        damping_reset_at = -1
         # Releases, holds and damping retries solve the QP again without a step: bound them too.
         max_factorisations = 10 * options.max_iterations + 100
         kkt = _KKT(nz, num_eq + self.num_rows)
@@ -980,12 +1123,11 @@ class GaussNewtonSQP:
                     )
                     break
                 free = ~active
-                theta = z[self.layout.theta]
                 rows_on = np.concatenate([np.ones(num_eq, bool), row_side != 0])
                 try:
                     factorisations += 1
                     kkt.factor(H_entries, J_all, active, delta, rows_on)
-                    solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
+                    solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(z, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     delta *= 10
                     if delta > 1e8:
@@ -1022,10 +1164,23 @@ class GaussNewtonSQP:
                     continue
                 predicted = -float(grad @ d)  # first-order decrease of the cost along d
                 violation = float(np.max(np.abs(c), initial=0.0))
-                if violation <= options.feasibility_tolerance and abs(predicted) <= options.tolerance * (1 + abs(cost)):
-                    if delta > options.damping:
-                        # A heavily damped step is short whatever the gradient: judge with the damping reset.
+                barrier_solved = self.num_slacks and barrier_mu > options.barrier_final
+                threshold_decrease = (max(options.tolerance, barrier_mu) if barrier_solved else options.tolerance) * (
+                    1 + abs(cost)
+                )
+                if violation <= options.feasibility_tolerance and abs(predicted) <= threshold_decrease:
+                    if delta > options.damping and damping_reset_at != iteration:
+                        # A heavily damped step is short whatever the gradient: judge with the damping reset,
+                        # once per iterate (if that step then fails its line search, the damping grows back
+                        # and the judgement stands: resetting again would cycle).
                         delta = float(options.damping)
+                        damping_reset_at = iteration
+                        continue
+                    if barrier_solved:  # this barrier problem is solved: a smaller barrier, the same point
+                        barrier_mu = max(float(options.barrier_final), min(barrier_mu / 5, barrier_mu**1.5))
+                        say(f"barrier mu -> {barrier_mu:.3g}")
+                        cost, grad, H_entries, true_cost = objective_derivatives(z)
+                        H_entries = hessian(z, H_entries, lam[:num_eq])
                         continue
                     status, message = (
                         SolveStatus.CONVERGED,
@@ -1042,14 +1197,23 @@ class GaussNewtonSQP:
                 if limits.size and float(np.min(limits)) < 1.0:
                     step_limit = max(0.0, float(np.min(limits)))
                     blocking = np.flatnonzero(limits <= step_limit * (1 + 1e-12) + 1e-15)
-                # The free warp rows the step meets first (general rows lower <= A theta <= upper).
-                row_limit, blocking_rows, blocking_sides = self._row_step_limit(theta, d[self.layout.theta], row_side)
+                # The free rows the step meets first (warp rows, input-rate rows: lower <= A z <= upper).
+                row_limit, blocking_rows, blocking_sides = self._row_step_limit(z, d, row_side)
                 if row_limit < step_limit * (1 - 1e-12) - 1e-15:
                     step_limit, blocking = row_limit, None
                 elif step_limit < row_limit * (1 - 1e-12) - 1e-15:
                     blocking_rows = blocking_sides = blocking_rows[:0]
                 else:  # both within roundoff of the same step: both block
                     step_limit = min(step_limit, row_limit)
+                # Fraction to the boundary of the linear rows (the barrier keeps them strictly inside).
+                barrier_limit = self._barrier_step_limit(z, d)
+                if barrier_limit < step_limit:
+                    step_limit, blocking, blocking_rows, blocking_sides = (
+                        barrier_limit,
+                        None,
+                        blocking_rows[:0],
+                        blocking_sides[:0],
+                    )
                 if step_limit <= 1e-12 and (blocking is not None or blocking_rows.size):
                     # Already on the bound it would cross: hold it there and solve the QP again.
                     if blocking is not None:
@@ -1072,7 +1236,7 @@ class GaussNewtonSQP:
                         trial, trial_c = rolled, self.constraints(rolled)
                     else:
                         trial, trial_c = self._restore(trial, kkt, active, row_side, options.feasibility_tolerance)
-                    trial_cost = self.cost(trial) if trial_c is not None else np.inf
+                    trial_cost = objective(trial) if trial_c is not None else np.inf
                     if np.isfinite(trial_cost) and merit(trial_cost, trial_c) <= phi0 + options.armijo * alpha * min(
                         slope, 0.0
                     ):
@@ -1104,29 +1268,42 @@ class GaussNewtonSQP:
                 # 1: the rollout recomputes x, F and t, so a held state or F bound may have left its bound.
                 gap = np.minimum(np.abs(z - self.lb), np.abs(z - self.ub))
                 active &= self.equal | (gap <= 1e-12 * (1.0 + np.abs(z)))
-                iteration += 1
-                cost, grad, H_entries = self._cost_derivatives(z)
-                H_entries = hessian(z, H_entries, lam[:num_eq])
+                cost, grad, H_entries, true_cost = objective_derivatives(z)
                 c, J_entries = self._constraints(z, jacobian=True)
                 J_all = self._kkt_entries(J_entries)
                 seconds = elapsed()
-                history.append((cost, float(np.max(np.abs(c), initial=0.0)), seconds))
+                iteration += 1
+                history.append((true_cost, float(np.max(np.abs(c), initial=0.0)), seconds))
+                recorded = z
                 if history[-1][1] <= options.feasibility_tolerance and (
-                    best_feasible is None or cost <= best_feasible[0]
+                    best_feasible is None or true_cost <= best_feasible[0]
                 ):
-                    best_feasible = (cost, z.copy())
+                    best_feasible = (true_cost, z.copy())
                 say(
-                    f"a = {alpha:.3g}, rho {rho:.2f}, delta {delta:.2g}, cost {cost:.6f}, "
+                    f"a = {alpha:.3g}, rho {rho:.2f}, delta {delta:.2g}, cost {true_cost:.6f}, "
                     f"violation {history[-1][1]:.1e}, {seconds:.2f} s"
+                    + (f", barrier mu {barrier_mu:.2g}" if self.num_slacks else "")
                 )
                 if progress is not None and seconds - last_report >= progress_seconds:
                     last_report = seconds
-                    progress(iteration, cost, seconds)
+                    progress(iteration, true_cost, seconds)
+                # Last, the next QP's curvature (the convexified eigendecompositions): the step is on record.
+                H_entries = hessian(z, H_entries, lam[:num_eq])
         except _TimeUp:
             status, message = (
                 SolveStatus.TIME_LIMIT,
                 f"stopped by the {options.time_limit:g} s time limit after {iteration} iterations",
             )
+        except (SolverError, np.linalg.LinAlgError, FloatingPointError, RuntimeError) as error:
+            # A numerical failure mid-solve (LAPACK, a singular output warp, ...) ends it at the last iterate
+            # on record, not back at z0 (Transcription.solve's fallback, which lost every step taken).
+            z = recorded
+            status, message = (
+                SolveStatus.FAILED,
+                f"{type(error).__name__} after {iteration} iterations (cost {history[-1][0]:.6g}): {error}",
+            )
+        if self.num_slacks:
+            message += f"; barrier mu {barrier_mu:.2g} on the linear rows (final {options.barrier_final:g})"
         if history[-1][1] > options.feasibility_tolerance and best_feasible is not None:
             z = best_feasible[1]
             message += (
@@ -1227,6 +1404,7 @@ class _KKT:
         # H and J again, unregularised, for the refinement.
         self.H = sp.csr_matrix((hd, (hr, hc)), shape=(nz, nz)) + sp.diags(np.where(active, 1.0, delta))
         self.J = sp.csr_matrix((jd, (jr, jc)), shape=(nc, nz))
+        self._lu = None  # the pivoted fallback's factors belong to the previous matrix
         if self._factor is None:
             self._factor = qdldl.Solver(regularised, upper=True)
         else:
@@ -1249,17 +1427,54 @@ class _KKT:
         return np.concatenate([self.H @ top + self.J.T @ bottom, lower])
 
     def solve(self, rhs):
-        """``K^-1 rhs``, refined against the unregularised ``K``; raises ValueError if not finite."""
+        """``K^-1 rhs``, refined against the unregularised ``K``; raises ValueError if not finite.
+
+        Up to ten refinement steps (each one solve with the factors): on the puppet with the convexified
+        curvature and the barrier's curvature the first solve can be off by 1e-3 relative, and refinement
+        takes 6-9 steps to 1e-13 (measured).  When refinement stalls (the quasi-definite factorisation is
+        inaccurate where ``H + delta I`` has pivots near ``delta``; measured: a 0.84 residual on a
+        Hermite-Simpson oscillator whose ``K`` has condition number 835), GMRES preconditioned by the factors
+        takes over, and if that fails too the unregularised ``K`` is solved by sparse LU with partial
+        pivoting (13 s on the puppet's default program, so the last resort).
+        """
         solution = self._factor.solve(rhs)
         scale = 1e-12 * (1 + np.max(np.abs(rhs)))
-        for _ in range(3):
+        for _ in range(10):
             residual = rhs - self._times(solution)
             if np.max(np.abs(residual)) <= scale:
                 break
             solution = solution + self._factor.solve(residual)
+        else:
+            tolerance = 1e-9 * (1 + np.max(np.abs(rhs)))
+            if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
+                solution = self._preconditioned_solve(rhs, solution)
+            if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
+                solution = self._pivoted_solve(rhs)
         if not np.all(np.isfinite(solution)):
             raise ValueError("non-finite KKT solution")
         return solution
+
+    def _preconditioned_solve(self, rhs, start):
+        """GMRES on the unregularised ``K`` preconditioned by the factors (measured on the puppet: 1e-13 in
+        0.5-1.3 s where SuperLU took 13 s)."""
+        from scipy.sparse.linalg import LinearOperator, gmres
+
+        size = rhs.size
+        operator = LinearOperator((size, size), matvec=self._times)
+        preconditioner = LinearOperator((size, size), matvec=self._factor.solve)
+        solution, _ = gmres(operator, rhs, x0=start, M=preconditioner, rtol=1e-12, atol=0.0, restart=50, maxiter=4)
+        return solution if np.all(np.isfinite(solution)) else start
+
+    def _pivoted_solve(self, rhs):
+        """``K^-1 rhs`` by SuperLU on the unregularised ``K`` (factorised once per factorisation of ``K``)."""
+        if getattr(self, "_lu", None) is None:
+            bottom = None if self.off is None else sp.diags(self.off)
+            K = sp.bmat([[self.H, self.J.T], [self.J, bottom]], format="csc")
+            try:
+                self._lu = splu(K)
+            except RuntimeError as error:  # exactly singular
+                raise ValueError(f"singular KKT matrix: {error}") from error
+        return self._lu.solve(rhs)
 
 
 @dataclass
@@ -1267,7 +1482,8 @@ class GaussNewtonRun:
     """What :meth:`GaussNewtonSQP.solve` returns (the transcription turns it into a TrackingSolution).
 
     Fields: ``z`` the final decision vector; ``status`` a :class:`~workbench.optim.status.SolveStatus`
-    (``converged``, ``max_iterations``, ``time_limit``, ``line_search_failed``; ``failed`` when
+    (``converged``, ``max_iterations``, ``time_limit``, ``line_search_failed``; ``failed`` when a numerical
+    error stopped the solve, ``z`` then the last iterate on record (or the best feasible one), or when
     :meth:`Transcription.solve` caught an exception; a string is converted); ``iterations`` accepted
     steps; ``cost_history``/``violation_history``/``seconds_history`` at the start and after each step
     (cost, largest constraint violation, wall seconds); ``factorisations`` KKT factorisations;

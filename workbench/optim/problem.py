@@ -129,6 +129,11 @@ class TrackingProblem:
             :func:`~workbench.optim.schemes.graded_knots`); it sets ``num_knots = K``.
         v_min, v_max: bounds on ``v = w'`` at every knot (``v_min > 0``).
         u_min, u_max: optional (m,) input bounds (a scalar is repeated).
+        u_rate_max: optional (m,) bound on the inputs' rate of change in *system* time,
+            ``|u_{j+1} - u_j| <= u_rate_max (t_{j+1} - t_j)`` between consecutive points [input units/s]
+            (``inf`` entries allowed; for the marionette, whose inputs are handle velocities, the handles'
+            acceleration): linear rows in ``(u, t)``, :mod:`workbench.optim.linear_rows`.
+        u_initial: optional (m,) value the input is held to at ``tau = 0`` (e.g. handles at rest).
         effort: ``"paper5"`` (eq. 5) or ``"system_time_average"`` (eq. 7, linear warps only).
         x_min, x_max: optional (n,) state bounds at every knot (``-inf``/``inf`` entries allowed).
         F_max: optional bound ``|F| <= F_max`` on the auxiliary values of the implicit form
@@ -155,6 +160,8 @@ class TrackingProblem:
     v_max: float | None = None
     u_min: np.ndarray | float | None = None
     u_max: np.ndarray | float | None = None
+    u_rate_max: np.ndarray | float | None = None
+    u_initial: np.ndarray | float | None = None
     effort: str = "paper5"
     x_min: np.ndarray | None = None
     x_max: np.ndarray | None = None
@@ -218,6 +225,17 @@ class TrackingProblem:
             if getattr(self, bound_name) is not None:
                 setattr(self, bound_name, _bound(bound_name, getattr(self, bound_name), m, "input"))
         _check_bound_pair("u_min", self.u_min, "u_max", self.u_max)
+        if self.u_rate_max is not None:
+            self.u_rate_max = _bound("u_rate_max", self.u_rate_max, m, "input")
+            if np.any(self.u_rate_max <= 0):
+                i = int(np.argmax(self.u_rate_max <= 0))
+                raise InputError(f"u_rate_max must be > 0 (inf for no bound), got {self.u_rate_max[i]:g} at index {i}")
+        if self.u_initial is not None:
+            self.u_initial = check_finite("u_initial", _bound("u_initial", self.u_initial, m, "input"))
+            for name, bound, outside in (("u_min", self.u_min, np.less), ("u_max", self.u_max, np.greater)):
+                if bound is not None and np.any(outside(self.u_initial, bound)):
+                    i = int(np.argmax(outside(self.u_initial, bound)))
+                    raise InputError(f"u_initial[{i}] = {self.u_initial[i]:g} lies outside {name} = {bound[i]:g}")
         for bound_name in ("x_min", "x_max"):
             if getattr(self, bound_name) is not None:
                 setattr(self, bound_name, _bound(bound_name, getattr(self, bound_name), n, "state"))
@@ -252,7 +270,7 @@ class TrackingProblem:
         # One evaluation of f, h and their Jacobians at the initial state, so that a wrong shape or a NaN
         # is refused here, naming the function, rather than deep inside a solve.  u = 0 as in the default
         # initial guess, moved inside the input bounds when they exclude it.
-        u_probe = np.zeros(m)
+        u_probe = np.zeros(m) if self.u_initial is None else self.u_initial.copy()
         if self.u_min is not None:
             u_probe = np.maximum(u_probe, self.u_min)
         if self.u_max is not None:

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from workbench.optim.linear_rows import LinearRows
 from workbench.optim.schemes import CollocationScheme
 from workbench.systems.base import ControlSystem, ImplicitForm
 from workbench.warps.time import WarpBounds
@@ -96,7 +97,9 @@ class ProgramView:
 
     Bounds: ``lower``, ``upper`` (num_vars,) the program's simple bounds (``x_0``, ``t_0``, inputs,
     states, ``F``, ``c`` and a nonparametric ``v``); ``warp_bounds`` the rate bounds
-    ``v_min <= B theta <= v_max`` as the time warp states them (a box on ``theta`` or rows).
+    ``v_min <= B theta <= v_max`` as the time warp states them (a box on ``theta`` or rows);
+    ``linear_rows`` the program's other linear rows over ``z`` (the input-rate bound,
+    :mod:`workbench.optim.linear_rows`; none without one).
 
     Callables: ``cost(z)`` the program's cost by its own quadrature, ``cost_terms(e, u, v)`` its
     tracking/effort/time-warp terms, ``target(c)`` (N, p) the warped reference, and
@@ -131,6 +134,7 @@ class ProgramView:
     lower: np.ndarray
     upper: np.ndarray
     warp_bounds: WarpBounds
+    linear_rows: LinearRows
     cost: Callable[[np.ndarray], float]
     cost_terms: Callable[[np.ndarray, np.ndarray, np.ndarray], dict]
     target: Callable[[np.ndarray | None], np.ndarray]
@@ -186,6 +190,7 @@ def program_view(transcription: Transcription) -> ProgramView:
         lower=_frozen(lower),
         upper=_frozen(upper),
         warp_bounds=warp_bounds,
+        linear_rows=transcription.linear_rows,
         cost=transcription.cost,
         cost_terms=pb.quadrature_cost_terms,
         target=transcription.target,

@@ -49,6 +49,7 @@ from workbench.errors import InputError, SolverError
 from workbench.optim.costate import CostateSolver, Point
 from workbench.optim.drake_solvers import EvaluationTap, solve_with_drake
 from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonRun, GaussNewtonSQP
+from workbench.optim.linear_rows import LinearRows, input_rate_rows
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.program_view import DecisionLayout, program_view
 from workbench.optim.rollout import simulate_on_knots
@@ -161,8 +162,10 @@ class Transcription:
         self.r_bar = pb.reference_on_knots()
         self.prog = MathematicalProgram()
         self._add_variables()
+        self._find_layout()
         self._add_boundary_and_warp_constraints()
         self._add_variable_bounds()
+        self._add_input_rate_rows()
         self._add_collocation_defects()
         self._add_residuals()
         self._add_tracking_cost()
@@ -171,16 +174,6 @@ class Transcription:
         self._add_output_warp_cost()
         # One callback for the program's lifetime (Drake cannot remove one); each Drake solve listens to it.
         self._tap = EvaluationTap.attach(self.prog)
-        find = self.prog.FindDecisionVariableIndices
-        N, n, m, nF = pb.num_points, pb.system.num_states, pb.system.num_inputs, self.form.num_auxiliary
-        self.layout = DecisionLayout.of(
-            x=np.array(find(self.X.reshape(-1))).reshape(N, n),
-            u=np.array(find(self.U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
-            F=np.array(find(self.F.reshape(-1))).reshape(N, nF),
-            t=np.array(find(self.T)),
-            theta=np.array(find(self.theta)),
-            c=None if self.C_vars is None else np.array(find(self.C_vars)),
-        )
 
     def _add_variables(self):
         """``X`` (N, n), ``U`` (N, m), ``F`` (N, nF), ``T`` (N,), ``theta`` (nθ,), ``C_vars`` (nc,) or None;
@@ -200,6 +193,35 @@ class Transcription:
         else:
             self.C_vars = None
             self.A_out, self.b_out = np.zeros((N, p, 0)), self.r_bar
+
+    def _find_layout(self):
+        """``layout``: where each block of variables sits in the decision vector ``z``."""
+        pb = self.problem
+        find = self.prog.FindDecisionVariableIndices
+        N, n, m, nF = pb.num_points, pb.system.num_states, pb.system.num_inputs, self.form.num_auxiliary
+        self.layout = DecisionLayout.of(
+            x=np.array(find(self.X.reshape(-1))).reshape(N, n),
+            u=np.array(find(self.U.reshape(-1))).reshape(N, m) if m else np.zeros((N, 0), int),
+            F=np.array(find(self.F.reshape(-1))).reshape(N, nF),
+            t=np.array(find(self.T)),
+            theta=np.array(find(self.theta)),
+            c=None if self.C_vars is None else np.array(find(self.C_vars)),
+        )
+
+    def _add_input_rate_rows(self):
+        """``|u_{j+1} - u_j| <= u_rate_max (t_{j+1} - t_j)`` (:func:`~workbench.optim.linear_rows.input_rate_rows`)
+        as one sparse linear constraint over the inputs and times; ``linear_rows`` keeps them over ``z``."""
+        pb, prog = self.problem, self.prog
+        num_vars = prog.num_vars()
+        if pb.u_rate_max is None or not pb.system.num_inputs:
+            self.linear_rows = LinearRows.empty(num_vars)
+            return
+        self.linear_rows = rows = input_rate_rows(self.layout.u, self.layout.t, pb.u_rate_max, num_vars, self.tau)
+        if rows.num_rows:
+            columns = np.unique(rows.A.indices)
+            prog.AddLinearConstraint(
+                rows.A[:, columns].tocsc(), rows.lower, rows.upper, prog.decision_variables()[columns]
+            ).evaluator().set_description("input rate")
 
     def _add_boundary_and_warp_constraints(self):
         """``x_0 = x0``, ``t_0 = 0``; the rate bounds ``v_min <= B theta <= v_max`` as the time warp states
@@ -225,7 +247,8 @@ class Transcription:
             )
 
     def _add_variable_bounds(self):
-        """The problem's bounds on the inputs, the states after ``x_0``, ``c`` and ``|F| <= F_max``."""
+        """The problem's bounds on the inputs (and ``u_0 = u_initial``), the states after ``x_0``, ``c`` and
+        ``|F| <= F_max``."""
         pb, prog = self.problem, self.prog
         N, n, m = pb.num_points, pb.system.num_states, pb.system.num_inputs
         if m and (pb.u_min is not None or pb.u_max is not None):
@@ -233,6 +256,8 @@ class Transcription:
             upper = np.inf * np.ones(m) if pb.u_max is None else pb.u_max
             for k in range(N):
                 prog.AddBoundingBoxConstraint(lower, upper, self.U[k])
+        if m and pb.u_initial is not None:
+            prog.AddBoundingBoxConstraint(pb.u_initial, pb.u_initial, self.U[0])
         if pb.x_min is not None or pb.x_max is not None:
             lower = -np.inf * np.ones(n) if pb.x_min is None else pb.x_min
             upper = np.inf * np.ones(n) if pb.x_max is None else pb.x_max

@@ -12,6 +12,7 @@ _LOCATION = {
     "normalise_dancer": "workbench.puppet.problem",
     "build_puppet_problem": "workbench.puppet.problem",
     "sinusoid_inputs": "workbench.puppet.problem",
+    "start_at_rest": "workbench.puppet.problem",
     "dtw_time_warp": "workbench.puppet.problem",
     "figure_height": "workbench.puppet.problem",
     "tracking_error": "workbench.puppet.problem",

@@ -43,6 +43,7 @@ __all__ = [
     "normalise_dancer",
     "build_puppet_problem",
     "sinusoid_inputs",
+    "start_at_rest",
     "dtw_time_warp",
     "figure_height",
     "tracking_error",
@@ -304,12 +305,17 @@ def build_puppet_problem(
     u_max: float = 3.0,
     scheme: CollocationScheme = TRAPEZOID,
     mesh: np.ndarray | None = None,
+    handle_acceleration: float | None = None,
 ) -> PuppetSetup:
     """The puppet problem on ``[0, seconds]`` of the dancer (from ``start_offset``) with ``knots`` knots.
 
     ``scheme`` is the collocation scheme (:mod:`workbench.optim.schemes`), ``mesh`` optional (K,) knots
     on ``[0, seconds]`` (a graded mesh, :func:`~workbench.optim.schemes.graded_knots`; then ``knots = K``);
     the dancer is sampled at the scheme's points of the mesh (for Hermite-Simpson the midpoints too).
+
+    ``handle_acceleration`` [m/s^2] bounds the handles' acceleration in system time, ``|du/dt| <= a`` on
+    the chords between consecutive points (``TrackingProblem.u_rate_max``, :mod:`workbench.optim.linear_rows`),
+    and then the handles start at rest (``u(0) = 0``), as a servo does; None (or ``inf``) bounds neither.
 
     The dancer's size comes from the whole clip, not the window (:func:`normalise_dancer`), so every
     window of a clip gets the same ``scale``.  ``setup.asf`` is the dancer's ``asf`` attribute when she has
@@ -345,6 +351,9 @@ def build_puppet_problem(
     # move 0.6 m from rest (0.4 m held them at the bound in the 6 s default, measured).
     x_min = np.concatenate([x0[:2] - 0.5, -np.pi * np.ones(NUM_Q - 2), -60 * np.ones(NUM_Q), DEFAULT_HANDLES - 0.6])
     x_max = np.concatenate([x0[:2] + 0.5, np.pi * np.ones(NUM_Q - 2), 60 * np.ones(NUM_Q), DEFAULT_HANDLES + 0.6])
+    if handle_acceleration is not None and not (handle_acceleration > 0):
+        raise InputError(f"--handle-acceleration must be > 0 m/s^2 (inf for none), got {handle_acceleration}")
+    bounded = handle_acceleration is not None and np.isfinite(handle_acceleration)
     problem = TrackingProblem(
         system,
         reference,
@@ -362,6 +371,8 @@ def build_puppet_problem(
         F_max=F_max,
         u_min=-u_max,
         u_max=u_max,
+        u_rate_max=handle_acceleration if bounded else None,
+        u_initial=np.zeros(NUM_P) if bounded else None,
         # M within [-3, 3] entrywise and |z| <= 0.5 m: generous for a dance, and it keeps (37) finite.
         c_min=np.array([-3.0, -3.0, -3.0, -3.0, -0.5, -0.5]),
         c_max=np.array([3.0, 3.0, 3.0, 3.0, 0.5, 0.5]),
@@ -381,10 +392,31 @@ def build_puppet_problem(
     )
 
 
+def start_at_rest(u: np.ndarray, tau: np.ndarray, ramp: float = 0.5) -> np.ndarray:
+    """``u`` (N, m) faded in over the first ``ramp`` seconds by ``s = 3 r^2 - 2 r^3``, ``r = tau / ramp``.
+
+    ``s(0) = s'(0) = 0``: the handles start at rest and without a jerk, and the ramp adds at most
+    ``1.5 |u| / ramp`` to the acceleration (0.9 m/s^2 for the sinusoid starts' 0.3 m/s).
+
+    >>> start_at_rest(np.ones((3, 1)), np.array([0.0, 0.25, 1.0]))[:, 0]
+    array([0. , 0.5, 1. ])
+    """
+    r = np.clip(np.asarray(tau, float) / ramp, 0.0, 1.0)
+    return np.asarray(u, float) * (r * r * (3.0 - 2.0 * r))[:, None]
+
+
+def _fit_start(setup: PuppetSetup, u: np.ndarray) -> np.ndarray:
+    """A start's handle velocities made to satisfy the problem's own input constraints: faded in from rest
+    when the handles must start at rest (and their acceleration is bounded)."""
+    pb = setup.problem
+    return start_at_rest(u, pb.tau) if pb.u_initial is not None else u
+
+
 def random_start(setup: PuppetSetup, seed: int) -> InitialGuess:
     """Start ``seed``: random sinusoid handle velocities, identity time and output warps."""
     rng = np.random.default_rng(seed)
-    return InitialGuess(u=sinusoid_inputs(setup.problem.tau, rng), v=np.ones(setup.problem.num_points))
+    u = _fit_start(setup, sinusoid_inputs(setup.problem.tau, rng))
+    return InitialGuess(u=u, v=np.ones(setup.problem.num_points))
 
 
 def dtw_start(setup: PuppetSetup) -> InitialGuess:
@@ -397,6 +429,7 @@ def dtw_start(setup: PuppetSetup) -> InitialGuess:
     tau = pb.tau
     u = np.zeros((pb.num_points, NUM_P))
     u[:, 0::2] = 0.08 * 2 * np.pi * 0.5 * np.cos(2 * np.pi * 0.5 * tau)[:, None]
+    u = _fit_start(setup, u)
     x, _ = simulate_on_knots(setup.system, setup.x0, tau, u, np.ones(pb.num_points))
     y = np.array([setup.system.h(xk) for xk in x])
     v = dtw_time_warp(pb.reference_on_knots(), y, tau, pb.v_min, pb.v_max or 5.0)

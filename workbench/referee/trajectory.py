@@ -19,10 +19,13 @@ Hermite-Simpson (``input_interpolation="quadratic"``): its points alternate inte
 midpoints, and on interval ``[tau_{2j}, tau_{2j+2}]`` the scheme's input is the quadratic through
 ``u_{2j}, u_{2j+1}, u_{2j+2}`` (the reading of separated Hermite-Simpson under which its local
 error is ``O(H^5)``: a smooth input within each interval, continuous at its ends; Kelly, "An
-Introduction to Trajectory Optimization", SIAM Review 2017, section 4); ``v`` stays piecewise
-linear through every point (the nonparametric warp's own reading: ``t`` is then the warp's
-trapezoid per half-interval, and ``v`` cannot dip below its smallest point value, as a quadratic
-could).  :data:`INTERPOLATION_HERMITE_SIMPSON` says this; :func:`interpolation_of` picks the line.
+Introduction to Trajectory Optimization", SIAM Review 2017, section 4), and so is ``v``: the scheme
+collocates ``v f`` at the three points, so its reading of ``v`` is the same quadratic, and
+``t = int v`` is then cubic on each interval (Simpson's rule at its end).  Measured on a puppet answer
+whose ``v`` falls from 2.2 to 1.3 over its first 0.25 s: read piecewise linear, ``v`` put a kink into
+``v f`` at every midpoint and the answer drifted 34 mm in its first 0.5 s window; read quadratic,
+0.02 mm.  A quadratic ``v`` that dips to 0 or below inside an interval is refused (``t`` would not be
+increasing).  :data:`INTERPOLATION_HERMITE_SIMPSON` says this; :func:`interpolation_of` picks the line.
 """
 
 from __future__ import annotations
@@ -44,8 +47,8 @@ INTERPOLATION = (
 )
 #: the same for a Hermite-Simpson answer (points: interval ends and midpoints).
 INTERPOLATION_HERMITE_SIMPSON = (
-    "u quadratic on each Hermite-Simpson interval through its end and midpoint values; v piecewise linear "
-    "through every point; t = int v dtau; nominal state between points: cubic Hermite with slopes v f(x, u, t)"
+    "u and v quadratic on each Hermite-Simpson interval through its end and midpoint values; t = int v dtau "
+    "(cubic on each interval); nominal state between points: cubic Hermite with slopes v f(x, u, t)"
 )
 
 
@@ -92,8 +95,16 @@ class AnswerTrajectory:
         self.tau, self.x, self.u, self.v = tau, x, u, v
         self.h = np.diff(tau)
         self.subdivisions = int(subdivisions)
-        # W at the knots: the exact integral of the piecewise-linear v
-        self.t_knots = np.concatenate([[0.0], np.cumsum(0.5 * self.h * (v[:-1] + v[1:]))])
+        if input_interpolation == "quadratic":
+            self._build_quadratic_rate()
+            # W at the points: the exact integral of the quadratic v (Simpson's rule at each interval's end)
+            self.t_knots = self._t_quadratic(
+                np.arange(N - 1) - np.arange(N - 1) % 2, np.r_[0.0, 0.5][np.arange(N - 1) % 2]
+            )
+            self.t_knots = np.concatenate([self.t_knots, [self._t_end]])
+        else:
+            # W at the knots: the exact integral of the piecewise-linear v
+            self.t_knots = np.concatenate([[0.0], np.cumsum(0.5 * self.h * (v[:-1] + v[1:]))])
         # slopes dx/dtau at the knots, for the Hermite nominal state
         self.slopes = np.array([v[k] * np.asarray(system.f(x[k], u[k], self.t_knots[k]), float) for k in range(N)])
         # increments per interval (the last row repeated, for the right end) and Python lists for scalar look-ups
@@ -103,6 +114,44 @@ class AnswerTrajectory:
         self._t_list, self._v_list, self._dv_list = self.t_knots.tolist(), v.tolist(), self.dv.tolist()
         steps = np.linspace(0.0, 1.0, self.subdivisions + 1)[:-1]
         self.fine_tau = np.concatenate([(tau[:-1, None] + self.h[:, None] * steps[None, :]).ravel(), tau[-1:]])
+
+    def _build_quadratic_rate(self):
+        """Per Hermite-Simpson interval ``j`` (points ``2j, 2j+1, 2j+2``, length ``H_j``): ``v = a + b sigma + c sigma^2``
+        in ``sigma = (s - tau_{2j}) / H_j``, and ``t`` at its start; refuses a ``v`` that is not positive inside."""
+        v, tau = self.v, self.tau
+        starts = np.arange(0, self.tau.size - 1, 2)
+        v0, vm, v1 = v[starts], v[starts + 1], v[starts + 2]
+        a, b, c = v0, -3 * v0 + 4 * vm - v1, 2 * v0 - 4 * vm + 2 * v1
+        H = tau[starts + 2] - tau[starts]
+        # The smallest v inside an interval: at the vertex when it lies within (0, 1) and c > 0.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vertex = np.where(c > 0, -b / (2 * c), -1.0)
+        inside = (vertex > 0) & (vertex < 1)
+        low = np.minimum(np.minimum(v0, v1), np.where(inside, a + b * vertex + c * vertex**2, np.inf))
+        if np.any(low <= 0):
+            j = int(np.argmax(low <= 0))
+            raise InputError(
+                f"the answer's rate v, read as the quadratic through its interval's three points, falls to "
+                f"{low[j]:.3g} <= 0 inside [{tau[2 * j]:g}, {tau[2 * j + 2]:g}] s"
+            )
+        self._quad = (a, b, c, H)
+        increments = H * (a + b / 2 + c / 3)  # Simpson's rule on each interval
+        self._t_starts = np.concatenate([[0.0], np.cumsum(increments)])
+        self._t_end = float(self._t_starts[-1])
+        self._quad_lists = list(zip(a.tolist(), b.tolist(), c.tolist(), H.tolist()))
+        self._t_start_list = self._t_starts.tolist()
+
+    def _t_quadratic(self, start, sigma):
+        """``t`` at fraction ``sigma`` of the interval whose first point is ``start`` (arrays)."""
+        a, b, c, H = (q[start // 2] for q in self._quad)
+        return self._t_starts[start // 2] + H * sigma * (a + sigma * (b / 2 + sigma * c / 3))
+
+    def _interval(self, s):
+        """``(first point, sigma)`` of the Hermite-Simpson interval containing ``s`` (scalar or arrays)."""
+        k, _ = self._locate(s)
+        start = k - (k % 2)
+        sigma = (np.asarray(s, float) - self.tau[start]) / (self.tau[start + 2] - self.tau[start])
+        return start, sigma
 
     # -- sizes ---------------------------------------------------------------
     @property
@@ -156,16 +205,76 @@ class AnswerTrajectory:
 
     def v_at(self, s):
         """``v(s)``, scalar or (K,)."""
+        if self.input_interpolation == "quadratic":
+            start, sigma = self._interval(s)
+            a, b, c, _ = (q[start // 2] for q in self._quad)
+            value = a + sigma * (b + sigma * c)
+            return float(value) if np.ndim(value) == 0 else value
         k, th = self._locate(s)
         return self.v[k] + th * self.dv[k]
 
     def t_at(self, s):
         """``t = W(s) = int_0^s v`` [s], scalar or (K,)."""
+        if self.input_interpolation == "quadratic":
+            value = self._t_quadratic(*self._interval(s))
+            return float(value) if np.ndim(value) == 0 else value
         k, th = self._locate(s)
         return self.t_knots[k] + self.h[k] * th * (self.v[k] + 0.5 * self.dv[k] * th)
 
+    def _tau_of_t_quadratic(self, t):
+        """Newton on the interval's cubic ``t(sigma)`` (increasing: ``dt/dsigma = H v > 0``), safeguarded
+        by bisection; converged to roundoff in a few steps from the chord's guess."""
+        t = np.asarray(t, float)
+        j = np.clip(np.searchsorted(self._t_starts, t, side="right") - 1, 0, self._t_starts.size - 2)
+        a, b, c, H = (q[j] for q in self._quad)
+        t0, t1 = self._t_starts[j], self._t_starts[j + 1]
+        target = t - t0
+        lo, hi = np.zeros_like(target), np.ones_like(target)
+        sigma = np.clip(target / np.where(t1 > t0, t1 - t0, 1.0), 0.0, 1.0)
+        for _ in range(60):
+            value = H * sigma * (a + sigma * (b / 2 + sigma * c / 3)) - target
+            lo = np.where(value < 0, sigma, lo)
+            hi = np.where(value > 0, sigma, hi)
+            slope = H * (a + sigma * (b + sigma * c))
+            step = sigma - value / slope
+            sigma_next = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+            if np.all(np.abs(sigma_next - sigma) <= 1e-15):
+                sigma = sigma_next
+                break
+            sigma = sigma_next
+        return self.tau[2 * j] + sigma * (self.tau[2 * j + 2] - self.tau[2 * j])
+
+    def _tau_of_t_quadratic_scalar(self, t: float) -> float:
+        """:meth:`_tau_of_t_quadratic` for one ``t``, in Python floats (the simulator asks once per step)."""
+        j = min(max(bisect.bisect_right(self._t_start_list, t) - 1, 0), len(self._t_start_list) - 2)
+        a, b, c, H = self._quad_lists[j]
+        t0, t1 = self._t_start_list[j], self._t_start_list[j + 1]
+        target = t - t0
+        lo, hi = 0.0, 1.0
+        sigma = min(max(target / (t1 - t0), 0.0), 1.0) if t1 > t0 else 0.0
+        for _ in range(60):
+            value = H * sigma * (a + sigma * (b / 2 + sigma * c / 3)) - target
+            if value < 0:
+                lo = sigma
+            elif value > 0:
+                hi = sigma
+            else:
+                break
+            step = sigma - value / (H * (a + sigma * (b + sigma * c)))
+            following = step if lo < step < hi else 0.5 * (lo + hi)
+            if abs(following - sigma) <= 1e-15:
+                sigma = following
+                break
+            sigma = following
+        start = 2 * j
+        return self._tau_list[start] + sigma * (self._tau_list[start + 2] - self._tau_list[start])
+
     def tau_of_t(self, t):
         """The reference time of system time ``t``, the inverse of :meth:`t_at` (scalar or (K,))."""
+        if self.input_interpolation == "quadratic":
+            if np.ndim(t) == 0:
+                return self._tau_of_t_quadratic_scalar(float(t))
+            return self._tau_of_t_quadratic(t)
         if np.ndim(t) == 0:
             t = float(t)
             k = min(max(bisect.bisect_right(self._t_list, t) - 1, 0), self.num_knots - 2)

@@ -1,0 +1,66 @@
+"""The Gauss-Newton SQP under numerical trouble: it keeps what it found, and its linear algebra does not break.
+
+The block in ``tests/data/evr_failing_block.npy`` is one point's 50 x 50 Lagrangian block from the puppet's
+DTW start (default mesh, no rollout, iteration 21): LAPACK's MRRR eigensolver (``?syevr``) stops on it
+with "Internal Error" (scipy#17880), which used to end that start at its initial guess.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from tests.test_transcription import oscillator_problem
+from workbench.errors import InputError
+from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
+from workbench.optim.status import SolveStatus
+from workbench.optim.transcription import Transcription
+
+BLOCK = Path(__file__).parent / "data" / "evr_failing_block.npy"
+
+
+def test_convexify_clips_the_block_mrrr_fails_on():
+    block = np.load(BLOCK)
+    convex = GaussNewtonSQP.convexify(block[None])[0]
+    eigenvalues = np.linalg.eigvalsh(block)
+    assert eigenvalues.min() < -100  # the block is far from PSD: the clipping matters
+    # PSD to roundoff, and exactly the block's nonnegative spectral part: block - convex = its negative part.
+    assert np.linalg.eigvalsh(convex).min() >= -1e-10 * np.abs(eigenvalues).max()
+    values, vectors = scipy.linalg.eigh(block, driver="evd")
+    negative = (vectors * np.minimum(values, 0.0)) @ vectors.T
+    np.testing.assert_allclose(block - convex, negative, atol=1e-10 * np.abs(eigenvalues).max())
+
+
+def test_a_numerical_failure_mid_solve_keeps_the_steps_taken(monkeypatch):
+    # The curvature fails at the third iterate: the run ends there as `failed`, with the two steps it took
+    # (it used to be caught above the solver, which then returned the initial guess).
+    transcription = Transcription(oscillator_problem(R_v=0.2))
+    gn = GaussNewtonSQP.from_transcription(transcription)
+    calls = {"count": 0}
+    original = GaussNewtonSQP._curvature_entries
+
+    def failing(self, z, lam):
+        calls["count"] += 1
+        if calls["count"] == 3:
+            raise np.linalg.LinAlgError("Internal Error.")
+        return original(self, z, lam)
+
+    monkeypatch.setattr(GaussNewtonSQP, "_curvature_entries", failing)
+    z0 = transcription.initial_vector()
+    run = gn.solve(z0, GaussNewtonOptions(curvature="convexified", max_iterations=50))
+    assert run.status is SolveStatus.FAILED
+    assert "LinAlgError after 2 iterations" in run.message
+    assert run.iterations == 2 and len(run.cost_history) == 3
+    assert gn.cost(run.z) == pytest.approx(run.cost_history[-1], rel=1e-12)
+    assert run.cost_history[-1] < run.cost_history[0]
+
+
+def test_a_start_outside_the_input_rate_rows_is_refused_naming_the_row():
+    # The barrier needs a strictly interior start: u stepping up by 1 over a 0.1 s chord is a rate of 10 > 1.
+    problem = oscillator_problem(R_v=0.2, u_rate_max=1.0)
+    transcription = Transcription(problem)
+    z = transcription.initial_vector()
+    z[transcription.layout.u[5:, 0]] = 1.0
+    with pytest.raises(InputError, match=r"u\[0\] rate above \+rate_max, points 4-5"):
+        GaussNewtonSQP.from_transcription(transcription).solve(z)
