@@ -98,7 +98,10 @@ class GaussNewtonOptions:
             (:meth:`GaussNewtonSQP.curvature_blocks`), each point's block convexified (negative eigenvalues
             clipped at 0) so the KKT matrix stays quasi-definite.
         barrier, barrier_final: the log barrier's weight on the program's linear rows (the input-rate
-            bound) at the start and at the end: the iterates stay strictly inside the rows, and each time
+            bound) at the start and at the end (a primal-dual barrier: the rows' multipliers take Newton
+            steps from ``lambda s = mu omega`` and weight the barrier's curvature ``lambda / s``; measured on
+            the puppet's start 0 at 115 s: 2.96 against the primal barrier's 3.68, whose curvature
+            ``mu omega / s^2`` misjudged the steps near the rows): the iterates stay strictly inside the rows, and each time
             the barrier problem is solved (predicted decrease below ``max(tolerance, mu) (1 + J)``) ``mu``
             falls to ``max(barrier_final, min(mu / 5, mu^1.5))``; convergence is declared at ``barrier_final``
             only (the barrier then moves the cost by at most ``barrier_final`` times the dance's length
@@ -327,8 +330,12 @@ class GaussNewtonSQP:
             return np.inf
         return float(-np.sum(self._slack_weights * np.log(s)))
 
-    def _barrier_derivatives(self, z: np.ndarray, mu: float):
-        """``(mu b, mu grad b, mu Hessian entries (rows, cols, values))`` at a strictly feasible ``z``."""
+    def _barrier_derivatives(self, z: np.ndarray, mu: float, duals: np.ndarray | None = None):
+        """``(mu b, mu grad b, Hessian entries (rows, cols, values))`` at a strictly feasible ``z``.
+
+        The Hessian is the primal barrier's ``G^T diag(mu omega / s^2) G``, or with ``duals`` (the rows'
+        multiplier estimates ``lambda``) the primal-dual one ``G^T diag(lambda / s) G`` (equal when
+        ``lambda = mu omega / s``, the barrier problem's own complementarity)."""
         rows, cols, coefficient, slack_of_entry = self._barrier_pattern
         if not self.num_slacks:
             return 0.0, np.zeros(self.num_vars), (rows, cols, coefficient)
@@ -337,8 +344,9 @@ class GaussNewtonSQP:
         with np.errstate(divide="ignore", invalid="ignore"):
             value = float(-np.sum(omega * np.log(s))) if np.all(s > 0) else np.inf
             grad = -(self._slack_G.T @ (omega / s))
-            curvature = (omega / s**2)[slack_of_entry] * coefficient
-        return mu * value, mu * grad, (rows, cols, mu * curvature)
+            sigma = mu * omega / s**2 if duals is None else duals / s
+            curvature = sigma[slack_of_entry] * coefficient
+        return mu * value, mu * grad, (rows, cols, curvature)
 
     def _barrier_step_limit(self, z: np.ndarray, d: np.ndarray, fraction: float = 0.995) -> float:
         """The largest ``a <= 1`` with ``s(z + a d) >= (1 - fraction) s(z)`` (fraction to the boundary)."""
@@ -1078,11 +1086,14 @@ class GaussNewtonSQP:
             value = self.cost(z)
             return value + barrier_mu * self._barrier_value(z) if self.num_slacks else value
 
+        # The rows' multipliers (primal-dual barrier): lambda s = mu omega at the barrier problem's solution.
+        duals = barrier_mu * self._slack_weights / self.slacks(z) if self.num_slacks else np.zeros(0)
+
         def objective_derivatives(z):  # (objective, gradient, Hessian entries, the cost alone)
             value, gradient, entries = self._cost_derivatives(z)
             if not self.num_slacks:
                 return value, gradient, entries, value
-            b, gb, Hb = self._barrier_derivatives(z, barrier_mu)
+            b, gb, Hb = self._barrier_derivatives(z, barrier_mu, duals)
             return value + b, gradient + gb, tuple(np.concatenate([a, e]) for a, e in zip(entries, Hb)), value
 
         cost, grad, H_entries, true_cost = objective_derivatives(z)
@@ -1264,6 +1275,22 @@ class GaussNewtonSQP:
                     delta = min(2 * delta, 1e8)
                 elif rho > 0.75:
                     delta = max(delta / 3, 1e-10)
+                if self.num_slacks:
+                    # The duals' Newton step from the linearised lambda s = mu omega, by the fraction to the
+                    # boundary (lambda > 0), then kept within [1/k, k] of mu omega / s (IPOPT's kappa_Sigma).
+                    s_old = self.slacks(z)
+                    d_duals = (
+                        barrier_mu * self._slack_weights / s_old
+                        - duals
+                        - (duals / s_old) * (self._slack_G @ (trial - z))
+                    )
+                    falling = d_duals < 0
+                    step = (
+                        min(1.0, float(np.min(0.995 * duals[falling] / -d_duals[falling]))) if np.any(falling) else 1.0
+                    )
+                    duals = duals + step * d_duals
+                    centre = barrier_mu * self._slack_weights / self.slacks(trial)
+                    duals = np.clip(duals, centre / 1e10, centre * 1e10)
                 z = trial
                 # 1: the rollout recomputes x, F and t, so a held state or F bound may have left its bound.
                 gap = np.minimum(np.abs(z - self.lb), np.abs(z - self.ub))
