@@ -127,6 +127,12 @@ class PuppetConfig:
         default=True,
         metadata=option("the referee's closed loop also from a perturbed start and with the strings' k1 +-5 %"),
     )
+    # The issue's refinement table: an optimum that is the marionette's, not the mesh's, keeps its cost on a mesh
+    # twice as fine.  One more solve (the start's time limit) in a worker beside the referee.
+    refine: bool = field(
+        default=True,
+        metadata=option("re-solve the best answer on a mesh twice as fine, warm-started from it (refinement table)"),
+    )
     weights: PuppetWeights = field(default_factory=PuppetWeights)
 
     @classmethod
@@ -196,13 +202,18 @@ def load_dancer(config: PuppetConfig):
     return load_clip(config.reference, asf=config.asf, fps=config.fps)
 
 
-def build_setup(config: PuppetConfig):
-    """The puppet problem of ``config`` (clip, span, weights and bounds validated here, before any solve)."""
+def build_setup(config: PuppetConfig, refined: bool = False):
+    """The puppet problem of ``config`` (clip, span, weights and bounds validated here, before any solve);
+    ``refined``: on its mesh with every knot interval halved (:func:`~workbench.referee.refinement.halved_mesh`)."""
     from workbench.optim.schemes import graded_knots, scheme_named
     from workbench.puppet.problem import build_puppet_problem
 
     segments = config.mesh_segments
     mesh = None if segments is None else graded_knots(config.seconds, segments)
+    if refined:
+        from workbench.referee.refinement import halved_mesh
+
+        mesh = halved_mesh(np.linspace(0.0, config.seconds, config.knots) if mesh is None else mesh)
     return build_puppet_problem(
         load_dancer(config),
         config.seconds,
@@ -395,6 +406,49 @@ REFEREE_KEYS = (
 REFEREE_EXTRAS = ("cost_scale", "output_scale", "faithfulness_warning", "referee_seconds", "referee_error")
 
 
+def refine_start(config: PuppetConfig, solution) -> dict:
+    """The best answer re-solved on the mesh twice as fine, in a worker: the refinement table's row.
+
+    The answer is read between its points as its scheme reads it and sampled on the finer mesh
+    (:func:`~workbench.referee.refinement.warm_start`); ``warm_start_cost`` is its inputs' cost there
+    (rolled out by the finer scheme, so on its dynamics), ``cost`` the re-solve's after the start's time limit.
+    """
+    from workbench.optim.transcription import Transcription
+    from workbench.referee.refinement import warm_start
+
+    compile_kernels()
+    coarse, fine = build_setup(config), build_setup(config, refined=True)
+    started = time.perf_counter()
+    transcription = Transcription(fine.problem, rollout="discrete")
+    guess = warm_start(solution, coarse.problem, fine.problem)
+    rolled = transcription.gauss_newton().rollout(transcription.initial_vector(guess))
+    warm_cost = float("nan") if rolled is None else float(transcription.cost(rolled))
+    refined = transcription.solve(
+        guess,
+        solver=config.solver,
+        tolerance=config.tolerance,
+        max_iterations=config.max_iterations,
+        time_limit=config.time_limit,
+        solver_options=solver_options(config.solver, config.curvature, config.feasible_path),
+    )
+    row = {
+        "num_knots": fine.problem.num_knots,
+        "num_points": fine.problem.num_points,
+        "warm_start_cost": warm_cost,
+        "cost": float(refined.cost),
+        "status": str(refined.status),
+        "iterations": refined.iterations,
+        "seconds": time.perf_counter() - started,
+        "max_constraint_violation": float(refined.max_constraint_violation),
+    }
+    print(
+        f"  refinement: {row['num_points']} points, the answer's inputs cost {warm_cost:.4f} there, re-solved "
+        f"{row['cost']:.4f} ({row['status']}, {row['seconds']:.0f} s)",
+        flush=True,
+    )
+    return row
+
+
 def referee_start(config: PuppetConfig, index: int, kind: str, solution) -> dict:
     """One start's answer re-simulated on the referee, in a worker process: the summary entries and their time.
 
@@ -534,6 +588,7 @@ def run(config: PuppetConfig, out) -> dict:
             raise WorkbenchError("every start failed: " + "; ".join(r["message"] for r in results))
         best = min(usable, key=lambda r: r["final_cost"])
         solved = time.perf_counter()
+        refinement_future = pool.submit(refine_start, config, best["solution"]) if config.refine else None
         if config.referee:
             for future in as_completed(referees):
                 i = referees[future]
@@ -542,6 +597,26 @@ def run(config: PuppetConfig, out) -> dict:
                 except Exception as error:  # noqa: BLE001 - a worker lost: reported like a failed referee
                     results[i]["referee_error"] = f"{type(error).__name__}: {error}"
             referee_wall = time.perf_counter() - solved
+        refinement = None
+        if refinement_future is not None:
+            try:
+                refinement = refinement_future.result()
+            except Exception as error:  # noqa: BLE001 - reported, the study goes on
+                refinement = {"error": f"{type(error).__name__}: {error}"}
+            refinement = {
+                "coarse": {
+                    "num_knots": setup.problem.num_knots,
+                    "num_points": setup.problem.num_points,
+                    "cost": best["final_cost"],
+                    "status": str(best["status"]),
+                },
+                "fine": refinement,
+                "relative_change": (
+                    abs(refinement["cost"] - best["final_cost"]) / abs(best["final_cost"])
+                    if "cost" in refinement
+                    else None
+                ),
+            }
     # The best start's closed loop as its referee ran it, for puppet.html and Fig. 7 (not a summary entry).
     closed_loop = best.pop("closed_loop_states", None)
     for record in results:
@@ -582,6 +657,8 @@ def run(config: PuppetConfig, out) -> dict:
         "starts": [{k: r.get(k) for k in keys} | {k: r[k] for k in referee_keys if k in r} for r in results],
         "best_start": best["index"],
         "best_final_cost": best["final_cost"],
+        # The best answer on the default mesh and re-solved on one twice as fine (None without --refine).
+        "refinement": refinement,
         # The solves' own wall times (warm-up included), the referee's apart (referee_seconds, referee_wall_seconds).
         "max_start_seconds": max(r.get("seconds", 0.0) for r in results),
         "time_warp_strictly_increasing": bool(np.all(np.diff(best["w"]) > 0)),

@@ -40,7 +40,27 @@ def check_outputs(out, summary):
     for key in ("initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status", "M", "z"):
         assert key in best
     check_answers(out, summary)
+    check_refinement(summary, best)
     return html
+
+
+def check_refinement(summary, best):
+    """The refinement table: the best answer on its mesh, and re-solved on one twice as fine from itself."""
+    refinement = summary["refinement"]
+    if not summary["settings"]["refine"]:
+        assert refinement is None
+        return
+    coarse, fine = refinement["coarse"], refinement["fine"]
+    assert "error" not in fine, fine.get("error")
+    assert coarse["num_knots"] == summary["num_knots"] and fine["num_knots"] == 2 * coarse["num_knots"] - 1
+    assert coarse["cost"] == best["final_cost"]
+    assert math.isfinite(fine["warm_start_cost"]) and math.isfinite(fine["cost"])
+    # The feasible path starts at the answer's inputs rolled out there and every accepted step lowers the cost.
+    assert fine["cost"] <= fine["warm_start_cost"]
+    assert fine["max_constraint_violation"] < 1e-6
+    assert refinement["relative_change"] == pytest.approx(
+        abs(fine["cost"] - coarse["cost"]) / coarse["cost"], rel=1e-12
+    )
 
 
 def check_answers(out, summary):
@@ -120,7 +140,7 @@ def test_quick_run_on_the_builtin_dancer_is_reproducible(tmp_path, capsys):
     assert warnings == summary["referee_warnings"]  # one line, for the best start, if it misses a bar
     # Same seed, same machine: the solver is deterministic, so the numbers agree exactly; --no-referee skips
     # the re-simulations (and the figures show the optimiser's answer) but still writes the answers as data.
-    again_out, again = run_quick(tmp_path / "again", "--no-referee")
+    again_out, again = run_quick(tmp_path / "again", "--no-referee", "--no-refine")
     assert [s["final_cost"] for s in again["starts"]] == [s["final_cost"] for s in summary["starts"]]
     for key in (*RESIMULATIONS, "growth_rate", "feedback_ratio", "referee_warnings", "referee_wall_seconds"):
         assert key not in again and all(key not in s for s in again["starts"]), key
@@ -132,7 +152,7 @@ def test_quick_run_on_the_builtin_dancer_is_reproducible(tmp_path, capsys):
 def test_the_referee_with_the_plant_checks_reports_every_closed_loop(tmp_path):
     # The quick problem with one random start and the DTW one: all six re-simulations per start.
     out = tmp_path / "checks"
-    argv = ["--quick", "--starts", "1", "--plant-checks", "--out", str(out)]
+    argv = ["--quick", "--starts", "1", "--plant-checks", "--no-refine", "--out", str(out)]
     assert puppet.main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     check_referee(summary, plant_checks=True)
@@ -146,7 +166,7 @@ def test_the_referee_with_the_plant_checks_reports_every_closed_loop(tmp_path):
 
 def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, shared_mocap_dir):
     clip = shared_mocap_dir / "cmu_94_05_indian_dance_30fps.bvh"
-    out, summary = run_quick(tmp_path, "--reference", str(clip), "--offset", "5", "--no-referee")
+    out, summary = run_quick(tmp_path, "--reference", str(clip), "--offset", "5", "--no-referee", "--no-refine")
     html = check_outputs(out, summary)
     assert "mocap.cs.cmu.edu" in html and "mocap.cs.cmu.edu" in summary["acknowledgement"]
 
@@ -196,7 +216,7 @@ def test_malformed_options_are_one_usage_line_with_exit_status_2(tmp_path, capsy
 def test_a_dancer_the_puppet_does_not_follow_is_reported_with_how_far_off_it_ends(tmp_path, capsys):
     # With Q ~ 0 nothing pays the puppet to move: it hangs still, 0.195 m RMS (40 % of its height) from the
     # dancer, beyond the 25 % the reach check allows.  The study still writes its outputs and says how far.
-    out, summary = run_quick(tmp_path, "--Q", "1e-6", "--no-referee")
+    out, summary = run_quick(tmp_path, "--Q", "1e-6", "--no-referee", "--no-refine")
     error = summary["tracking_error"]
     assert not error["reachable"] and error["relative_rms"] > 0.25
     printed = capsys.readouterr().out
@@ -204,7 +224,9 @@ def test_a_dancer_the_puppet_does_not_follow_is_reported_with_how_far_off_it_end
 
 
 def test_quick_hermite_simpson_run_on_a_graded_mesh_reports_its_points_and_first_order_residual(tmp_path):
-    out, summary = run_quick(tmp_path, "--scheme", "hermite_simpson", "--mesh", "0.3:0.05,1.5:0.1", "--no-referee")
+    out, summary = run_quick(
+        tmp_path, "--scheme", "hermite_simpson", "--mesh", "0.3:0.05,1.5:0.1", "--no-referee", "--no-refine"
+    )
     # 0.3 s in steps of 50 ms, then 1.2 s in steps of 100 ms: 6 + 12 intervals, 19 knots, 37 points.
     assert summary["scheme"] == "hermite_simpson"
     assert (summary["num_knots"], summary["num_points"]) == (19, 37)

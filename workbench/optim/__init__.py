@@ -27,6 +27,7 @@ _LOCATION = {
     "CURVATURES": "workbench.optim.gauss_newton",
     "LinearRows": "workbench.optim.linear_rows",
     "input_rate_rows": "workbench.optim.linear_rows",
+    "clip_to_rate": "workbench.optim.linear_rows",
     "TrackingProblem": "workbench.optim.problem",
     "as_weight_matrix": "workbench.optim.problem",
     "DecisionLayout": "workbench.optim.program_view",

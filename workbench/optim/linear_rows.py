@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["LinearRows", "input_rate_rows"]
+__all__ = ["LinearRows", "input_rate_rows", "clip_to_rate"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,3 +119,22 @@ def input_rate_rows(
     )
     weights = np.ones(2 * pairs) if tau is None else np.repeat(np.diff(np.asarray(tau, float))[j], 2)
     return LinearRows(A, lower, upper, labels, weights)
+
+
+def clip_to_rate(u: np.ndarray, t: np.ndarray, rate_max: np.ndarray, margin: float = 0.98) -> np.ndarray:
+    """``u`` (N, m) with every chord's rate brought within ``margin rate_max``, forward from ``u_0``.
+
+    ``u'_{j+1} = u'_j + clip(u_{j+1} - u'_j, -r_j, r_j)``, ``r_j = margin rate_max (t_{j+1} - t_j)``: the
+    nearest input, greedily, that is strictly inside the input-rate rows (a barrier's start must be), e.g.
+    an answer interpolated onto a finer mesh, whose sub-chords of a quadratic may be steeper than its chords.
+
+    >>> clip_to_rate(np.array([[0.0], [1.0], [1.0]]), np.array([0.0, 0.1, 0.2]), np.array([2.0]), margin=1.0)[:, 0]
+    array([0. , 0.2, 0.4])
+    """
+    u = np.array(u, dtype=float, copy=True)
+    dt = np.diff(np.asarray(t, float))
+    rate_max = np.broadcast_to(np.asarray(rate_max, float), (u.shape[1],))
+    for j in range(dt.size):
+        limit = margin * rate_max * dt[j]
+        u[j + 1] = u[j] + np.clip(u[j + 1] - u[j], -limit, limit)
+    return u

@@ -15,6 +15,8 @@ _LOCATION = {
     "REFEREE_ACCURACY": "workbench.referee.marionette_referee",
     "marionette_start_perturbation": "workbench.referee.marionette_referee",
     "with_string_constant": "workbench.referee.marionette_referee",
+    "halved_mesh": "workbench.referee.refinement",
+    "warm_start": "workbench.referee.refinement",
     "referee_report": "workbench.referee.report",
     "faithfulness_warning": "workbench.referee.report",
     "save_answers": "workbench.referee.report",
