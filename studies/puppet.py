@@ -367,7 +367,17 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
     record["tau"] = setup.problem.tau
     record["fonc_residual"] = first_order_residual(transcription, final, guess, label)
+    record["kkt_residual"] = kkt_residual(transcription, final)
     return record
+
+
+def kkt_residual(transcription, solution) -> dict:
+    """The answer's full-space KKT residual (:meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.kkt_residual`:
+    least-squares multipliers, IPOPT's scaling; the issue's convergence test is ``scaled <= 1e-6``)."""
+    from workbench.optim.solution import InitialGuess
+
+    z = transcription.initial_vector(InitialGuess(x=solution.x, u=solution.u, theta=solution.theta, c=solution.c))
+    return transcription.gauss_newton().kkt_residual(z)
 
 
 def first_order_residual(transcription, solution, guess, label: str) -> float | None:
@@ -381,11 +391,12 @@ def first_order_residual(transcription, solution, guess, label: str) -> float | 
     from workbench.optim.solution import InitialGuess
 
     engine = transcription.gauss_newton()
-    answer = engine.rollout(
-        transcription.initial_vector(InitialGuess(x=solution.x, u=solution.u, theta=solution.theta, c=solution.c))
-    )
+    # The answer at its own states (feasible to the solver's tolerance), not rolled out again: its motion is
+    # unstable open loop (growth 2-8 /s), and a rollout's roundoff grown over 6 s made another trajectory
+    # (measured: a ratio of 6e12 instead of 1e3 on the best start).
+    answer = transcription.initial_vector(InitialGuess(x=solution.x, u=solution.u, theta=solution.theta, c=solution.c))
     start = engine.rollout(transcription.initial_vector(guess))
-    if answer is None or start is None:
+    if not np.all(np.isfinite(answer)) or start is None:
         print(f"  {label}: fonc_residual not computed: the rollout of its inputs failed", flush=True)
         return None
     return float(engine.first_order_residual(answer, start))
@@ -410,8 +421,12 @@ def refine_start(config: PuppetConfig, solution) -> dict:
     """The best answer re-solved on the mesh twice as fine, in a worker: the refinement table's row.
 
     The answer is read between its points as its scheme reads it and sampled on the finer mesh
-    (:func:`~workbench.referee.refinement.warm_start`); ``warm_start_cost`` is its inputs' cost there
-    (rolled out by the finer scheme, so on its dynamics), ``cost`` the re-solve's after the start's time limit.
+    (:func:`~workbench.referee.refinement.warm_start`, states included): ``warm_start_cost`` and
+    ``warm_start_violation`` are that point's (its defects on the finer mesh: the coarse scheme's local
+    error), ``rolled_out_cost`` its inputs' cost rolled out by the finer scheme.  The re-solve starts from the
+    interpolated states, without the rollout (an infeasible-path SQP): the answers are unstable open loop, so
+    a rollout of their inputs is another motion (measured: 6.74 against the answer's 3.01, and the feasible
+    path re-solved from there only to 5.42 in 119 s).  ``cost`` is the re-solve's after the start's time limit.
     """
     from workbench.optim.transcription import Transcription
     from workbench.referee.refinement import warm_start
@@ -421,28 +436,43 @@ def refine_start(config: PuppetConfig, solution) -> dict:
     started = time.perf_counter()
     transcription = Transcription(fine.problem, rollout="discrete")
     guess = warm_start(solution, coarse.problem, fine.problem)
-    rolled = transcription.gauss_newton().rollout(transcription.initial_vector(guess))
-    warm_cost = float("nan") if rolled is None else float(transcription.cost(rolled))
-    refined = transcription.solve(
-        guess,
-        solver=config.solver,
-        tolerance=config.tolerance,
-        max_iterations=config.max_iterations,
-        time_limit=config.time_limit,
-        solver_options=solver_options(config.solver, config.curvature, config.feasible_path),
-    )
+    z0 = transcription.initial_vector(guess)
+    rolled = transcription.gauss_newton().rollout(z0)
+
+    def resolve(feasible_path: bool, seconds: float):
+        return transcription.solve(
+            guess,
+            solver=config.solver,
+            tolerance=config.tolerance,
+            max_iterations=config.max_iterations,
+            time_limit=seconds,
+            solver_options=solver_options(config.solver, config.curvature, feasible_path=feasible_path),
+        )
+
+    refined, path = resolve(False, config.time_limit), "infeasible (from the interpolated states)"
+    if refined.max_constraint_violation > 1e-6:
+        # Too far off the finer defects for the chord corrections (measured on the quick 31-knot trapezoid: its
+        # defects 3.2 there): the feasible path from the inputs' rollout, in the time left.
+        remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
+        path = f"feasible (the infeasible path ended {refined.status}, off the dynamics by {refined.max_constraint_violation:.1e})"
+        refined = resolve(True, remaining)
+    warm_cost = float(transcription.cost(z0))
     row = {
         "num_knots": fine.problem.num_knots,
         "num_points": fine.problem.num_points,
         "warm_start_cost": warm_cost,
+        "warm_start_violation": float(transcription.constraint_violation(z0)),
+        "rolled_out_cost": float("nan") if rolled is None else float(transcription.cost(rolled)),
         "cost": float(refined.cost),
         "status": str(refined.status),
         "iterations": refined.iterations,
         "seconds": time.perf_counter() - started,
         "max_constraint_violation": float(refined.max_constraint_violation),
+        "path": path,
     }
     print(
-        f"  refinement: {row['num_points']} points, the answer's inputs cost {warm_cost:.4f} there, re-solved "
+        f"  refinement: {row['num_points']} points, the answer there costs {warm_cost:.4f} (defects "
+        f"{row['warm_start_violation']:.1e}; its inputs rolled out {row['rolled_out_cost']:.4f}), re-solved "
         f"{row['cost']:.4f} ({row['status']}, {row['seconds']:.0f} s)",
         flush=True,
     )
@@ -651,6 +681,7 @@ def run(config: PuppetConfig, out) -> dict:
         "transcription_final_cost",
         "final_source",
         "fonc_residual",
+        "kkt_residual",
     )
     referee_keys = (*REFEREE_KEYS, *REFEREE_EXTRAS) if config.referee else ()
     summary = {
@@ -664,6 +695,7 @@ def run(config: PuppetConfig, out) -> dict:
         "time_warp_strictly_increasing": bool(np.all(np.diff(best["w"]) > 0)),
         "affine_map_nonsingular": bijective,
         "fonc_residual": fonc,
+        "kkt_residual": best.get("kkt_residual"),
         "tracking_error": error,
         **peak_speeds(best),
         "scheme": config.scheme,

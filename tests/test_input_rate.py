@@ -12,6 +12,7 @@ from tests.test_transcription import oscillator_problem
 from workbench.errors import DimensionError, InputError
 from workbench.mocap.builtin import builtin_dancer
 from workbench.optim.descent import descend
+from workbench.optim.gauss_newton import GaussNewtonOptions
 from workbench.optim.linear_rows import input_rate_rows
 from workbench.optim.schemes import HERMITE_SIMPSON, TRAPEZOID, graded_knots
 from workbench.optim.status import SolveStatus
@@ -126,3 +127,21 @@ def test_the_puppet_starts_satisfy_the_servo_bound_and_start_at_rest():
         assert transcription.constraint_violation(z) < 1e-6  # the discrete rollout is on the defects too
     with pytest.raises(InputError, match="handle-acceleration"):
         build_puppet_problem(builtin_dancer(), 1.0, 11, handle_acceleration=-1.0)
+
+
+@pytest.mark.parametrize("rate", [None, 1.0], ids=["free", "rate-bound"])
+def test_the_kkt_residual_vanishes_at_a_converged_answer_and_not_at_the_start(rate):
+    # The full-space KKT residual (least-squares multipliers, IPOPT's scaling): at a Gauss-Newton answer
+    # converged to 1e-10 it falls below 1e-6 without the bound (measured 1e-9, from 0.3 at the start).  With
+    # it, the barrier's gradient at its final mu carries the rows' multipliers, and the rows the answer sits
+    # on (slacks ~1e-10) leave 3e-6 (measured): Gauss-Newton's test is its step's predicted decrease, which
+    # the barrier's large curvature there makes small first; 1e-5 is the bar here.
+    problem = oscillator_problem(R_v=0.2, u_rate_max=rate)
+    transcription = Transcription(problem)
+    engine = transcription.gauss_newton()
+    z0 = engine.rollout(transcription.initial_vector())
+    run = engine.solve(z0, GaussNewtonOptions(tolerance=1e-10, max_iterations=500))
+    assert run.status is SolveStatus.CONVERGED, run.message
+    at_start, at_answer = engine.kkt_residual(z0), engine.kkt_residual(run.z)
+    assert at_start["scaled"] > 1e-2
+    assert at_answer["scaled"] <= (1e-6 if rate is None else 1e-5) and at_answer["violation"] <= 1e-8

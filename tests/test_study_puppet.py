@@ -41,6 +41,9 @@ def check_outputs(out, summary):
         assert key in best
     check_answers(out, summary)
     check_refinement(summary, best)
+    kkt = summary["kkt_residual"]
+    assert kkt == best["kkt_residual"] and all(math.isfinite(kkt[k]) for k in ("stationarity", "scaled", "violation"))
+    assert kkt["violation"] < 1e-6  # the answer is on its dynamics; its stationarity is what is unconverged
     return html
 
 
@@ -54,9 +57,11 @@ def check_refinement(summary, best):
     assert "error" not in fine, fine.get("error")
     assert coarse["num_knots"] == summary["num_knots"] and fine["num_knots"] == 2 * coarse["num_knots"] - 1
     assert coarse["cost"] == best["final_cost"]
-    assert math.isfinite(fine["warm_start_cost"]) and math.isfinite(fine["cost"])
-    # The feasible path starts at the answer's inputs rolled out there and every accepted step lowers the cost.
-    assert fine["cost"] <= fine["warm_start_cost"]
+    for key in ("warm_start_cost", "warm_start_violation", "rolled_out_cost", "cost"):
+        assert math.isfinite(fine[key]), key
+    # The re-solve starts at the interpolated answer, off the finer mesh's defects by the coarse scheme's local
+    # error, and ends on them.
+    assert fine["warm_start_violation"] > fine["max_constraint_violation"]
     assert fine["max_constraint_violation"] < 1e-6
     assert refinement["relative_change"] == pytest.approx(
         abs(fine["cost"] - coarse["cost"]) / coarse["cost"], rel=1e-12

@@ -792,6 +792,52 @@ class GaussNewtonSQP:
             raise InputError("first_order_residual: the gradient vanishes at the initial point; the ratio is undefined")
         return numerator / denominator
 
+    def kkt_residual(self, z: np.ndarray, barrier_mu: float | None = None) -> dict:
+        """The first-order (KKT) residual of the program at ``z`` in the full space, as IPOPT scales it.
+
+        The multipliers ``lambda`` of the equality constraints are the least-squares ones on the free
+        variables, ``min ||g_F + J_F^T lambda||``, solved as the quasi-definite system
+        ``[[I, J_F^T], [J_F, -eps I]] [r; lambda] = [-g_F; 0]``; a variable at a simple bound is free unless
+        the gradient pushes it outward there (then its bound multiplier absorbs its component); the warp's
+        general rows are not counted (the puppet has none); the linear rows enter through the barrier's
+        gradient at ``barrier_mu`` (default ``barrier_final``), their interior multipliers.  Returns
+        ``stationarity`` ``||r||_inf``, ``scaled`` ``stationarity / s_d`` with IPOPT's
+        ``s_d = max(100, ||lambda||_1 / m) / 100`` (Wachter and Biegler 2006, eq. 5), ``violation`` the
+        largest constraint violation and ``multiplier_norm`` ``||lambda||_inf``.
+
+        Unlike :meth:`first_order_residual` (the reduced gradient along the dynamics) it needs no costates
+        integrated through the motion: along an answer that is unstable open loop they grow as the motion's
+        perturbations do (e^(8 t) on a puppet answer), and that ratio reached 1e19 where this stays finite.
+        """
+        import qdldl
+
+        _, g, _ = self._cost_derivatives(z)
+        if self.num_slacks:
+            mu = GaussNewtonOptions.barrier_final if barrier_mu is None else float(barrier_mu)
+            g = g + self._barrier_derivatives(z, mu)[1]
+        c, J = self.constraints_jacobian(z)
+        with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
+            outward = (self.equal) | ((z <= self.lb + 1e-9 * (1 + np.abs(self.lb))) & (g > 0)) | (
+                (z >= self.ub - 1e-9 * (1 + np.abs(self.ub))) & (g < 0)
+            )
+        free = np.flatnonzero(~outward)
+        J_free = J.tocsc()[:, free]
+        m = J.shape[0]
+        K = sp.bmat(
+            [[sp.identity(free.size), J_free.T], [J_free, -1e-12 * sp.identity(m)]], format="csc"
+        )
+        solution = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([-g[free], np.zeros(m)]))
+        lam = solution[free.size :]
+        r = g[free] + J_free.T @ lam
+        stationarity = float(np.max(np.abs(r), initial=0.0))
+        s_d = max(100.0, float(np.sum(np.abs(lam))) / max(m, 1)) / 100.0
+        return {
+            "stationarity": stationarity,
+            "scaled": stationarity / s_d,
+            "violation": float(np.max(np.abs(c), initial=0.0)),
+            "multiplier_norm": float(np.max(np.abs(lam), initial=0.0)),
+        }
+
     def _projected_norm(self, z):
         gradient = self.reduced_gradient(z)
         finite_lower, finite_upper = np.isfinite(self.lb), np.isfinite(self.ub)
