@@ -817,15 +817,15 @@ class GaussNewtonSQP:
             g = g + self._barrier_derivatives(z, mu)[1]
         c, J = self.constraints_jacobian(z)
         with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
-            outward = (self.equal) | ((z <= self.lb + 1e-9 * (1 + np.abs(self.lb))) & (g > 0)) | (
-                (z >= self.ub - 1e-9 * (1 + np.abs(self.ub))) & (g < 0)
+            outward = (
+                (self.equal)
+                | ((z <= self.lb + 1e-9 * (1 + np.abs(self.lb))) & (g > 0))
+                | ((z >= self.ub - 1e-9 * (1 + np.abs(self.ub))) & (g < 0))
             )
         free = np.flatnonzero(~outward)
         J_free = J.tocsc()[:, free]
         m = J.shape[0]
-        K = sp.bmat(
-            [[sp.identity(free.size), J_free.T], [J_free, -1e-12 * sp.identity(m)]], format="csc"
-        )
+        K = sp.bmat([[sp.identity(free.size), J_free.T], [J_free, -1e-12 * sp.identity(m)]], format="csc")
         solution = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([-g[free], np.zeros(m)]))
         lam = solution[free.size :]
         r = g[free] + J_free.T @ lam

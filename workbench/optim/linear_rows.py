@@ -121,7 +121,7 @@ def input_rate_rows(
     return LinearRows(A, lower, upper, labels, weights)
 
 
-def clip_to_rate(u: np.ndarray, t: np.ndarray, rate_max: np.ndarray, margin: float = 0.98) -> np.ndarray:
+def clip_to_rate(u: np.ndarray, t: np.ndarray, rate_max: np.ndarray | float, margin: float = 0.98) -> np.ndarray:
     """``u`` (N, m) with every chord's rate brought within ``margin rate_max``, forward from ``u_0``.
 
     ``u'_{j+1} = u'_j + clip(u_{j+1} - u'_j, -r_j, r_j)``, ``r_j = margin rate_max (t_{j+1} - t_j)``: the
