@@ -64,3 +64,25 @@ def test_a_start_outside_the_input_rate_rows_is_refused_naming_the_row():
     z[transcription.layout.u[5:, 0]] = 1.0
     with pytest.raises(InputError, match=r"u\[0\] rate above \+rate_max, points 4-5"):
         GaussNewtonSQP.from_transcription(transcription).solve(z)
+
+
+def test_the_infeasible_path_keeps_the_rows_while_it_corrects_the_dynamics():
+    # Without the rollout, each trial is brought back towards the dynamics by chord corrections, which move the
+    # inputs and times too: they stop at the fraction to the rows' boundary (the barrier's slacks stay
+    # positive).  On the puppet's refinement every corrected trial used to land outside a row (objective inf),
+    # and the solve made no step in 115 s; this small case converges either way, and pins the property: from
+    # states well off the dynamics, next to binding rows, the infeasible path reaches SNOPT's optimum inside them.
+    problem = oscillator_problem(R_v=0.2, u_rate_max=1.0, u_initial=0.0)
+    transcription = Transcription(problem)
+    snopt = transcription.solve(solver="snopt", tolerance=1e-10)
+    engine = GaussNewtonSQP.from_transcription(transcription)
+    # From the converged answer (its binding rows' slacks ~1e-10), the states pushed off the dynamics.
+    z0 = engine.solve(transcription.initial_vector(), GaussNewtonOptions(tolerance=1e-10, max_iterations=500)).z
+    rows = transcription.layout.x[1:]
+    z0[rows] += 0.05 * np.random.default_rng(2).normal(size=rows.shape)
+    assert transcription.constraint_violation(z0) > 0.05
+    run = engine.solve(z0, GaussNewtonOptions(rollout=False, tolerance=1e-10, max_iterations=500))
+    assert run.status is SolveStatus.CONVERGED, run.message
+    assert transcription.constraint_violation(run.z) < 1e-8
+    assert transcription.linear_rows.violation(run.z) == 0.0
+    assert engine.cost(run.z) == pytest.approx(snopt.cost, rel=1e-7)

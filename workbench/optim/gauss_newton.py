@@ -1064,6 +1064,9 @@ class GaussNewtonSQP:
                 break
             correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(z, row_side)]))[:nz]
             correction[active] = 0.0
+            # Inside the linear rows too (the barrier's slacks stay positive): the correction by the fraction
+            # to their boundary, else every corrected trial of an infeasible-path solve may land outside them.
+            correction *= self._barrier_step_limit(z, correction)
             candidate = np.clip(z + correction, self.lb, self.ub)
             if not self._rows_hold(candidate, z):
                 break
