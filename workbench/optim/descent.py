@@ -185,10 +185,7 @@ def descend(
         raise InputError(f"max_iterations must be >= 0, got {max_iterations}")
     # The costate path projects onto boxes only: input-rate rows (linear in u and t) go by the program's path,
     # whose trials are rolled out before the rows are checked (a trial outside them is rejected).
-    if (
-        not isinstance(getattr(problem, "scheme", None) or TRAPEZOID, TrapezoidScheme)
-        or getattr(problem, "u_rate_max", None) is not None
-    ):
+    if not isinstance(getattr(problem, "scheme", None) or TRAPEZOID, TrapezoidScheme) or problem.u_rate_max is not None:
         return _descend_on_program(
             problem,
             guess,
@@ -349,6 +346,7 @@ def _descend_on_program(
     controls = engine.control_indices
     dependent = np.setdiff1d(np.arange(engine.num_vars), controls)
     lower, upper = engine.lb[controls], engine.ub[controls]
+    theta_slice = slice(L.u.size, L.u.size + L.theta.size)
     weights = np.asarray(problem.quadrature_weights, float)
     B = np.asarray(engine.B)
     if B.shape[0] == B.shape[1] and np.array_equal(B, np.eye(B.shape[0])):
@@ -364,33 +362,25 @@ def _descend_on_program(
     def project(w: np.ndarray) -> np.ndarray:
         return np.clip(w, lower, upper)
 
-    num_warp_rows = engine.num_warp_rows
-    warp_rows = engine.row_A[:num_warp_rows]
-
-    def warp_rows_hold(z: np.ndarray) -> bool:  # the warp's rows read theta alone: checked before the rollout
-        if not num_warp_rows:
+    def rows_hold(w: np.ndarray) -> bool:
+        if not engine.num_rows:
             return True
-        values = warp_rows @ z
-        return bool(
-            np.all(values >= engine.row_lower[:num_warp_rows] - 1e-12)
-            and np.all(values <= engine.row_upper[:num_warp_rows] + 1e-12)
-        )
+        values = engine.row_A @ w[theta_slice]
+        return bool(np.all(values >= engine.row_lower - 1e-12) and np.all(values <= engine.row_upper + 1e-12))
 
-    linear_rows = transcription.linear_rows
-
-    def row_violation(z: np.ndarray) -> float:  # every row (the input-rate rows read the rolled-out t)
-        worst = linear_rows.violation(z)
-        if engine.num_rows:
-            values = engine.row_A @ z
-            worst = max(worst, float(np.max(engine.row_lower - values)), float(np.max(values - engine.row_upper)))
-        return worst
+    linear_rows = transcription.linear_rows  # the input-rate rows: they read t, which the rollout fixes
 
     def bound_violation(z: np.ndarray) -> float:
         below, above = engine.lb[dependent] - z[dependent], z[dependent] - engine.ub[dependent]
         return float(max(0.0, np.max(below, initial=0.0), np.max(above, initial=0.0)))
 
     def violation(z: np.ndarray) -> float:
-        return max(float(np.max(np.abs(engine.constraints(z)), initial=0.0)), bound_violation(z), row_violation(z))
+        worst = max(float(np.max(np.abs(engine.constraints(z)), initial=0.0)), bound_violation(z))
+        worst = max(worst, linear_rows.violation(z))
+        if engine.num_rows:
+            values = engine.row_A @ z[L.theta]
+            worst = max(worst, float(np.max(engine.row_lower - values)), float(np.max(values - engine.row_upper)))
+        return worst
 
     def projected_norm(w: np.ndarray, g: np.ndarray) -> float:
         at_lower = finite_lower & (w <= lower_or_0 + 1e-9 * (1 + np.abs(lower_or_0))) & (g > 0)
@@ -400,17 +390,17 @@ def _descend_on_program(
 
     z = transcription.initial_vector(guess)
     w = project(z[controls])
-    z[controls] = w
-    if not warp_rows_hold(z):
+    if not rows_hold(w):
         raise InputError(f"initial guess: v = B theta leaves [v_min, v_max] = [{problem.v_min}, {problem.v_max}]")
+    z[controls] = w
     rolled = engine.rollout(z)
     if rolled is None:
         raise SolverError(
             f"forward pass of {problem.system.name} on the {engine.scheme.name} scheme failed at the guess"
         )
     z = rolled
-    if row_violation(z) > 1e-9:
-        raise InputError(f"initial guess: {transcription.linear_rows.worst(z)} (the descent keeps every row)")
+    if linear_rows.violation(z) > 1e-9:
+        raise InputError(f"initial guess: {linear_rows.worst(z)} (the descent keeps every row)")
     cost = engine.cost(z)
     g = engine.reduced_gradient(z)[controls]
     forward_passes, gradients = 1, 1
@@ -434,14 +424,14 @@ def _descend_on_program(
                 timed_out = True
                 break
             w_trial = project(w + trial_alpha * direction)
-            candidate = z.copy()
-            candidate[controls] = w_trial
-            if not warp_rows_hold(candidate):
+            if not rows_hold(w_trial):
                 trial_alpha *= shrink
                 continue
+            candidate = z.copy()
+            candidate[controls] = w_trial
             forward_passes += 1
             rolled = engine.rollout(candidate)
-            if rolled is None or bound_violation(rolled) > allowed or row_violation(rolled) > 1e-9:
+            if rolled is None or bound_violation(rolled) > allowed or linear_rows.violation(rolled) > 1e-9:
                 trial_alpha *= shrink
                 continue
             trial_cost = engine.cost(rolled)

@@ -245,33 +245,24 @@ class GaussNewtonSQP:
     def _build_bounds(self):
         """Simple bounds: the program's own bounding boxes (``x_0``, ``t_0``, ``u``, ``x``, ``F``, ``c``, and
         the rate bounds when the warp states them as a box on ``theta``), so that the solvers hold exactly
-        the same ones.  Rows ``lower <= A z <= upper``: the warp's general rows ``lower <= A theta <= upper``
-        (when not a box) first, then the program's linear rows (the input-rate bound), all over ``z``."""
+        the same ones; the warp's general rows ``lower <= A theta <= upper`` otherwise; and the program's linear
+        rows (the input-rate bound) as a barrier's slacks (:meth:`_build_barrier`)."""
         view = self.view
         self.lb, self.ub = np.array(view.lower, float), np.array(view.upper, float)
         self.equal = self.lb == self.ub
         bounds = view.warp_bounds
         if bounds.box:
-            warp_A = np.zeros((0, view.num_theta))
-            warp_lower = warp_upper = np.zeros(0)
+            A = np.zeros((0, view.num_theta))
+            lower = upper = np.zeros(0)
         else:
-            warp_A = np.asarray(bounds.A, float)
-            warp_lower, warp_upper = np.asarray(bounds.lower, float), np.asarray(bounds.upper, float)
-        # The warp's rows, dense in theta, for the span tests (a few dozen rows over a few parameters).
-        self._warp_A = warp_A
-        self.num_warp_rows = warp_A.shape[0]
-        Aw = sp.coo_matrix(warp_A)
-        warp_rows = sp.csr_matrix(
-            (Aw.data, (Aw.row, self.layout.theta[Aw.col])), shape=(warp_A.shape[0], self.num_vars)
-        )
-        self.row_A = warp_rows
-        self._row_abs = abs(self.row_A)
-        self.row_lower, self.row_upper = warp_lower, warp_upper
-        self.num_rows = self.row_A.shape[0]
-        self.row_equal = self.row_lower == self.row_upper
+            A = np.asarray(bounds.A, float)
+            lower, upper = np.asarray(bounds.lower, float), np.asarray(bounds.upper, float)
+        self.row_A, self.row_lower, self.row_upper = A, lower, upper
+        self.num_rows = A.shape[0]
+        self.row_equal = lower == upper
         # Their constant entries in the KKT system's constraint block, after the equality constraints.
-        Ac = self.row_A.tocoo()
-        self._row_entries = (self.num_constraints + Ac.row, Ac.col, Ac.data)
+        Ac = sp.coo_matrix(A)
+        self._row_entries = (self.num_constraints + Ac.row, self.layout.theta[Ac.col], Ac.data)
         self._build_barrier(view.linear_rows)
 
     def _build_barrier(self, linear):
@@ -291,12 +282,7 @@ class GaussNewtonSQP:
         self._slack_G = G
         self._slack_h = np.concatenate([linear.lower[lower_side], -linear.upper[upper_side]])
         self._slack_weights = np.concatenate([weights[lower_side], weights[upper_side]])
-        self._slack_labels = (
-            [linear.labels[r] for r in np.flatnonzero(lower_side)]
-            + [linear.labels[r] for r in np.flatnonzero(upper_side)]
-            if linear.labels
-            else []
-        )
+        self._slack_rows = np.concatenate([np.flatnonzero(lower_side), np.flatnonzero(upper_side)])  # for messages
         self.num_slacks = G.shape[0]
         if not self.num_slacks:
             self._barrier_pattern = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros(0, int))
@@ -761,10 +747,7 @@ class GaussNewtonSQP:
         ``-mu G^T (omega / s)`` is the rows' term ``-G^T lambda`` of the KKT conditions with the interior
         multipliers ``lambda = mu omega / s``, so at a converged solve it vanishes with the rest.
         """
-        _, g, _ = self._cost_derivatives(z)
-        if self.num_slacks:
-            mu = GaussNewtonOptions.barrier_final if barrier_mu is None else float(barrier_mu)
-            g = g + self._barrier_derivatives(z, mu)[1]
+        g = self._objective_gradient(z, barrier_mu)
         _, J = self.constraints_jacobian(z)
         dependent, controls = self.dependent_indices, self.control_indices
         J = J.tocsc()
@@ -792,6 +775,14 @@ class GaussNewtonSQP:
             raise InputError("first_order_residual: the gradient vanishes at the initial point; the ratio is undefined")
         return numerator / denominator
 
+    def _objective_gradient(self, z: np.ndarray, barrier_mu: float | None) -> np.ndarray:
+        """The cost's gradient plus ``barrier_mu`` (default ``barrier_final``) times the linear rows' barrier's."""
+        _, g, _ = self._cost_derivatives(z)
+        if self.num_slacks:
+            mu = GaussNewtonOptions.barrier_final if barrier_mu is None else float(barrier_mu)
+            g = g + self._barrier_derivatives(z, mu)[1]
+        return g
+
     def kkt_residual(self, z: np.ndarray, barrier_mu: float | None = None) -> dict:
         """The first-order (KKT) residual of the program at ``z`` in the full space, as IPOPT scales it.
 
@@ -811,10 +802,7 @@ class GaussNewtonSQP:
         """
         import qdldl
 
-        _, g, _ = self._cost_derivatives(z)
-        if self.num_slacks:
-            mu = GaussNewtonOptions.barrier_final if barrier_mu is None else float(barrier_mu)
-            g = g + self._barrier_derivatives(z, mu)[1]
+        g = self._objective_gradient(z, barrier_mu)
         c, J = self.constraints_jacobian(z)
         with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
             outward = (
@@ -969,49 +957,48 @@ class GaussNewtonSQP:
         return rolled
 
     # ------------------------------------------------------- warp rows
-    def _row_rhs(self, z, row_side):
-        """The held rows' right-hand sides ``bound_r - a_r^T z`` (0 for the others): the QP lands on them."""
+    def _row_rhs(self, theta, row_side):
+        """The held rows' right-hand sides ``bound_r - a_r^T theta`` (0 for the others): the QP lands on them."""
         if not self.num_rows:
             return np.zeros(0)
-        Az = self.row_A @ z
-        return np.where(row_side < 0, self.row_lower - Az, np.where(row_side > 0, self.row_upper - Az, 0.0))
+        Av = self.row_A @ theta
+        return np.where(row_side < 0, self.row_lower - Av, np.where(row_side > 0, self.row_upper - Av, 0.0))
 
     def _row_basis(self, row_side):
-        """An orthonormal basis (nθ, r) of the held warp rows' span."""
-        held = self._warp_A[row_side[: self.num_warp_rows] != 0]
+        """An orthonormal basis (nθ, r) of the held rows' span."""
+        held = self.row_A[row_side != 0]
         if held.shape[0] == 0:
-            return np.zeros((self._warp_A.shape[1], 0))
+            return np.zeros((self.row_A.shape[1], 0))
         q, r = np.linalg.qr(held.T)
         keep = np.abs(np.diag(r)) > 1e-10 * max(1.0, float(np.max(np.abs(r))))
         return q[:, keep]
 
-    def _independent(self, rows, row_side):
-        """Mask of the warp rows ``rows`` (indices) not in the span of the held ones (relative 1e-10)."""
-        A = self._warp_A[np.asarray(rows, int)]
-        basis = self._row_basis(row_side)
-        residual = A - (A @ basis) @ basis.T
-        return np.linalg.norm(residual, axis=1) > 1e-10 * np.maximum(np.linalg.norm(A, axis=1), 1e-300)
+    def _independent(self, rows, basis):
+        """Mask of ``rows`` (r, nθ) not in the span of ``basis`` (relative 1e-10)."""
+        residual = rows - (rows @ basis) @ basis.T
+        return np.linalg.norm(residual, axis=1) > 1e-10 * np.maximum(np.linalg.norm(rows, axis=1), 1e-300)
 
-    def _row_step_limit(self, z, d, row_side):
+    def _row_step_limit(self, theta, d_theta, row_side):
         """``(limit, blocking rows, sides)``: the largest ``a <= 1`` keeping the free rows within their bounds.
 
-        Rows dependent on the held ones are left out (they are fixed while those are held); a row is
+        Rows in the span of the held ones are left out (they are fixed while those are held); a row is
         moving only if ``|a_r^T d|`` exceeds the roundoff of its products.
         """
         empty = np.zeros(0, int)
         if not self.num_rows:
             return 1.0, empty, empty
+        A = self.row_A
         free = row_side == 0
         if not np.any(free):
             return 1.0, empty, empty
-        free[free] = self._independent(np.flatnonzero(free), row_side)
-        Az, Ad = self.row_A @ z, self.row_A @ d
-        noise = 1e-13 * (self._row_abs @ np.abs(d)) + 1e-300
-        down = free & (Ad < -noise) & np.isfinite(self.row_lower)
+        free[free] = self._independent(A[free], self._row_basis(row_side))
+        Av, Ad = A @ theta, A @ d_theta
+        noise = 1e-13 * (np.abs(A) @ np.abs(d_theta)) + 1e-300
+        down = free & (Ad < -noise)
         up = free & (Ad > noise) & np.isfinite(self.row_upper)
         limits = np.full(self.num_rows, np.inf)
-        limits[down] = np.maximum(Az[down] - self.row_lower[down], 0.0) / -Ad[down]
-        limits[up] = np.maximum(self.row_upper[up] - Az[up], 0.0) / Ad[up]
+        limits[down] = np.maximum(Av[down] - self.row_lower[down], 0.0) / -Ad[down]
+        limits[up] = np.maximum(self.row_upper[up] - Av[up], 0.0) / Ad[up]
         limit = float(np.min(limits))
         if limit >= 1.0:
             return 1.0, empty, empty
@@ -1022,27 +1009,23 @@ class GaussNewtonSQP:
     def _hold_rows(self, row_side, blocking, sides):
         """Hold the blocking rows one at a time, skipping those in the span of the rows already held."""
         for r, side in zip(blocking, sides):
-            if self._independent([r], row_side)[0]:
+            if self._independent(self.row_A[r : r + 1], self._row_basis(row_side))[0]:
                 row_side[r] = side
 
-    def _rows_hold(self, z, reference_z):
-        """Whether ``z`` keeps every row within its bounds, or at most as far out as ``reference_z``."""
+    def _rows_hold(self, theta, reference_theta):
+        """Whether ``theta`` keeps every row within its bounds, or at most as far out as ``reference_theta``."""
         if not self.num_rows:
             return True
-        Az, Az0 = self.row_A @ z, self.row_A @ reference_z
-        with np.errstate(invalid="ignore"):
-            ok = True
-            finite = np.isfinite(self.row_lower)
-            if np.any(finite):
-                slack = 1e-12 * (1.0 + np.abs(self.row_lower[finite]))
-                floor = np.minimum(Az0[finite] - self.row_lower[finite], 0.0) - slack
-                ok = bool(np.all(Az[finite] - self.row_lower[finite] >= floor))
-            finite = np.isfinite(self.row_upper)
-            if ok and np.any(finite):
-                slack = 1e-12 * (1.0 + np.abs(self.row_upper[finite]))
-                floor = np.minimum(self.row_upper[finite] - Az0[finite], 0.0) - slack
-                ok = bool(np.all(self.row_upper[finite] - Az[finite] >= floor))
-        return ok
+        A = self.row_A
+        slack = 1e-12 * (1.0 + np.abs(self.row_lower))
+        Av, Av0 = A @ theta, A @ reference_theta
+        low_floor = np.minimum(Av0 - self.row_lower, 0.0) - slack
+        ok = np.all(Av - self.row_lower >= low_floor)
+        finite = np.isfinite(self.row_upper)
+        if np.any(finite):
+            high_floor = np.minimum(self.row_upper[finite] - Av0[finite], 0.0) - slack[finite]
+            ok = ok and bool(np.all(self.row_upper[finite] - Av[finite] >= high_floor))
+        return bool(ok)
 
     def _restore(self, z, kkt, active, row_side, tolerance, max_steps: int = 10):
         """Chord steps back onto the constraints from a trial point (second-order corrections).
@@ -1062,13 +1045,14 @@ class GaussNewtonSQP:
         for _ in range(max_steps):
             if violation <= tolerance:
                 break
-            correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(z, row_side)]))[:nz]
+            theta = z[self.layout.theta]
+            correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)]))[:nz]
             correction[active] = 0.0
             # Inside the linear rows too (the barrier's slacks stay positive): the correction by the fraction
             # to their boundary, else every corrected trial of an infeasible-path solve may land outside them.
             correction *= self._barrier_step_limit(z, correction)
             candidate = np.clip(z + correction, self.lb, self.ub)
-            if not self._rows_hold(candidate, z):
+            if not self._rows_hold(candidate[self.layout.theta], theta):
                 break
             candidate_c = self.constraints(candidate)
             if not np.all(np.isfinite(candidate_c)):
@@ -1126,7 +1110,8 @@ class GaussNewtonSQP:
         barrier_mu = float(options.barrier) if self.num_slacks else 0.0
         if self.num_slacks and np.any(self.slacks(z) <= 0):
             r = int(np.argmin(self.slacks(z)))
-            label = self._slack_labels[r] if self._slack_labels else f"slack {r}"
+            labels = self.view.linear_rows.labels
+            label = labels[self._slack_rows[r]] if labels else f"row {self._slack_rows[r]}"
             raise InputError(
                 f"the start is not strictly inside the program's linear rows: {label} (slack {self.slacks(z)[r]:.3g})"
             )
@@ -1183,11 +1168,12 @@ class GaussNewtonSQP:
                     )
                     break
                 free = ~active
+                theta = z[self.layout.theta]
                 rows_on = np.concatenate([np.ones(num_eq, bool), row_side != 0])
                 try:
                     factorisations += 1
                     kkt.factor(H_entries, J_all, active, delta, rows_on)
-                    solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(z, row_side)]))
+                    solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     delta *= 10
                     if delta > 1e8:
@@ -1257,8 +1243,8 @@ class GaussNewtonSQP:
                 if limits.size and float(np.min(limits)) < 1.0:
                     step_limit = max(0.0, float(np.min(limits)))
                     blocking = np.flatnonzero(limits <= step_limit * (1 + 1e-12) + 1e-15)
-                # The free rows the step meets first (warp rows, input-rate rows: lower <= A z <= upper).
-                row_limit, blocking_rows, blocking_sides = self._row_step_limit(z, d, row_side)
+                # The free warp rows the step meets first (general rows lower <= A theta <= upper).
+                row_limit, blocking_rows, blocking_sides = self._row_step_limit(theta, d[self.layout.theta], row_side)
                 if row_limit < step_limit * (1 - 1e-12) - 1e-15:
                     step_limit, blocking = row_limit, None
                 elif step_limit < row_limit * (1 - 1e-12) - 1e-15:

@@ -188,10 +188,8 @@ class AnswerTrajectory:
         Quadratic inputs: on interval ``j`` with ``sigma = (s - tau_{2j}) / H_j`` the Lagrange basis on the nodes
         ``0, 1/2, 1``: ``u = 2 (sigma - 1/2)(sigma - 1) u_{2j} - 4 sigma (sigma - 1) u_{2j+1} + 2 sigma (sigma - 1/2) u_{2j+2}``.
         """
-        k, th = self._locate(s)
         if self.input_interpolation == "quadratic":
-            start = k - (k % 2)  # the interval's first point (k is a point interval)
-            sigma = (np.asarray(s, float) - self.tau[start]) / (self.tau[start + 2] - self.tau[start])
+            start, sigma = self._interval(s)
             if np.ndim(sigma):
                 sigma = sigma[:, None]
             return (
@@ -199,6 +197,7 @@ class AnswerTrajectory:
                 - 4 * sigma * (sigma - 1) * self.u[start + 1]
                 + 2 * sigma * (sigma - 0.5) * self.u[start + 2]
             )
+        k, th = self._locate(s)
         if np.ndim(th):
             th = th[:, None]
         return self.u[k] + th * self.du[k]
