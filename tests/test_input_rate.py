@@ -131,11 +131,10 @@ def test_the_puppet_starts_satisfy_the_servo_bound_and_start_at_rest():
 
 @pytest.mark.parametrize("rate", [None, 1.0], ids=["free", "rate-bound"])
 def test_the_kkt_residual_vanishes_at_a_converged_answer_and_not_at_the_start(rate):
-    # The full-space KKT residual (least-squares multipliers, IPOPT's scaling): at a Gauss-Newton answer
-    # converged to 1e-10 it falls below 1e-6 without the bound (measured 1e-9, from 0.3 at the start).  With
-    # it, the barrier's gradient at its final mu carries the rows' multipliers, and the rows the answer sits
-    # on (slacks ~1e-10) leave 3e-6 (measured): Gauss-Newton's test is its step's predicted decrease, which
-    # the barrier's large curvature there makes small first; 1e-5 is the bar here.
+    # The full-space KKT residual of the NLP (least-squares multipliers, the active input-rate rows' with the
+    # right sign, IPOPT's scaling): at a Gauss-Newton answer converged to a predicted decrease of 1e-10 it is
+    # below 1e-6 with and without the bound (measured 5.5e-7 and 8.1e-7, from 0.22 at the start; with the
+    # bound 39 row sides active).  Counting the rows through the barrier's gradient instead had left 2.8e-6.
     problem = oscillator_problem(R_v=0.2, u_rate_max=rate)
     transcription = Transcription(problem)
     engine = transcription.gauss_newton()
@@ -144,4 +143,5 @@ def test_the_kkt_residual_vanishes_at_a_converged_answer_and_not_at_the_start(ra
     assert run.status is SolveStatus.CONVERGED, run.message
     at_start, at_answer = engine.kkt_residual(z0), engine.kkt_residual(run.z)
     assert at_start["scaled"] > 1e-2
-    assert at_answer["scaled"] <= (1e-6 if rate is None else 1e-5) and at_answer["violation"] <= 1e-8
+    assert at_answer["scaled"] <= 1e-6 and at_answer["violation"] <= 1e-8
+    assert at_answer["wrong_sign"] == 0.0 and (at_answer["active_rows"] > 0) == (rate is not None)

@@ -783,26 +783,33 @@ class GaussNewtonSQP:
             g = g + self._barrier_derivatives(z, mu)[1]
         return g
 
-    def kkt_residual(self, z: np.ndarray, barrier_mu: float | None = None) -> dict:
-        """The first-order (KKT) residual of the program at ``z`` in the full space, as IPOPT scales it.
+    def kkt_residual(self, z: np.ndarray, active_tolerance: float = 1e-6) -> dict:
+        """The first-order (KKT) residual of the program (the NLP, not a barrier problem) at ``z``, as IPOPT scales it.
 
-        The multipliers ``lambda`` of the equality constraints are the least-squares ones on the free
-        variables, ``min ||g_F + J_F^T lambda||``, solved as the quasi-definite system
-        ``[[I, J_F^T], [J_F, -eps I]] [r; lambda] = [-g_F; 0]``; a variable at a simple bound is free unless
-        the gradient pushes it outward there (then its bound multiplier absorbs its component); the warp's
-        general rows are not counted (the puppet has none); the linear rows enter through the barrier's
-        gradient at ``barrier_mu`` (default ``barrier_final``), their interior multipliers.  Returns
-        ``stationarity`` ``||r||_inf``, ``scaled`` ``stationarity / s_d`` with IPOPT's
-        ``s_d = max(100, ||lambda||_1 / m) / 100`` (Wachter and Biegler 2006, eq. 5), ``violation`` the
-        largest constraint violation and ``multiplier_norm`` ``||lambda||_inf``.
+        Stationarity is ``g + J^T lambda - G_A^T nu - zeta = 0`` with ``lambda`` the equality constraints'
+        multipliers, ``nu >= 0`` those of the linear rows' sides ``s = G z - h >= 0`` that are active
+        (``s <= active_tolerance``, in the rows' units) and ``zeta`` the simple bounds' (a variable at a
+        bound that the gradient pushes outward there is held: its component is ``zeta``'s).  The multipliers
+        are the least-squares ones, ``min ||g_F + J_F^T lambda - G_AF^T nu||`` over the free variables,
+        solved as the quasi-definite system ``[[I, C^T], [C, -eps I]] [r; (lambda, -nu)] = [-g_F; 0]`` with
+        ``C = [J_F; G_AF]``; an active side whose ``nu`` comes out negative (the cost wants to leave it) is
+        freed and the system solved again, so that every ``nu`` counted has the right sign (at most five
+        passes; ``wrong_sign`` is what is left).  Returns ``stationarity`` ``||r||_inf``, ``scaled``
+        ``stationarity / s_d`` with IPOPT's ``s_d = max(100, ||(lambda, nu, zeta)||_1 / count) / 100``
+        (Wachter and Biegler 2006, eq. 5), ``violation`` the largest violation of the equality constraints
+        and the linear rows, ``multiplier_norm`` ``||lambda||_inf``, ``active_rows`` the sides counted,
+        ``complementarity`` ``max s nu`` over them and ``wrong_sign`` ``max(0, -nu)``.  The issue's
+        convergence test is ``scaled <= 1e-6``.
 
-        Unlike :meth:`first_order_residual` (the reduced gradient along the dynamics) it needs no costates
-        integrated through the motion: along an answer that is unstable open loop they grow as the motion's
+        It needs no costates integrated through the motion (unlike :meth:`first_order_residual`, the reduced
+        gradient along the dynamics): along an answer that is unstable open loop those grow as the motion's
         perturbations do (e^(8 t) on a puppet answer), and that ratio reached 1e19 where this stays finite.
+        The same measure for every solver's answer (IPOPT's own ``inf_du`` uses its own multipliers and
+        barrier, so it can be lower).
         """
         import qdldl
 
-        g = self._objective_gradient(z, barrier_mu)
+        _, g, _ = self._cost_derivatives(z)
         c, J = self.constraints_jacobian(z)
         with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
             outward = (
@@ -811,19 +818,34 @@ class GaussNewtonSQP:
                 | ((z >= self.ub - 1e-9 * (1 + np.abs(self.ub))) & (g < 0))
             )
         free = np.flatnonzero(~outward)
-        J_free = J.tocsc()[:, free]
         m = J.shape[0]
-        K = sp.bmat([[sp.identity(free.size), J_free.T], [J_free, -1e-12 * sp.identity(m)]], format="csc")
-        solution = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([-g[free], np.zeros(m)]))
-        lam = solution[free.size :]
-        r = g[free] + J_free.T @ lam
-        stationarity = float(np.max(np.abs(r), initial=0.0))
-        s_d = max(100.0, float(np.sum(np.abs(lam))) / max(m, 1)) / 100.0
+        s = self.slacks(z)
+        sides = np.flatnonzero(s <= active_tolerance) if self.num_slacks else np.zeros(0, int)
+        J = J.tocsc()
+        for attempt in range(5):
+            G_active = self._slack_G[sides].tocsc() if sides.size else sp.csc_matrix((0, self.num_vars))
+            C = sp.vstack([J, -G_active]).tocsc()[:, free]
+            k = C.shape[0]
+            K = sp.bmat([[sp.identity(free.size), C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
+            solution = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([-g[free], np.zeros(k)]))
+            lam, nu = solution[free.size : free.size + m], solution[free.size + m :]
+            if not np.any(nu < 0) or attempt == 4:
+                break
+            sides = sides[nu >= 0]
+        residual = g + J.T @ lam - (G_active.T @ nu if sides.size else 0.0)
+        stationarity = float(np.max(np.abs(residual[free]), initial=0.0))
+        zeta = residual[outward & ~self.equal]  # the held bounds' multipliers
+        count = m + nu.size + zeta.size
+        s_d = max(100.0, float(np.sum(np.abs(lam)) + np.sum(np.abs(nu)) + np.sum(np.abs(zeta))) / max(count, 1)) / 100.0
+        row_violation = float(np.max(-s, initial=0.0)) if self.num_slacks else 0.0
         return {
             "stationarity": stationarity,
             "scaled": stationarity / s_d,
-            "violation": float(np.max(np.abs(c), initial=0.0)),
+            "violation": max(float(np.max(np.abs(c), initial=0.0)), row_violation),
             "multiplier_norm": float(np.max(np.abs(lam), initial=0.0)),
+            "active_rows": int(sides.size),
+            "complementarity": float(np.max(s[sides] * nu, initial=0.0)) if sides.size else 0.0,
+            "wrong_sign": float(np.max(-nu, initial=0.0)) if nu.size else 0.0,
         }
 
     def _projected_norm(self, z):
