@@ -12,8 +12,9 @@
    the same program (the study's, on its scheme) solved, one after the other (each alone on the machine),
    each with the same wall-time budget (``--budget``, default 120 s; ``--quick`` 5 s), by
 
-   * ``transcription``: the study's default solver (Gauss-Newton SQP, ``transcription.solve``);
-   * ``casadi_ipopt``: CasADi + IPOPT with exact Hessians (:mod:`benchmarks.casadi_program`, from
+   * ``transcription``: the study's default solve (:func:`studies.puppet.solve_program`: the Gauss-Newton
+     SQP, then IPOPT with exact Hessians from its answer for the last ``ipopt_seconds``);
+   * ``casadi_ipopt``: CasADi + IPOPT with exact Hessians alone (:mod:`workbench.optim.casadi_ipopt`, from
      ``Transcription(problem, rollout="discrete").initial_vector(guess)``; the graph's build time is
      reported apart, ``build_seconds``, outside the budget); ``{"skipped": "casadi not installed"}``
      without the ``bench`` extra;
@@ -45,6 +46,7 @@ Everything goes to ``DIR/summary.json`` and is printed side by side.
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass, field
@@ -149,7 +151,7 @@ def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
 def _casadi_ipopt(transcription, guess, budget: float):
     """CasADi + IPOPT (exact Hessians) from the guess's discrete rollout, or None when casadi is not installed."""
     try:
-        from benchmarks.casadi_program import casadi_program, solve_casadi_ipopt
+        from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
     except ModuleNotFoundError as error:
         if error.name != "casadi":
             raise
@@ -168,15 +170,9 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
     setup = study.build_setup(config)
     guess = random_start(setup, config.seed * 1000 + 0)
     transcription = Transcription(setup.problem, rollout="discrete")
-    # Every solver gets the same budget, not the study's iteration count.
-    solution = transcription.solve(
-        guess,
-        solver=config.solver,
-        tolerance=config.tolerance,
-        max_iterations=100000,
-        time_limit=budget,
-        solver_options=study.solver_options(config.solver, config.curvature, config.feasible_path),
-    )
+    # Every solver gets the same budget, not the study's iteration count; the default is the study's own solve
+    # (Gauss-Newton, then IPOPT from its answer: studies.puppet.solve_program).
+    solution, _ = study.solve_program(dataclasses.replace(config, max_iterations=100000), transcription, guess, budget)
     ipopt = _casadi_ipopt(transcription, guess, budget)
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)
 

@@ -74,7 +74,11 @@ class PuppetConfig:
     # and IPOPT's quasi-Newton iterations 1.5-3 s each, where one Gauss-Newton step takes ~0.14 s in a
     # worker and ten of them go further than either in a minute (README).
     solver: str = field(
-        default="gauss_newton", metadata=option("the solver of every start", choices=("gauss_newton", "snopt", "ipopt"))
+        default="gauss_newton",
+        metadata=option(
+            "the solver of every start (casadi_ipopt: IPOPT with exact Hessians)",
+            choices=("gauss_newton", "casadi_ipopt", "snopt", "ipopt"),
+        ),
     )
     # The Lagrangian's curvature, convexified per point (GaussNewtonOptions.curvature, docs/gauss_newton.md):
     # measured on the default program at 120 s, 3.47 and 3.49 from starts 0 and 1 against plain Gauss-Newton's
@@ -94,6 +98,19 @@ class PuppetConfig:
         default=True,
         metadata=option(
             "Gauss-Newton: make every trial point feasible by the scheme's rollout (else chord corrections)"
+        ),
+    )
+    # The second stage (workbench.optim.casadi_ipopt): Gauss-Newton's feasible path falls fast at first and then
+    # crawls (its steps ~0.5 of the model's decrease), where IPOPT with the exact Hessian from its answer keeps
+    # going.  Measured on start 0, one process: Gauss-Newton 60 s -> 3.556, then IPOPT 60 s -> 2.299; Gauss-Newton
+    # alone 120 s -> 2.957; IPOPT alone from the guess 120 s -> 3.10, still off the dynamics.
+    ipopt_seconds: float = field(
+        default=60.0,
+        metadata=option(
+            "the last S seconds of each solve go to IPOPT with exact Hessians (CasADi), warm-started from the "
+            "Gauss-Newton answer (0: Gauss-Newton throughout; --solver gauss_newton only)",
+            unit="s",
+            minimum=0.0,
         ),
     )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
@@ -151,6 +168,7 @@ class PuppetConfig:
             time_limit=300.0,
             max_iterations=60,
             plant_checks=False,
+            ipopt_seconds=0.0,
         )
 
     def check(self) -> None:
@@ -249,6 +267,96 @@ def solver_options(solver: str, curvature: str = "convexified", feasible_path: b
     }
 
 
+#: IPOPT from a Gauss-Newton answer (feasible, near a minimum): a small barrier and bound push keep it there
+#: instead of re-centring (with IPOPT's defaults, 3 iterations from a 60 s answer were 8.1 off the dynamics;
+#: with these, 60 s took it 3.556 -> 2.299, measured).
+IPOPT_WARM_START = {"mu_strategy": "adaptive", "mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
+
+
+def solve_program(config: PuppetConfig, transcription, guess, time_limit: float, progress=None, feasible_path=None):
+    """``(solution, stages)``: one program solved as the study solves it, in ``time_limit`` seconds.
+
+    ``config.solver`` from ``guess``; with Gauss-Newton and ``config.ipopt_seconds > 0`` the last
+    ``ipopt_seconds`` go to IPOPT with exact Hessians warm-started from its answer (skipped if Gauss-Newton
+    converged).  The answer is IPOPT's if it is on the constraints (1e-6) and cheaper, else Gauss-Newton's;
+    the solution's histories are both stages' end to end (seconds from the first stage's start), its
+    ``solver`` names both.  ``stages``: per stage ``solver``, ``status``, ``cost``, ``iterations``,
+    ``seconds``, ``max_constraint_violation``, ``message``.  ``feasible_path`` overrides the config's.
+    """
+    import dataclasses
+
+    from workbench.optim.solution import InitialGuess
+    from workbench.optim.status import SolveStatus
+
+    started = time.perf_counter()
+    feasible = config.feasible_path if feasible_path is None else feasible_path
+    second_stage = config.ipopt_seconds if config.solver == "gauss_newton" else 0.0
+    second_stage = min(second_stage, 0.75 * time_limit)
+    first = transcription.solve(
+        guess,
+        solver=config.solver,
+        tolerance=config.tolerance,
+        max_iterations=config.max_iterations,
+        time_limit=max(1.0, time_limit - second_stage),
+        progress=progress,
+        progress_seconds=10.0,
+        solver_options=solver_options(config.solver, config.curvature, feasible),
+    )
+
+    def stage(solution, seconds):
+        return {
+            "solver": solution.solver,
+            "status": str(solution.status),
+            "cost": float(solution.cost),
+            "iterations": int(solution.iterations),
+            "seconds": float(seconds),
+            "max_constraint_violation": float(solution.max_constraint_violation),
+            "message": solution.message,
+        }
+
+    first_seconds = time.perf_counter() - started
+    stages = [stage(first, first_seconds)]
+    if second_stage <= 0 or first.status is SolveStatus.CONVERGED:
+        return first, stages
+    warm = InitialGuess(x=first.x, u=first.u, theta=first.theta, c=first.c)
+    second = transcription.solve(
+        warm,
+        solver="casadi_ipopt",
+        tolerance=config.tolerance,
+        max_iterations=100000,
+        time_limit=max(1.0, time_limit - (time.perf_counter() - started)),
+        progress=progress,
+        progress_seconds=10.0,
+        solver_options=IPOPT_WARM_START,
+    )
+    stages.append(stage(second, time.perf_counter() - started - first_seconds))
+    better = second.max_constraint_violation <= 1e-6 and second.cost < first.cost
+    chosen = second if better else first
+    offset = first_seconds
+    return (
+        dataclasses.replace(
+            chosen,
+            solver=f"{first.solver}+casadi_ipopt",
+            initial_cost=first.initial_cost,
+            iterations=first.iterations + second.iterations,
+            solve_seconds=time.perf_counter() - started,
+            cost_history=list(first.cost_history) + list(second.cost_history[1:]),
+            cost_history_seconds=list(first.cost_history_seconds)
+            + [offset + stamp for stamp in second.cost_history_seconds[1:]],
+            violation_history=list(first.violation_history) + list(second.violation_history[1:]),
+            message=(
+                f"{first.solver}: {first.message}; then {second.message}"
+                + (
+                    ""
+                    if better
+                    else f" (ended at {second.cost:.6g}, off by {second.max_constraint_violation:.1e}: the first stage's answer is kept)"
+                )
+            ),
+        ),
+        stages,
+    )
+
+
 def compile_kernels() -> float:
     """Compile (first run on a machine) or load from numba's on-disk cache the marionette kernels; seconds taken.
 
@@ -278,7 +386,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     guess = dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
     label = f"start {index} ({kind})"
 
-    unit = "iterations" if config.solver == "gauss_newton" else "evaluations"
+    unit = "evaluations" if config.solver in ("snopt", "ipopt") else "iterations"
 
     def progress(count, cost, elapsed):
         print(f"  {label}: {count} {unit}, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
@@ -313,16 +421,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
             )
             guess = InitialGuess(x=warm.x, u=warm.u, theta=warm.theta, c=warm.c)
     remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
-    solution = transcription.solve(
-        guess,
-        solver=config.solver,
-        tolerance=config.tolerance,
-        max_iterations=config.max_iterations,
-        time_limit=remaining,
-        progress=progress,
-        progress_seconds=10.0,
-        solver_options=solver_options(config.solver, config.curvature, config.feasible_path),
-    )
+    solution, stages = solve_program(config, transcription, guess, remaining, progress)
     seconds = time.perf_counter() - started
     print(
         f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
@@ -345,6 +444,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "message": solution.message,
         "max_constraint_violation": solution.max_constraint_violation,
         "cost_history": solution.cost_history,
+        "stages": stages,
     }
     # The start's answer is the better of the two stages (both TrackingSolutions), and the summary says
     # which: a time-limited interior-point solve can end above the feasible point it started from.
@@ -440,14 +540,7 @@ def refine_start(config: PuppetConfig, solution) -> dict:
     rolled = transcription.gauss_newton().rollout(z0)
 
     def resolve(feasible_path: bool, seconds: float):
-        return transcription.solve(
-            guess,
-            solver=config.solver,
-            tolerance=config.tolerance,
-            max_iterations=config.max_iterations,
-            time_limit=seconds,
-            solver_options=solver_options(config.solver, config.curvature, feasible_path=feasible_path),
-        )
+        return solve_program(config, transcription, guess, seconds, feasible_path=feasible_path)[0]
 
     refined, path = resolve(False, config.time_limit), "infeasible (from the interpolated states)"
     if refined.max_constraint_violation > 1e-6:
@@ -682,6 +775,7 @@ def run(config: PuppetConfig, out) -> dict:
         "final_source",
         "fonc_residual",
         "kkt_residual",
+        "stages",
     )
     referee_keys = (*REFEREE_KEYS, *REFEREE_EXTRAS) if config.referee else ()
     summary = {

@@ -1,4 +1,5 @@
-"""The CasADi + IPOPT benchmark peer (benchmarks/casadi_program.py): the same residual, the same program, a working solve.
+"""CasADi + IPOPT with exact Hessians (workbench/optim/casadi_ipopt.py, workbench/marionette/symbolic.py): the same
+residual, the same program, a working solve.
 
 Tolerance of the residual checks: the symbolic port evaluates the kernel's formulas in the same
 floating-point operations up to the order of a few sums (at most ~10 terms of the largest entry's
@@ -12,27 +13,24 @@ where the exponential stiffening dominates every row).
 
 from __future__ import annotations
 
-import ast
-from pathlib import Path
+import subprocess
+import sys
 
+import casadi as ca
 import numpy as np
 import pytest
 
-ca = pytest.importorskip("casadi")
-
-from benchmarks.casadi_program import (  # noqa: E402  (after the importorskip)
-    casadi_program,
-    marionette_output_symbolic,
-    marionette_residual_symbolic,
-    solve_casadi_ipopt,
-)
-from workbench.marionette.body_plan import STRINGS  # noqa: E402
-from workbench.marionette.system import Marionette  # noqa: E402
-from workbench.mocap.builtin import builtin_dancer  # noqa: E402
-from workbench.optim.gauss_newton import GaussNewtonSQP  # noqa: E402
-from workbench.optim.schemes import HERMITE_SIMPSON, TRAPEZOID  # noqa: E402
-from workbench.optim.transcription import Transcription  # noqa: E402
-from workbench.puppet.problem import build_puppet_problem, random_start  # noqa: E402
+from workbench.marionette.body_plan import STRINGS
+from workbench.marionette.symbolic import marionette_output_symbolic, marionette_residual_symbolic
+from workbench.marionette.system import Marionette
+from workbench.mocap.builtin import builtin_dancer
+from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
+from workbench.optim.gauss_newton import GaussNewtonSQP
+from workbench.optim.schemes import HERMITE_SIMPSON, TRAPEZOID
+from workbench.optim.solution import InitialGuess
+from workbench.optim.status import SolveStatus
+from workbench.optim.transcription import Transcription
+from workbench.puppet.problem import build_puppet_problem, random_start
 
 RTOL = 1e-12
 
@@ -147,7 +145,7 @@ def test_short_ipopt_solve_reduces_the_cost_and_ends_feasible(small_puppet):
 
 def test_an_interrupt_during_the_solve_ends_it_instead_of_being_swallowed(small_puppet, monkeypatch):
     """SIGINT/SIGTERM reach Python in IPOPT's iteration callback; CasADi would report them as a failed solve."""
-    import benchmarks.casadi_program as module
+    import workbench.optim.casadi_ipopt as module
 
     transcription, z0, program = small_puppet
     record = module._IterationRecorder._record
@@ -162,16 +160,66 @@ def test_an_interrupt_during_the_solve_ends_it_instead_of_being_swallowed(small_
         solve_casadi_ipopt(transcription, z0, time_limit=20.0, max_iterations=400, program=program)
 
 
-def test_library_never_imports_casadi():
-    """casadi is a benchmark-only dependency (the ``bench`` extra): no module under ``workbench/`` imports it."""
-    library = Path(__file__).resolve().parents[1] / "workbench"
-    offenders = []
-    for path in sorted(library.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module]
-            offenders += [f"{path.name}: {name}" for name in names if name.split(".")[0] == "casadi"]
-    assert not offenders
+def test_the_library_loads_casadi_only_when_a_casadi_solve_asks_for_it():
+    """Importing the library, its solvers and the marionette, and solving with Gauss-Newton, never loads casadi
+    (a 40 MB import); it is loaded by workbench.optim.casadi_ipopt and workbench.marionette.symbolic only."""
+    script = (
+        "import sys, workbench, workbench.optim, workbench.marionette, workbench.puppet; "
+        "from workbench.optim.transcription import Transcription; "
+        "from workbench.marionette.system import Marionette; Marionette(); "
+        "print('casadi' in sys.modules)"
+    )
+    loaded = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    assert loaded.stdout.strip() == "False", loaded.stderr
+
+
+def test_the_transcription_solves_with_casadi_ipopt_and_reports_it_as_its_other_solvers(small_puppet):
+    # Stopped after 60 iterations, IPOPT's iterate is off the dynamics (its iterates are feasible only in the
+    # limit); the solve's answer is that iterate projected onto the constraints, at nearly the same cost.
+    transcription, z0, _ = small_puppet
+    parts = transcription.unpack(z0)
+    guess = InitialGuess(x=parts["x"], u=parts["u"], theta=parts["theta"], c=parts["c"])
+    progress = []
+    solution = transcription.solve(
+        guess,
+        solver="casadi_ipopt",
+        max_iterations=60,
+        progress=lambda count, cost, elapsed: progress.append(count),
+        progress_seconds=0.0,
+        solver_options={"mu_strategy": "adaptive"},
+    )
+    assert solution.solver == "casadi_ipopt" and solution.status is SolveStatus.MAX_ITERATIONS, solution.message
+    assert solution.iterations == 60 and progress[-1] == 60
+    assert solution.initial_cost == pytest.approx(transcription.cost(z0), rel=1e-9)
+    assert solution.cost < solution.initial_cost
+    assert solution.max_constraint_violation <= 1e-8, solution.message
+    histories = (solution.cost_history, solution.cost_history_seconds, solution.violation_history)
+    projected = "projected onto them" in solution.message
+    assert [len(history) for history in histories] == [61 + projected] * 3
+    assert solution.violation_history[-1] <= 1e-8 and solution.cost_history[-1] == pytest.approx(solution.cost)
+    if projected:  # the projection moves the cost by g . dz only
+        assert solution.cost == pytest.approx(solution.cost_history[-2], rel=1e-3)
+
+
+def test_projection_moves_a_perturbed_point_back_onto_the_constraints_by_about_the_perturbation(small_puppet):
+    # A feasible point (the guess's discrete rollout) moved by 1e-5: minimum-norm Newton steps bring it back to
+    # 1e-9 in a few steps, moving it by about as much as it was moved (the least-norm correction is at most
+    # the perturbation's size in the free variables; 10x allows for the bounds held).
+    transcription, z0, _ = small_puppet
+    engine = GaussNewtonSQP(transcription)
+    rng = np.random.default_rng(11)
+    perturbed = np.clip(z0 + 1e-5 * rng.normal(size=z0.size), engine.lb, engine.ub)
+    assert np.max(np.abs(engine.constraints(perturbed))) > 1e-6
+    projected, violation = engine.project(perturbed)
+    assert violation <= 1e-9 and np.max(np.abs(engine.constraints(projected))) <= 1e-9
+    assert np.max(np.abs(projected - perturbed)) <= 10 * np.max(np.abs(perturbed - z0))
+    assert np.all(projected >= engine.lb) and np.all(projected <= engine.ub)
+
+
+def test_the_time_limit_covers_the_set_up_and_ends_the_solve_as_a_time_limit(small_puppet):
+    # The small program's set-up takes ~0.3 s and an iteration ~10 ms: a 1.5 s limit ends the solve mid-way,
+    # by the iteration callback, within an iteration or two of it.
+    transcription, z0, program = small_puppet
+    run = solve_casadi_ipopt(transcription, z0, time_limit=1.5, max_iterations=100000, tolerance=1e-14, program=program)
+    assert run.status is SolveStatus.TIME_LIMIT and run.ipopt_status == "Maximum_WallTime_Exceeded"
+    assert 1.5 <= run.seconds <= 2.5 and run.iterations >= 1

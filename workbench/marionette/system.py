@@ -345,6 +345,20 @@ class Marionette(ControlSystem):
     def output_state_indices(self) -> np.ndarray:
         return np.arange(NUM_Q)
 
+    def casadi_residual(self):
+        """The residual (eq. 53) as a CasADi function ``R(x, u, t, F)`` (:func:`~workbench.marionette.symbolic.
+        marionette_residual_symbolic`): what a CasADi solve differentiates for exact Hessians."""
+        from workbench.marionette.symbolic import marionette_residual_symbolic
+
+        return marionette_residual_symbolic(self)
+
+    def casadi_output(self):
+        """The ten points' positions as a CasADi function ``h(x) -> y (20,)``
+        (:func:`~workbench.marionette.symbolic.marionette_output_symbolic`)."""
+        from workbench.marionette.symbolic import marionette_output_symbolic
+
+        return marionette_output_symbolic(self)
+
     def h_jacobian(self, x):
         """``y = (rho_1, ..., rho_10)`` (20,) and ``h_x`` (20, 30) (zero outside the ``q`` columns)."""
         x = self._check_state(x)

@@ -848,6 +848,52 @@ class GaussNewtonSQP:
             "wrong_sign": float(np.max(-nu, initial=0.0)) if nu.size else 0.0,
         }
 
+    def project(self, z: np.ndarray, tolerance: float = 1e-9, max_steps: int = 8) -> tuple[np.ndarray, float]:
+        """``(z', violation)``: ``z`` moved onto the constraints by minimum-norm Newton steps.
+
+        Each step is the least-norm ``dz`` on the free variables with ``C dz = -r``, ``C`` the equality
+        constraints' Jacobian and the rows of the linear rows' sides that ``z`` violates (``r`` their values,
+        ``c`` and ``s < 0``), solved as the quasi-definite ``[[I, C^T], [C, -eps I]]``; variables at a simple
+        bound stay there.  Stops at ``tolerance`` (the largest violation, the constraints' own units), after
+        ``max_steps``, or when a step no longer halves the violation (then the better point is kept).
+        What an interior-point solve that stopped at a time limit needs: IPOPT's last iterate is a few 1e-5
+        off the dynamics, and ``dz`` is of that size, so the cost moves by ``g . dz`` only.
+        """
+        import qdldl
+
+        z = np.clip(np.asarray(z, float).copy(), self.lb, self.ub)
+
+        def residual(z):
+            c, J = self.constraints_jacobian(z)
+            s = self.slacks(z)
+            bad = np.flatnonzero(s < 0) if self.num_slacks else np.zeros(0, int)
+            C = sp.vstack([J, self._slack_G[bad]]).tocsc() if bad.size else J.tocsc()
+            r = np.concatenate([c, s[bad]])
+            return r, C, float(np.max(np.abs(r), initial=0.0))
+
+        r, C, violation = residual(z)
+        for _ in range(max_steps):
+            if not violation > tolerance:
+                break
+            with np.errstate(invalid="ignore"):
+                held = self.equal | (z <= self.lb) | (z >= self.ub)
+            free = np.flatnonzero(~held)
+            C_free = C[:, free]
+            k = C_free.shape[0]
+            K = sp.bmat([[sp.identity(free.size), C_free.T], [C_free, -1e-12 * sp.identity(k)]], format="csc")
+            step = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([np.zeros(free.size), -r]))
+            trial = z.copy()
+            trial[free] += step[: free.size]
+            trial = np.clip(trial, self.lb, self.ub)
+            r_trial, C_trial, v_trial = residual(trial)
+            if not v_trial < violation:
+                break
+            halved = v_trial <= 0.5 * violation
+            z, r, C, violation = trial, r_trial, C_trial, v_trial
+            if not halved:
+                break
+        return z, violation
+
     def _projected_norm(self, z):
         gradient = self.reduced_gradient(z)
         finite_lower, finite_upper = np.isfinite(self.lb), np.isfinite(self.ub)

@@ -59,7 +59,7 @@ from workbench.optim.status import SolveStatus
 
 __all__ = ["Transcription", "solve", "SOLVERS"]
 
-SOLVERS = ("snopt", "ipopt", "gauss_newton")
+SOLVERS = ("snopt", "ipopt", "gauss_newton", "casadi_ipopt")
 
 #: the cost reported where a term is undefined (a singular output warp): large but finite, so that the
 #: solvers' line searches treat it as a very bad trial point.
@@ -146,6 +146,7 @@ class Transcription:
         self.rollout = rollout
         self.problem = problem
         self._gauss_newton: GaussNewtonSQP | None = None  # built on the first gauss_newton solve
+        self._casadi = None  # the CasADi program (workbench.optim.casadi_ipopt), built on the first casadi_ipopt solve
         build_start = time.perf_counter()
         self._build()
         self.build_seconds = time.perf_counter() - build_start
@@ -628,6 +629,50 @@ class Transcription:
                 seconds=time.perf_counter() - started,
             )
 
+    def _solve_casadi_ipopt(
+        self, z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
+    ) -> TrackingSolution:
+        from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
+
+        if self._casadi is None:
+            self._casadi = casadi_program(self)
+        options = {
+            (key if key.startswith("ipopt.") else f"ipopt.{key}"): value
+            for key, value in (solver_options or {}).items()
+        }
+        run = solve_casadi_ipopt(
+            self,
+            z0,
+            time_limit=time_limit,
+            max_iterations=max_iterations,
+            tolerance=tolerance,
+            program=self._casadi,
+            options=options,
+            progress=progress,
+            progress_seconds=progress_seconds,
+        )
+        z, message = run.z, f"IPOPT (CasADi, exact Hessians): {run.ipopt_status} after {run.iterations} iterations"
+        costs, stamps, violations = list(run.cost_history), list(run.seconds_history), list(run.violation_history)
+        seconds = run.seconds
+        if run.violation > GaussNewtonOptions.feasibility_tolerance:
+            started = time.perf_counter()
+            projected, violation = self.gauss_newton().project(z)
+            seconds += time.perf_counter() - started
+            if violation < run.violation:
+                projected_cost = self.cost(projected)
+                message += (
+                    f"; its last iterate, {run.violation:.1e} off the constraints, projected onto them (to "
+                    f"{violation:.1e}): cost {run.cost:.6g} -> {projected_cost:.6g}"
+                )
+                z = projected
+                # The projection is the solve's last step: on record as one more point of the histories.
+                costs.append(projected_cost)
+                stamps.append(seconds)
+                violations.append(violation)
+        return self._solution(
+            z, "casadi_ipopt", run.status, message, run.iterations, seconds, initial_cost, costs, stamps, violations
+        )
+
     def _solution(
         self,
         z,
@@ -702,13 +747,20 @@ class Transcription:
         time_limit: float | None = None,
         solver_options: dict | None = None,
     ) -> TrackingSolution:
-        """Solve from ``guess`` with ``solver`` (``"snopt"``, ``"ipopt"`` or ``"gauss_newton"``).
+        """Solve from ``guess`` with ``solver`` (``"snopt"``, ``"ipopt"``, ``"gauss_newton"`` or ``"casadi_ipopt"``).
 
         SNOPT and IPOPT run through Drake (:func:`~workbench.optim.drake_solvers.solve_with_drake`:
-        their options, the time limit and the logs); ``"gauss_newton"`` is the workbench's
-        structure-exploiting SQP on this same program (:mod:`workbench.optim.gauss_newton`), and
-        ``solver_options`` then names fields of :class:`~workbench.optim.gauss_newton.GaussNewtonOptions`
+        their options, the time limit and the logs; Drake gives IPOPT no Hessian); ``"gauss_newton"`` is
+        the workbench's structure-exploiting SQP on this same program (:mod:`workbench.optim.gauss_newton`),
+        and ``solver_options`` then names fields of :class:`~workbench.optim.gauss_newton.GaussNewtonOptions`
         (for SNOPT and IPOPT they are the solver's own options, set after and over the defaults).
+        ``"casadi_ipopt"`` is IPOPT with the exact Hessian of the Lagrangian on this program rebuilt in
+        CasADi (:mod:`workbench.optim.casadi_ipopt`; the system must give ``casadi_residual()``);
+        ``solver_options`` are IPOPT's options (``"mu_strategy"`` or ``"ipopt.mu_strategy"``).  IPOPT
+        stopped by a limit ends a little off the constraints (its iterates are feasible only in the
+        limit): that last iterate is moved onto them by
+        :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.project` (minimum-norm Newton steps; the
+        message gives the violation and the cost before and after).
 
         ``time_limit`` [s] stops the solver (status ``time_limit``).
         ``progress(count, cost, elapsed_seconds)`` (``count``: function evaluations for SNOPT and IPOPT,
@@ -721,6 +773,10 @@ class Transcription:
             raise SolverError(f"unknown solver {solver!r}; choose one of {list(SOLVERS)}")
         z0 = self.initial_vector(guess)
         initial_cost = self.cost(z0)
+        if name == "casadi_ipopt":
+            return self._solve_casadi_ipopt(
+                z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
+            )
         if name == "gauss_newton":
             run = self._solve_gauss_newton(
                 z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
