@@ -281,7 +281,9 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
     converged).  The answer is IPOPT's if it is on the constraints (1e-6) and cheaper, else Gauss-Newton's;
     the solution's histories are both stages' end to end (seconds from the first stage's start), its
     ``solver`` names both.  ``stages``: per stage ``solver``, ``status``, ``cost``, ``iterations``,
-    ``seconds``, ``max_constraint_violation``, ``message``.  ``feasible_path`` overrides the config's.
+    ``seconds``, ``max_constraint_violation``, ``message``.  ``feasible_path`` overrides the config's;
+    ``progress(count, cost, elapsed)`` is called every 10 s, in the second stage with a fourth argument
+    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).
     """
     import dataclasses
 
@@ -319,13 +321,17 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
     if second_stage <= 0 or first.status is SolveStatus.CONVERGED:
         return first, stages
     warm = InitialGuess(x=first.x, u=first.u, theta=first.theta, c=first.c)
+
+    def second_progress(count, cost, elapsed):  # IPOPT's iterations, the time from the first stage's start
+        progress(count, cost, first_seconds + elapsed, "IPOPT")
+
     second = transcription.solve(
         warm,
         solver="casadi_ipopt",
         tolerance=config.tolerance,
         max_iterations=100000,
         time_limit=max(1.0, time_limit - (time.perf_counter() - started)),
-        progress=progress,
+        progress=None if progress is None else second_progress,
         progress_seconds=10.0,
         solver_options=IPOPT_WARM_START,
     )
@@ -388,8 +394,9 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
 
     unit = "evaluations" if config.solver in ("snopt", "ipopt") else "iterations"
 
-    def progress(count, cost, elapsed):
-        print(f"  {label}: {count} {unit}, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
+    def progress(count, cost, elapsed, stage=None):
+        name = f"{stage} " if stage else ""
+        print(f"  {label}: {name}{count} {unit}, cost {cost:.4f}, {elapsed:.1f} s", flush=True)
 
     started = time.perf_counter()
     initial_cost = transcription.cost(transcription.initial_vector(guess))

@@ -81,7 +81,10 @@ def test_gauss_newton_agrees_with_snopt_and_ipopt_and_the_bound_binds(scheme, kn
         extra["u_initial"] = 0.0
     problem = oscillator_problem(R_v=0.2, **extra)
     transcription = Transcription(problem)
-    snopt, ipopt = (transcription.solve(solver=name, tolerance=1e-10) for name in ("snopt", "ipopt"))
+    # SNOPT at 1e-9: asked 1e-10 it ends at the same point (cost equal to 1e-16) but reports EXIT 40, "current
+    # point cannot be improved" (measured on the at-rest trapezoid, numpy 2.4.6).
+    snopt = transcription.solve(solver="snopt", tolerance=1e-9)
+    ipopt = transcription.solve(solver="ipopt", tolerance=1e-10)
     assert snopt.success and ipopt.status.usable, (snopt.message, ipopt.message)
     ours = transcription.solve(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
     assert ours.status is SolveStatus.CONVERGED, ours.message

@@ -1,6 +1,7 @@
 """The main study, `--quick`: it must lower the cost, keep the warps valid and write every output, and
 re-simulate every start's answer on the referee (Drake's multibody marionette, issue 15)."""
 
+import dataclasses
 import json
 import math
 
@@ -243,3 +244,33 @@ def test_quick_hermite_simpson_run_on_a_graded_mesh_reports_its_points_and_first
     assert 0 < summary["peak_handle_speed"] <= 3.0 + 1e-9
     assert summary["peak_joint_speed"] > 0 and summary["peak_handle_acceleration"] > 0
     assert np.load(out / "solution.npz")[f"{summary['solution_labels'][0]}/tau"].shape == (37,)
+
+
+def test_the_study_solve_hands_an_unfinished_gauss_newton_answer_to_ipopt_and_keeps_the_better():
+    # Gauss-Newton stopped after 5 iterations on the quick program (2.77 from 5.84, measured), IPOPT with exact
+    # Hessians from there converges (Solve_Succeeded, 0.9878 in ~5 s: the quick program's optimum, which
+    # Gauss-Newton alone reaches too); the solution carries both stages' histories end to end.
+    from workbench.optim.status import SolveStatus
+    from workbench.optim.transcription import Transcription
+    from workbench.puppet.problem import random_start
+
+    config = dataclasses.replace(puppet.PuppetConfig.quick(), max_iterations=5, ipopt_seconds=60.0)
+    setup = puppet.build_setup(config)
+    transcription = Transcription(setup.problem, rollout="discrete")
+    solution, stages = puppet.solve_program(config, transcription, random_start(setup, 0), time_limit=120.0)
+    first, second = stages
+    assert (first["solver"], first["status"], first["iterations"]) == ("gauss_newton", "max_iterations", 5)
+    assert second["solver"] == "casadi_ipopt" and second["status"] == "converged", second["message"]
+    assert solution.solver == "gauss_newton+casadi_ipopt" and solution.status is SolveStatus.CONVERGED
+    assert solution.cost == second["cost"] < first["cost"] and solution.max_constraint_violation <= 1e-8
+    assert solution.iterations == first["iterations"] + second["iterations"]
+    assert len(solution.cost_history) == len(solution.cost_history_seconds) == len(solution.violation_history)
+    assert solution.cost_history[first["iterations"]] == pytest.approx(first["cost"])
+    assert np.all(np.diff(solution.cost_history_seconds) >= 0)
+    assert transcription.gauss_newton().kkt_residual(transcription.initial_vector(_guess(solution)))["scaled"] <= 1e-5
+
+
+def _guess(solution):
+    from workbench.optim.solution import InitialGuess
+
+    return InitialGuess(x=solution.x, u=solution.u, theta=solution.theta, c=solution.c)

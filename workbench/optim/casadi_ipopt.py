@@ -253,6 +253,9 @@ class _IterationRecorder(ca.Callback):
         #: perf_counter() past which the callback asks IPOPT to stop (its max_wall_time starts after the set-up)
         self.deadline = deadline
         self.stopped_at_deadline = False
+        #: the iterate of lowest cost among those within NEARLY_FEASIBLE of the constraints (None if none was)
+        self.best_z: np.ndarray | None = None
+        self.best_cost = np.inf
         self.progress = progress
         self.progress_seconds = float(progress_seconds)
         self._last_report = 0.0
@@ -304,6 +307,8 @@ class _IterationRecorder(ca.Callback):
         self.cost.append(float(values["f"]))
         self.violation.append(float(max(worst_g, worst_x, 0.0)))
         self.seconds.append(stamp)
+        if self.violation[-1] <= NEARLY_FEASIBLE and self.cost[-1] < self.best_cost:
+            self.best_cost, self.best_z = self.cost[-1], z.copy()
         if self.progress is not None and stamp - self._last_report >= self.progress_seconds:
             self._last_report = stamp
             self.progress(len(self.cost) - 1, self.cost[-1], stamp)
@@ -311,6 +316,13 @@ class _IterationRecorder(ca.Callback):
             self.stopped_at_deadline = True
             return [1]  # nonzero: IPOPT stops (User_Requested_Stop)
         return [0]
+
+
+#: an iterate this close to the constraints (their own units) is kept as a candidate answer
+#: (``CasadiIpoptRun.best_z``): an interior-point path from a warm start is not monotone, and a time limit can
+#: stop it at a worse, farther iterate than one it passed (measured on the puppet: 15.9 after 47 iterations,
+#: where an earlier run of the same start had 3.3).
+NEARLY_FEASIBLE = 1e-3
 
 
 @dataclass
@@ -326,7 +338,8 @@ class CasadiIpoptRun:
     (num_vars,) the final decision vector; ``violation`` its largest constraint or bound violation;
     ``ipopt_seconds`` the solver's wall time as CasADi reports it (``t_wall_total``); ``evaluation_seconds``
     [s] of it spent evaluating the cost, constraints and their first and second derivatives (the rest is
-    IPOPT's own work, mostly MUMPS on the KKT system).
+    IPOPT's own work, mostly MUMPS on the KKT system); ``best_z`` the iterate of lowest cost within
+    :data:`NEARLY_FEASIBLE` of the constraints (None if none was).
     """
 
     cost: float
@@ -342,6 +355,7 @@ class CasadiIpoptRun:
     cost_history: list[float] = field(default_factory=list)
     violation_history: list[float] = field(default_factory=list)
     seconds_history: list[float] = field(default_factory=list)
+    best_z: np.ndarray | None = None
 
     def seconds_to_within(self, best_cost: float, fraction: float = 0.01, feasibility: float = 1e-6) -> float | None:
         """[s] to the first iterate with cost ``<= best_cost (1 + fraction)`` and violation ``<= feasibility``; None if never."""
@@ -423,4 +437,5 @@ def solve_casadi_ipopt(
         cost_history=list(recorder.cost),
         violation_history=list(recorder.violation),
         seconds_history=list(recorder.seconds),
+        best_z=recorder.best_z,
     )

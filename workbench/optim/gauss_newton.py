@@ -783,7 +783,7 @@ class GaussNewtonSQP:
             g = g + self._barrier_derivatives(z, mu)[1]
         return g
 
-    def kkt_residual(self, z: np.ndarray, active_tolerance: float = 1e-6) -> dict:
+    def kkt_residual(self, z: np.ndarray, active_tolerance: float = 1e-4) -> dict:
         """The first-order (KKT) residual of the program (the NLP, not a barrier problem) at ``z``, as IPOPT scales it.
 
         Stationarity is ``g + J^T lambda - G_A^T nu - zeta = 0`` with ``lambda`` the equality constraints'
@@ -794,12 +794,16 @@ class GaussNewtonSQP:
         solved as the quasi-definite system ``[[I, C^T], [C, -eps I]] [r; (lambda, -nu)] = [-g_F; 0]`` with
         ``C = [J_F; G_AF]``; an active side whose ``nu`` comes out negative (the cost wants to leave it) is
         freed and the system solved again, so that every ``nu`` counted has the right sign (at most five
-        passes; ``wrong_sign`` is what is left).  Returns ``stationarity`` ``||r||_inf``, ``scaled``
-        ``stationarity / s_d`` with IPOPT's ``s_d = max(100, ||(lambda, nu, zeta)||_1 / count) / 100``
+        passes; ``wrong_sign`` is what is left).  Returns ``stationarity`` ``||r||_inf``,
+        ``complementarity`` ``max s nu`` over the active sides, ``scaled`` ``max(stationarity,
+        complementarity) / s_d`` with IPOPT's ``s_d = max(100, ||(lambda, nu, zeta)||_1 / count) / 100``
         (Wachter and Biegler 2006, eq. 5), ``violation`` the largest violation of the equality constraints
-        and the linear rows, ``multiplier_norm`` ``||lambda||_inf``, ``active_rows`` the sides counted,
-        ``complementarity`` ``max s nu`` over them and ``wrong_sign`` ``max(0, -nu)``.  The issue's
-        convergence test is ``scaled <= 1e-6``.
+        and the linear rows, ``multiplier_norm`` ``||lambda||_inf``, ``active_rows`` the sides counted and
+        ``wrong_sign`` ``max(0, -nu)``.  The issue's convergence test is ``scaled <= 1e-6``.  The default
+        ``active_tolerance`` (1e-4 m/s on the puppet's handle-rate rows) counts the sides an interior-point
+        answer converged to 1e-6 sits near (slacks ``mu / nu`` of 1e-6 to 1e-5): counted inactive, their
+        multipliers' pull would show as stationarity error (measured 2e-5 on such an answer), counted active
+        it shows as complementarity ``s nu`` instead.
 
         It needs no costates integrated through the motion (unlike :meth:`first_order_residual`, the reduced
         gradient along the dynamics): along an answer that is unstable open loop those grow as the motion's
@@ -838,13 +842,14 @@ class GaussNewtonSQP:
         count = m + nu.size + zeta.size
         s_d = max(100.0, float(np.sum(np.abs(lam)) + np.sum(np.abs(nu)) + np.sum(np.abs(zeta))) / max(count, 1)) / 100.0
         row_violation = float(np.max(-s, initial=0.0)) if self.num_slacks else 0.0
+        complementarity = float(np.max(s[sides] * nu, initial=0.0)) if sides.size else 0.0
         return {
             "stationarity": stationarity,
-            "scaled": stationarity / s_d,
+            "scaled": max(stationarity, complementarity) / s_d,
             "violation": max(float(np.max(np.abs(c), initial=0.0)), row_violation),
             "multiplier_norm": float(np.max(np.abs(lam), initial=0.0)),
             "active_rows": int(sides.size),
-            "complementarity": float(np.max(s[sides] * nu, initial=0.0)) if sides.size else 0.0,
+            "complementarity": complementarity,
             "wrong_sign": float(np.max(-nu, initial=0.0)) if nu.size else 0.0,
         }
 

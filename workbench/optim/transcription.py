@@ -632,7 +632,7 @@ class Transcription:
     def _solve_casadi_ipopt(
         self, z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
     ) -> TrackingSolution:
-        from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
+        from workbench.optim.casadi_ipopt import NEARLY_FEASIBLE, casadi_program, solve_casadi_ipopt
 
         if self._casadi is None:
             self._casadi = casadi_program(self)
@@ -655,20 +655,30 @@ class Transcription:
         costs, stamps, violations = list(run.cost_history), list(run.seconds_history), list(run.violation_history)
         seconds = run.seconds
         if run.violation > GaussNewtonOptions.feasibility_tolerance:
+            # The last iterate and the cheapest nearly feasible one passed on the way, each projected onto the
+            # constraints: the cheaper of those that get there (an interior-point path is not monotone).
             started = time.perf_counter()
-            projected, violation = self.gauss_newton().project(z)
+            engine = self.gauss_newton()
+            candidates = [("last iterate", run.z, run.cost, run.violation)]
+            if run.best_z is not None and not np.array_equal(run.best_z, run.z):
+                best_index = int(np.argmin([c if v <= NEARLY_FEASIBLE else np.inf for c, v in zip(costs, violations)]))
+                candidates.append((f"iterate {best_index}", run.best_z, costs[best_index], violations[best_index]))
+            projected = []
+            for name, point, cost, violation in candidates:
+                moved, left = engine.project(point)
+                projected.append((self.cost(moved) if left <= 1e-6 else np.inf, left, name, moved, cost, violation))
             seconds += time.perf_counter() - started
-            if violation < run.violation:
-                projected_cost = self.cost(projected)
+            _, left, name, moved, cost, violation = min(projected, key=lambda entry: (entry[0], entry[1]))
+            if left < run.violation:
                 message += (
-                    f"; its last iterate, {run.violation:.1e} off the constraints, projected onto them (to "
-                    f"{violation:.1e}): cost {run.cost:.6g} -> {projected_cost:.6g}"
+                    f"; its {name}, {violation:.1e} off the constraints, projected onto them (to "
+                    f"{left:.1e}): cost {cost:.6g} -> {self.cost(moved):.6g}"
                 )
-                z = projected
+                z = moved
                 # The projection is the solve's last step: on record as one more point of the histories.
-                costs.append(projected_cost)
+                costs.append(float(self.cost(moved)))
                 stamps.append(seconds)
-                violations.append(violation)
+                violations.append(left)
         return self._solution(
             z, "casadi_ipopt", run.status, message, run.iterations, seconds, initial_cost, costs, stamps, violations
         )
