@@ -16,8 +16,7 @@
      SQP, then IPOPT with exact Hessians from its answer for the last ``ipopt_seconds``);
    * ``casadi_ipopt``: CasADi + IPOPT with exact Hessians alone (:mod:`workbench.optim.casadi_ipopt`, from
      ``Transcription(problem, rollout="discrete").initial_vector(guess)``; the graph's build time is
-     reported apart, ``build_seconds``, outside the budget); ``{"skipped": "casadi not installed"}``
-     without the ``bench`` extra;
+     reported apart, ``build_seconds``, outside the budget);
    * ``descent``: the paper's steepest descent (:func:`workbench.optim.descent.descend`, on the
      program's own scheme).
 
@@ -37,7 +36,7 @@ with ``t_S(level)`` the first time solver ``S``'s iterates reach cost ``<= level
 over the time the default solver needs to reach that same level.  ``speedup_vs_casadi_ipopt`` and
 ``speedup_vs_gradient_descent`` are None when the default never reaches the level within its budget
 (or at time 0), when ``X`` has no feasible iterate below its start's cost (IPOPT off the dynamics
-all along), or when CasADi is skipped; ``head_to_head["speedups"]`` gives each one's level, both times
+all along); ``head_to_head["speedups"]`` gives each one's level, both times
 and, when None, the reason and the bound the budgets give: ``speedup_below`` when the default never
 gets there, ``speedup_above`` when ``X`` never makes feasible progress.
 
@@ -149,13 +148,9 @@ def speedup(default_run: dict, other_run: dict, best: float | None) -> dict:
 
 
 def _casadi_ipopt(transcription, guess, budget: float):
-    """CasADi + IPOPT (exact Hessians) from the guess's discrete rollout, or None when casadi is not installed."""
-    try:
-        from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
-    except ModuleNotFoundError as error:
-        if error.name != "casadi":
-            raise
-        return None
+    """CasADi + IPOPT (exact Hessians) alone, from the guess's discrete rollout."""
+    from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
+
     z0 = transcription.initial_vector(guess)
     program = casadi_program(transcription)
     return solve_casadi_ipopt(transcription, z0, time_limit=budget, max_iterations=100000, program=program)
@@ -192,13 +187,12 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         "transcription": (solution.cost, solution.max_constraint_violation),
         "descent": (descent.cost, descent.max_constraint_violation),
     }
-    if ipopt is not None:
-        runs["casadi_ipopt"] = {
-            "costs": list(ipopt.cost_history),
-            "seconds": list(ipopt.seconds_history),
-            "violations": list(ipopt.violation_history),
-        }
-        finals["casadi_ipopt"] = (ipopt.cost, ipopt.violation)
+    runs["casadi_ipopt"] = {
+        "costs": list(ipopt.cost_history),
+        "seconds": list(ipopt.seconds_history),
+        "violations": list(ipopt.violation_history),
+    }
+    finals["casadi_ipopt"] = (ipopt.cost, ipopt.violation)
     feasible_finals = [cost for cost, violation in finals.values() if violation <= FEASIBLE]
     best = min(feasible_finals) if feasible_finals else None
 
@@ -220,7 +214,7 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         "initial_cost": solution.initial_cost,
         "best_final_cost": best,
         "transcription": {
-            "solver": config.solver,
+            "solver": solution.solver,
             "final_cost": solution.cost,
             "status": str(solution.status),
             "seconds": solution.solve_seconds,
@@ -229,7 +223,16 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
             "seconds_to_descent_final_cost": reach,
             "max_constraint_violation": solution.max_constraint_violation,
         },
-        "casadi_ipopt": {"skipped": "casadi not installed"},
+        "casadi_ipopt": {
+            "final_cost": ipopt.cost,
+            "status": str(ipopt.status),
+            "ipopt_status": ipopt.ipopt_status,
+            "seconds": ipopt.seconds,
+            "iterations": ipopt.iterations,
+            "seconds_to_within_1pct_of_best": within("casadi_ipopt"),
+            "max_constraint_violation": ipopt.violation,
+            "build_seconds": ipopt.build_seconds,
+        },
         "descent": {
             "final_cost": descent_final,
             "status": str(descent.status),
@@ -240,22 +243,12 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
             "fonc_residual": descent.fonc_residual,
         },
     }
-    if ipopt is not None:
-        head["casadi_ipopt"] = {
-            "final_cost": ipopt.cost,
-            "status": str(ipopt.status),
-            "ipopt_status": ipopt.ipopt_status,
-            "seconds": ipopt.seconds,
-            "iterations": ipopt.iterations,
-            "seconds_to_within_1pct_of_best": within("casadi_ipopt"),
-            "max_constraint_violation": ipopt.violation,
-            "build_seconds": ipopt.build_seconds,
-        }
-    speedups = {"descent": speedup(runs["transcription"], runs["descent"], best)}
-    if ipopt is not None:
-        speedups["casadi_ipopt"] = speedup(runs["transcription"], runs["casadi_ipopt"], best)
+    speedups = {
+        "descent": speedup(runs["transcription"], runs["descent"], best),
+        "casadi_ipopt": speedup(runs["transcription"], runs["casadi_ipopt"], best),
+    }
     head["speedups"] = speedups
-    speedup_ipopt = speedups["casadi_ipopt"]["speedup"] if ipopt is not None else None
+    speedup_ipopt = speedups["casadi_ipopt"]["speedup"]
     speedup_descent = speedups["descent"]["speedup"]
     referee_wall = float(summary.get("referee_wall_seconds", 0.0))
     referee = None
@@ -292,10 +285,8 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         "over the default's time to the same level):"
     )
     for key, name in (("casadi_ipopt", "CasADi + IPOPT"), ("descent", "steepest descent")):
-        detail = speedups.get(key)
-        if detail is None:
-            print(f"  vs {name}: n/a (skipped)")
-        elif detail["speedup"] is None:
+        detail = speedups[key]
+        if detail["speedup"] is None:
             bound = ""
             if "speedup_below" in detail:
                 bound = f"; below {detail['speedup_below']:.2f}x"
@@ -330,9 +321,6 @@ def head_to_head_table(head: dict) -> str:
     }
     for key, name in names.items():
         row = head[key]
-        if "skipped" in row:
-            lines.append(f"{name:24s}  skipped: {row['skipped']}")
-            continue
         lines.append(
             f"{name:24s}{row['final_cost']:12.4f}{row['status']:>20s}{row['seconds']:10.1f}"
             f"{str(row['iterations']):>12s}{number(row['seconds_to_within_1pct_of_best'], '.1f'):>18s}"

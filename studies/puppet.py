@@ -53,8 +53,8 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            "a graded mesh UNTIL:STEP,... in seconds (default 0.3:0.0025,0.7:0.01,6:0.06: 2.5 ms steps to 0.3 s, "
-            "10 ms to 0.7 s, then 60 ms), steps cut to fit; segments past --seconds are dropped"
+            "a graded mesh UNTIL:STEP,... in seconds (default 0.3:0.0025,0.7:0.01,6:0.03: 2.5 ms steps to 0.3 s, "
+            "10 ms to 0.7 s, then 30 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
     # A servo's: a 20 kg cm servo turning a 30 cm lever whose tip carries a quarter of the 0.8 kg puppet,
@@ -138,11 +138,14 @@ class PuppetConfig:
             "under a TVLQR (docs/referee.md)"
         ),
     )
-    # Three more closed loops per start, 2 s each on the quick answer and 6-7 s on the default one: the quick
-    # run leaves them out to stay near 20 s on two cores (with them, its referee alone is 12.5 s per start).
+    # Three more closed loops on the best answer, in a job of their own once it is known (on every start they
+    # took ~50 s each on the default answers and put the study over 10 minutes).  The quick run leaves them out
+    # to stay near 20 s on two cores.
     plant_checks: bool = field(
         default=True,
-        metadata=option("the referee's closed loop also from a perturbed start and with the strings' k1 +-5 %"),
+        metadata=option(
+            "the referee's closed loop also from a perturbed start and with the strings' k1 +-5 % (the best start)"
+        ),
     )
     # The issue's refinement table: an optimum that is the marionette's, not the mesh's, keeps its cost on a mesh
     # twice as fine.  One more solve (the start's time limit) in a worker beside the referee.
@@ -190,8 +193,10 @@ class PuppetConfig:
 
 
 #: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
-#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md)
-DEFAULT_MESH = "0.3:0.0025,0.7:0.01,6:0.06"
+#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md).  After that
+#: 30 ms: the answers IPOPT reaches are livelier than Gauss-Newton's alone (open-loop growth e^(9 t)-e^(10 t)),
+#: and with 60 ms steps two of five drifted 12 and 21 mm in a 0.5 s window (30 ms: at most 3 mm, measured).
+DEFAULT_MESH = "0.3:0.0025,0.7:0.01,6:0.03"
 
 
 def mesh_segments(text: str) -> list[tuple[float, float]]:
@@ -521,7 +526,14 @@ REFEREE_KEYS = (
     "growth_rate",
     "feedback_ratio",
 )
-REFEREE_EXTRAS = ("cost_scale", "output_scale", "faithfulness_warning", "referee_seconds", "referee_error")
+REFEREE_EXTRAS = (
+    "cost_scale",
+    "output_scale",
+    "faithfulness_warning",
+    "referee_seconds",
+    "plant_check_seconds",
+    "referee_error",
+)
 
 
 def refine_start(config: PuppetConfig, solution) -> dict:
@@ -579,28 +591,35 @@ def refine_start(config: PuppetConfig, solution) -> dict:
     return row
 
 
-def referee_start(config: PuppetConfig, index: int, kind: str, solution) -> dict:
+def referee_start(config: PuppetConfig, index: int, kind: str, solution, part: str = "core") -> dict:
     """One start's answer re-simulated on the referee, in a worker process: the summary entries and their time.
 
-    :func:`~workbench.referee.report.referee_report` on the study's problem, its verdict
-    ``faithfulness_warning`` (the line, or None; the parent prints the best start's) and
-    ``referee_seconds``, its wall time, kept apart from the start's solve ``seconds``.  A failure is
-    reported in ``referee_error``.
+    ``part="core"``: :func:`~workbench.referee.report.referee_report`'s open-loop, windowed and closed-loop
+    runs, with the verdict ``faithfulness_warning`` (the line, or None) and ``referee_seconds``, its wall
+    time, kept apart from the start's solve ``seconds``.  ``part="plant"``: only the plant checks (the closed
+    loop from a perturbed start and with ``k1`` +-5 %), with ``plant_check_seconds``: the study runs them on
+    the best answer alone, once it is known (three more closed loops per start were ~50 s each, which put
+    the study over 10 minutes).  A failure is reported in ``referee_error``.
     """
     from workbench.referee.report import faithfulness_warning, referee_report
 
     compile_kernels()  # the linearisation along the answer uses the marionette's kernels: from numba's cache
     setup = build_setup(config)
     started = time.perf_counter()
+    plant = part == "plant"
     try:
-        report = referee_report(setup.problem, solution, plant_checks=config.plant_checks, keep_closed_loop=True)
+        report = referee_report(setup.problem, solution, plant_checks=plant, keep_closed_loop=not plant, core=not plant)
     except Exception as error:  # noqa: BLE001 - the referee's verdict is reported, the study goes on
         seconds = time.perf_counter() - started
         print(f"  start {index} ({kind}): referee failed after {seconds:.1f} s: {error}", flush=True)
         return {"referee_error": f"{type(error).__name__}: {error}", "referee_seconds": seconds}
     seconds = time.perf_counter() - started
-    print(f"  start {index} ({kind}): referee {seconds:.1f} s: {referee_numbers(report)}", flush=True)
     report.pop("interpolation", None)  # the same for every start: the summary states it once
+    if plant:
+        print(f"  start {index} ({kind}): plant checks {seconds:.1f} s", flush=True)
+        report["plant_check_seconds"] = seconds
+        return report
+    print(f"  start {index} ({kind}): referee {seconds:.1f} s: {referee_numbers(report)}", flush=True)
     report["faithfulness_warning"] = faithfulness_warning(report, f"puppet: start {index} ({kind})", marionette=True)
     report["referee_seconds"] = seconds
     return report
@@ -719,6 +738,9 @@ def run(config: PuppetConfig, out) -> dict:
         best = min(usable, key=lambda r: r["final_cost"])
         solved = time.perf_counter()
         refinement_future = pool.submit(refine_start, config, best["solution"]) if config.refine else None
+        if config.referee and config.plant_checks:
+            plant = pool.submit(referee_start, config, best["index"], best["kind"], best["solution"], "plant")
+            referees[plant] = best["index"]
         if config.referee:
             for future in as_completed(referees):
                 i = referees[future]
@@ -727,6 +749,12 @@ def run(config: PuppetConfig, out) -> dict:
                 except Exception as error:  # noqa: BLE001 - a worker lost: reported like a failed referee
                     results[i]["referee_error"] = f"{type(error).__name__}: {error}"
             referee_wall = time.perf_counter() - solved
+            if config.plant_checks and "referee_error" not in best:
+                from workbench.referee.report import faithfulness_warning
+
+                best["faithfulness_warning"] = faithfulness_warning(
+                    best, f"puppet: start {best['index']} ({best['kind']})", marionette=True
+                )
         refinement = None
         if refinement_future is not None:
             try:

@@ -1,7 +1,6 @@
 """The puppet benchmark runs end to end (quick settings) and reports the keys the issue names."""
 
 import json
-import sys
 
 import pytest
 
@@ -40,13 +39,6 @@ def test_speedup_is_the_others_time_to_its_level_over_the_defaults():
     assert bench.lowest_feasible([3.0, 1.0, 2.0], [0.0, 1.0, 0.0]) == 2.0
 
 
-def test_casadi_is_skipped_when_not_installed(monkeypatch):
-    """casadi is a bench-only dependency: without it the head to head has no IPOPT run (and says so)."""
-    monkeypatch.setitem(sys.modules, "casadi", None)  # import casadi -> ModuleNotFoundError
-    monkeypatch.delitem(sys.modules, "benchmarks.casadi_program", raising=False)
-    assert bench._casadi_ipopt(None, None, 1.0) is None
-
-
 def test_quick_benchmark_writes_the_issues_keys(tmp_path):
     out = tmp_path / "bench"
     assert bench.main(["--quick", "--budget", "2", "--out", str(out)]) == 0
@@ -56,7 +48,7 @@ def test_quick_benchmark_writes_the_issues_keys(tmp_path):
     assert summary["max_start_seconds"] > 0 and summary["total_seconds"] >= summary["max_start_seconds"]
     head = summary["head_to_head"]
     assert head["budget_seconds"] == 2.0
-    solvers = ["transcription", "descent"] + ([] if "skipped" in head["casadi_ipopt"] else ["casadi_ipopt"])
+    solvers = ["transcription", "descent", "casadi_ipopt"]
     for name in solvers:
         row = head[name]
         for key in ("final_cost", "status", "seconds", "iterations", "seconds_to_within_1pct_of_best"):
@@ -64,9 +56,6 @@ def test_quick_benchmark_writes_the_issues_keys(tmp_path):
         assert row["seconds"] > 0 and isinstance(row["status"], str)
     assert head["transcription"]["final_cost"] < head["initial_cost"]
     assert head["descent"]["final_cost"] < head["initial_cost"]
-    if "skipped" in head["casadi_ipopt"]:
-        assert head["casadi_ipopt"] == {"skipped": "casadi not installed"}
-        assert summary["speedup_vs_casadi_ipopt"] is None
     # The best final cost is the lowest of those whose final point satisfies the dynamics; its solver gets
     # within 1 % of it by its last iterate at the latest.
     feasible = [head[n]["final_cost"] for n in solvers if head[n]["max_constraint_violation"] <= bench.FEASIBLE]

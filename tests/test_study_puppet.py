@@ -94,11 +94,13 @@ NUMBERS = ("cost", "reported_cost", "cost_relative_error", "rms_drift", "max_dri
 
 
 def check_referee(summary, plant_checks):
-    """Every solved start's re-simulations with finite numbers, the best's at the top level as well."""
-    keys = RESIMULATIONS + (PLANT_CHECKS if plant_checks else ())
+    """Every solved start's re-simulations with finite numbers (the plant checks on the best start only), the
+    best's at the top level as well."""
     starts = [s for s in summary["starts"] if s.get("M") is not None]
     for start in starts:
         where = f"start {start['index']}"
+        checked = plant_checks and start["index"] == summary["best_start"]
+        keys = RESIMULATIONS + (PLANT_CHECKS if checked else ())
         assert "referee_error" not in start, start.get("referee_error")
         for key in keys:
             entry = start[key]
@@ -108,8 +110,9 @@ def check_referee(summary, plant_checks):
             assert entry["integrator"].startswith("Drake Simulator") and "runge_kutta5" in entry["integrator"]
             assert entry["accuracy"] == 1e-10 and entry["drift_unit"].startswith("m")
             assert entry["reported_cost"] == start["final_cost"]
-        for key in PLANT_CHECKS if not plant_checks else ():
+        for key in PLANT_CHECKS if not checked else ():
             assert key not in start
+        assert (start.get("plant_check_seconds", 0.0) > 0) == checked
         assert math.isfinite(start["growth_rate"]) and math.isfinite(start["feedback_ratio"])
         assert start["feedback_ratio"] == start["resim_closed_loop"]["feedback_ratio"] > 0
         assert start["referee_seconds"] > 0
@@ -125,6 +128,7 @@ def check_referee(summary, plant_checks):
         line = start["faithfulness_warning"]
         assert line == faithfulness_warning(start, f"puppet: start {start['index']} ({start['kind']})")
     best = summary["starts"][summary["best_start"]]
+    keys = RESIMULATIONS + (PLANT_CHECKS if plant_checks else ())
     for key in keys + ("growth_rate", "feedback_ratio", "cost_scale", "output_scale", "faithfulness_warning"):
         assert summary[key] == best[key], key
     assert summary["referee_answer"] == f"start_{best['index']}_{best['kind']}"

@@ -30,6 +30,8 @@ _LOCATION = {
     "simulate_marionette_ivp": "workbench.marionette.simulation",
     "SimulationResult": "workbench.marionette.simulation",
     "handle_path": "workbench.marionette.simulation",
+    "marionette_residual_symbolic": "workbench.marionette.symbolic",
+    "marionette_output_symbolic": "workbench.marionette.symbolic",
     "StringForces": "workbench.marionette.system",
     "Marionette": "workbench.marionette.system",
     "NUM_Q": "workbench.marionette.system",

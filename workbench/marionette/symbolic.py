@@ -43,7 +43,7 @@ def _kinematics(system: Marionette, q):
     d = np.asarray(system.parameters.rods, float)
     E, JE = [], []
     for r in range(len(RODS)):
-        phi = sum(q[2 + s] for s in np.flatnonzero(T[r]))
+        phi = sum(q[2 + s] for s in np.flatnonzero(T[r]).tolist())
         c, s_ = ca.cos(phi), ca.sin(phi)
         ex = c * d[r, 0] + s_ * d[r, 1]
         ez = c * d[r, 1] - s_ * d[r, 0]
@@ -72,14 +72,14 @@ def marionette_residual_symbolic(system: Marionette) -> ca.Function:
     q, nu, p = x[:NUM_Q], x[NUM_Q : 2 * NUM_Q], x[2 * NUM_Q :]
     A, T, E, JE = _kinematics(system, q)
     nr = len(RODS)
-    om = [sum(nu[2 + s] for s in np.flatnonzero(T[r])) for r in range(nr)]
-    al = [sum(a[2 + s] for s in np.flatnonzero(T[r])) for r in range(nr)]
+    om = [sum(nu[2 + s] for s in np.flatnonzero(T[r]).tolist()) for r in range(nr)]
+    al = [sum(a[2 + s] for s in np.flatnonzero(T[r]).tolist()) for r in range(nr)]
     masses = np.asarray(par.masses, float)
     g = (0.0, -float(par.gravity))
     w, rho = [], []
     for k in range(NUM_POINTS):
         ax, az, px, pz = a[0], a[1], q[0], q[1]
-        for r in np.flatnonzero(A[k]):
+        for r in np.flatnonzero(A[k]).tolist():
             ax = ax + JE[r][0] * al[r] - E[r][0] * om[r] * om[r]
             az = az + JE[r][1] * al[r] - E[r][1] * om[r] * om[r]
             px = px + E[r][0]
@@ -96,14 +96,14 @@ def marionette_residual_symbolic(system: Marionette) -> ca.Function:
         w[k][1] = w[k][1] + s * dz
     rod_force = []
     for r in range(nr):
-        below = np.flatnonzero(A[:, r])
+        below = np.flatnonzero(A[:, r]).tolist()
         sx = sum(w[k][0] for k in below)
         sz = sum(w[k][1] for k in below)
         rod_force.append(JE[r][0] * sx + JE[r][1] * sz)
     mu = float(par.mu)
     R = [sum(w[k][0] for k in range(NUM_POINTS)) + mu * nu[0], sum(w[k][1] for k in range(NUM_POINTS)) + mu * nu[1]]
     for s in range(nr):
-        R.append(sum(rod_force[r] for r in np.flatnonzero(T[:, s])) + mu * nu[2 + s])
+        R.append(sum(rod_force[r] for r in np.flatnonzero(T[:, s]).tolist()) + mu * nu[2 + s])
     return ca.Function("marionette_residual", [x, u, t, a], [ca.vertcat(*R)], ["x", "u", "t", "F"], ["R"])
 
 
@@ -114,7 +114,7 @@ def marionette_output_symbolic(system: Marionette) -> ca.Function:
     A, _, E, _ = _kinematics(system, q)
     y = []
     for k in range(NUM_POINTS):
-        rods = np.flatnonzero(A[k])
+        rods = np.flatnonzero(A[k]).tolist()
         y.append(q[0] + sum(E[r][0] for r in rods))
         y.append(q[1] + sum(E[r][1] for r in rods))
     return ca.Function("marionette_output", [x], [ca.vertcat(*y)], ["x"], ["y"])

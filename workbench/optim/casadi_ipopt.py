@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -206,8 +206,10 @@ def casadi_program(
     if system.output_matrix is not None:
         Y = ca.mtimes(_sparse(system.output_matrix), X)
     else:
+        assert output is not None  # given, or the system's (checked above)
         Y = output.map(N)(X)
     p = system.num_outputs
+    target: ca.DM | ca.MX
     if c is None or warp is None:
         target = ca.DM(np.asarray(transcription.b_out, float).T)
     else:
@@ -395,7 +397,7 @@ def solve_casadi_ipopt(
     started = time.perf_counter()
     deadline = None if time_limit is None else started + float(time_limit)
     recorder = _IterationRecorder(program, started, progress, progress_seconds, deadline)
-    settings = {
+    settings: dict[str, Any] = {
         "ipopt.linear_solver": "mumps",
         "ipopt.hessian_approximation": "exact",
         "ipopt.max_iter": int(max_iterations),

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -57,9 +58,12 @@ from workbench.optim.schemes import TrapezoidScheme
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.optim.status import SolveStatus
 
-__all__ = ["Transcription", "solve", "SOLVERS"]
+__all__ = ["Transcription", "solve", "SOLVERS", "CASADI_SOLVERS"]
 
-SOLVERS = ("snopt", "ipopt", "gauss_newton", "casadi_ipopt")
+#: the solvers of any program
+SOLVERS = ("snopt", "ipopt", "gauss_newton")
+#: the solvers of a program whose system gives its residual as a CasADi function (``casadi_residual()``)
+CASADI_SOLVERS = ("casadi_ipopt",)
 
 #: the cost reported where a term is undefined (a singular output warp): large but finite, so that the
 #: solvers' line searches treat it as a very bad trial point.
@@ -146,7 +150,9 @@ class Transcription:
         self.rollout = rollout
         self.problem = problem
         self._gauss_newton: GaussNewtonSQP | None = None  # built on the first gauss_newton solve
-        self._casadi = None  # the CasADi program (workbench.optim.casadi_ipopt), built on the first casadi_ipopt solve
+        self._casadi: Any = (
+            None  # the CasADi program (workbench.optim.casadi_ipopt), built on the first casadi_ipopt solve
+        )
         build_start = time.perf_counter()
         self._build()
         self.build_seconds = time.perf_counter() - build_start
@@ -779,8 +785,8 @@ class Transcription:
         :class:`~workbench.optim.status.SolveStatus` and message), not raised.
         """
         name = str(solver).lower()
-        if name not in SOLVERS:
-            raise SolverError(f"unknown solver {solver!r}; choose one of {list(SOLVERS)}")
+        if name not in SOLVERS + CASADI_SOLVERS:
+            raise SolverError(f"unknown solver {solver!r}; choose one of {list(SOLVERS + CASADI_SOLVERS)}")
         z0 = self.initial_vector(guess)
         initial_cost = self.cost(z0)
         if name == "casadi_ipopt":

@@ -204,11 +204,14 @@ def referee_report(
     perturbation_seed: int = 0,
     plant_checks: bool = True,
     keep_closed_loop: bool = False,
+    core: bool = True,
 ) -> dict:
     """The re-simulations of ``solution`` as summary entries (see the module docstring); nothing raised.
 
     A re-simulation that fails is reported in its entry's ``message`` (with infinite drift), so a study
-    always writes its summary.  ``plant_checks=False`` skips the perturbed (and the +-5 % ``k1``) runs.
+    always writes its summary.  ``plant_checks=False`` skips the perturbed (and the +-5 % ``k1``) runs;
+    ``core=False`` runs only those (no open-loop, windowed or closed-loop entries: a study that checks the
+    plant on its best answer alone, in a job of its own).
     ``keep_closed_loop`` adds ``closed_loop_states`` (not a summary entry: ``tau``, ``x`` at the knots,
     ``cost``, ``message`` of the closed loop), for a study that draws the closed-loop motion.
     """
@@ -219,15 +222,25 @@ def referee_report(
     def entry(resimulation, **extra):
         return _entry(resimulation, costs, outputs, **extra)
 
-    open_loop = resimulate_open_loop(solution, problem)
-    report["resim_open_loop"] = entry(open_loop)
-    report["growth_rate"] = open_loop.growth_rate
-    report["resim_windowed"] = entry(resimulate_windowed(solution, problem, window))
     marionette = _is_marionette(problem.system)
     weight = None if marionette else servo_input_weight(problem, solution, outputs)
     servo = {} if weight is None else {"input_weight": weight}
     if weight is not None:
         report["lqr_input_weight"] = np.asarray(weight, float).tolist()
+    if core:
+        _core_entries(report, problem, solution, window, servo, entry, keep_closed_loop)
+    if not plant_checks:
+        return report
+    _plant_entries(report, problem, solution, perturbation_seed, servo, entry, marionette)
+    return report
+
+
+def _core_entries(report, problem, solution, window, servo, entry, keep_closed_loop):
+    """The open-loop, windowed and closed-loop entries (and the growth and feedback rates) into ``report``."""
+    open_loop = resimulate_open_loop(solution, problem)
+    report["resim_open_loop"] = entry(open_loop)
+    report["growth_rate"] = open_loop.growth_rate
+    report["resim_windowed"] = entry(resimulate_windowed(solution, problem, window))
     if problem.system.num_inputs == 0:  # nothing to feed back (a signal generator): closed loop is open loop
         report["resim_closed_loop"] = {
             **report["resim_open_loop"],
@@ -250,8 +263,10 @@ def referee_report(
             }
         if not _has_feedback(problem):
             report["resim_closed_loop"]["note"] = "the inputs are pinned (u_min = u_max): no feedback acts"
-    if not plant_checks:
-        return report
+
+
+def _plant_entries(report, problem, solution, perturbation_seed, servo, entry, marionette):
+    """The closed loop from a perturbed start and (the marionette) with the strings' ``k1`` +-5 %, into ``report``."""
     if marionette:
         from workbench.referee.marionette_referee import marionette_start_perturbation, with_string_constant
 
@@ -271,7 +286,6 @@ def referee_report(
         for label, scale in (("plus", 1.05), ("minus", 0.95)):
             plant = with_string_constant(problem.system, scale)
             report[f"resim_closed_loop_k1_{label}_5pct"] = entry(resimulate_closed_loop(solution, problem, plant=plant))
-    return report
 
 
 def faithfulness_warning(report: dict, label: str = "", marionette: bool = True) -> str | None:
