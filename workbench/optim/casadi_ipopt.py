@@ -145,9 +145,10 @@ def casadi_program(
     system = pb.system
     form = transcription.form
     if residual is None or (output is None and system.output_matrix is None):
-        if not hasattr(system, "casadi_residual"):
+        if not (hasattr(system, "casadi_residual") and hasattr(system, "casadi_output")):
             raise InputError(
-                f"casadi_program: {system.name} has no casadi_residual(); pass residual= and output= CasADi functions"
+                f"casadi_program: {system.name} has no casadi_residual() and casadi_output(); pass residual= and "
+                "output= CasADi functions"
             )
         residual = residual if residual is not None else system.casadi_residual()
         output = output if output is not None else system.casadi_output()
