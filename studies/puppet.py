@@ -53,8 +53,8 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            "a graded mesh UNTIL:STEP,... in seconds (default 0.3:0.0025,0.7:0.01,6:0.03: 2.5 ms steps to 0.3 s, "
-            "10 ms to 0.7 s, then 30 ms), steps cut to fit; segments past --seconds are dropped"
+            "a graded mesh UNTIL:STEP,... in seconds (default 0.3:0.0025,0.7:0.01,6:0.06: 2.5 ms steps to 0.3 s, "
+            "10 ms to 0.7 s, then 60 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
     # A servo's: a 20 kg cm servo turning a 30 cm lever whose tip carries a quarter of the 0.8 kg puppet,
@@ -100,12 +100,14 @@ class PuppetConfig:
             "Gauss-Newton: make every trial point feasible by the scheme's rollout (else chord corrections)"
         ),
     )
-    # The second stage (workbench.optim.casadi_ipopt): Gauss-Newton's feasible path falls fast at first and then
-    # crawls (its steps ~0.5 of the model's decrease), where IPOPT with the exact Hessian from its answer keeps
-    # going.  Measured on start 0, one process: Gauss-Newton 60 s -> 3.556, then IPOPT 60 s -> 2.299; Gauss-Newton
-    # alone 120 s -> 2.957; IPOPT alone from the guess 120 s -> 3.10, still off the dynamics.
+    # The second stage (workbench.optim.casadi_ipopt), off by default.  Gauss-Newton's feasible path falls fast at
+    # first and then crawls, where IPOPT with the exact Hessian from its answer keeps going: on start 0, one
+    # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 2.957.
+    # But its answers are livelier (open-loop growth e^(9 t)-e^(10 t)) and the default mesh is not faithful for
+    # them: with --ipopt-seconds 60, two of five starts drifted 12 and 21 mm in a 0.5 s window (bar 5 mm), and on
+    # 30 ms steps after 0.7 s one still 7.2 mm (measured, docs/gauss_newton.md).
     ipopt_seconds: float = field(
-        default=60.0,
+        default=0.0,
         metadata=option(
             "the last S seconds of each solve go to IPOPT with exact Hessians (CasADi), warm-started from the "
             "Gauss-Newton answer (0: Gauss-Newton throughout; --solver gauss_newton only)",
@@ -171,7 +173,6 @@ class PuppetConfig:
             time_limit=300.0,
             max_iterations=60,
             plant_checks=False,
-            ipopt_seconds=0.0,
         )
 
     def check(self) -> None:
@@ -193,10 +194,10 @@ class PuppetConfig:
 
 
 #: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
-#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md).  After that
-#: 30 ms: the answers IPOPT reaches are livelier than Gauss-Newton's alone (open-loop growth e^(9 t)-e^(10 t)),
-#: and with 60 ms steps two of five drifted 12 and 21 mm in a 0.5 s window (30 ms: at most 3 mm, measured).
-DEFAULT_MESH = "0.3:0.0025,0.7:0.01,6:0.03"
+#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md).  60 ms after
+#: that is faithful for Gauss-Newton's answers, not for the livelier ones of the IPOPT stage (``--ipopt-seconds``):
+#: two of five drifted 12 and 21 mm in a 0.5 s window, and with 30 ms steps one still 7.2 mm (measured).
+DEFAULT_MESH = "0.3:0.0025,0.7:0.01,6:0.06"
 
 
 def mesh_segments(text: str) -> list[tuple[float, float]]:
@@ -274,8 +275,17 @@ def solver_options(solver: str, curvature: str = "convexified", feasible_path: b
 
 #: IPOPT from a Gauss-Newton answer (feasible, near a minimum): a small barrier and bound push keep it there
 #: instead of re-centring (with IPOPT's defaults, 3 iterations from a 60 s answer were 8.1 off the dynamics;
-#: with these, 60 s took it 3.556 -> 2.299, measured).
-IPOPT_WARM_START = {"mu_strategy": "adaptive", "mu_init": 1e-4, "bound_push": 1e-8, "bound_frac": 1e-8}
+#: with these, 60 s took it 3.556 -> 2.299, measured), and ``theta_max_fact`` keeps its filter from accepting
+#: iterates far off the dynamics: its limit is that factor times the start's infeasibility (at least 1), and with
+#: the default 1e4 one start's stage climbed 4.07 -> 23 through such iterates, with 0.01 it fell to 3.62 (60 s,
+#: same start, measured).
+IPOPT_WARM_START = {
+    "mu_strategy": "adaptive",
+    "mu_init": 1e-4,
+    "bound_push": 1e-8,
+    "bound_frac": 1e-8,
+    "theta_max_fact": 0.01,
+}
 
 
 def solve_program(config: PuppetConfig, transcription, guess, time_limit: float, progress=None, feasible_path=None):
