@@ -278,7 +278,8 @@ def solver_options(solver: str, curvature: str = "convexified", feasible_path: b
 #: with these, 60 s took it 3.556 -> 2.299, measured), and ``theta_max_fact`` keeps its filter from accepting
 #: iterates far off the dynamics: its limit is that factor times the start's infeasibility (at least 1), and with
 #: the default 1e4 one start's stage climbed 4.07 -> 23 through such iterates, with 0.01 it fell to 3.62 (60 s,
-#: same start, measured).
+#: same start, measured).  The price: on the quick 31-knot program IPOPT then creeps (1.158 after 2692 iterations
+#: in 115 s, where without it it converged to 0.9878 in 116 iterations, measured).
 IPOPT_WARM_START = {
     "mu_strategy": "adaptive",
     "mu_init": 1e-4,

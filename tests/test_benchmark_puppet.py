@@ -1,10 +1,15 @@
 """The puppet benchmark runs end to end (quick settings) and reports the keys the issue names."""
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from benchmarks import puppet as bench
+
+PROJECT = Path(__file__).resolve().parents[1]
 
 
 def test_first_time_at_or_below_needs_the_cost_and_the_dynamics():
@@ -40,8 +45,17 @@ def test_speedup_is_the_others_time_to_its_level_over_the_defaults():
 
 
 def test_quick_benchmark_writes_the_issues_keys(tmp_path):
+    # Through `make bench-puppet QUICK=1` (the README's target; tests/test_make_targets.py leaves it to this test).
     out = tmp_path / "bench"
-    assert bench.main(["--quick", "--budget", "2", "--out", str(out)]) == 0
+    done = subprocess.run(
+        ["make", "--no-print-directory", "-C", str(PROJECT), "STAMP=", f"PY={sys.executable}", "bench-puppet"]
+        + ["QUICK=1", f"OUT={out}", "ARGS=--budget 2"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert json.loads((out / "manifest.json").read_text())["written_by"] == "warping-workbench"
     summary = json.loads((out / "summary.json").read_text())
     for key in ("max_start_seconds", "total_seconds", "speedup_vs_gradient_descent", "speedup_vs_casadi_ipopt"):
         assert key in summary

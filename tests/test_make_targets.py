@@ -21,7 +21,14 @@ README_TARGETS = sorted(set(re.findall(r"`make ([a-z0-9_-]+)", (PROJECT / "READM
 
 # The quick settings of a target where even --quick is long for a test (GunPoint's quick run compares
 # 4 x 10 series, ~55 s): a smaller subset through ARGS, which make passes on.
-EXTRA = {"compare_gunpoint": "--test-subset 1 --train-subset 2 --workers 1"}
+# What each quick run needs beyond QUICK=1 to stay short; the target's own features are tested in its study's or
+# benchmark's tests (the quick puppet's referee and refinement in tests/test_study_puppet.py).
+EXTRA = {
+    "compare_gunpoint": "--test-subset 1 --train-subset 2 --workers 1",
+    "study": "--starts 1 --no-referee --no-refine",
+}
+# Run through make by tests/test_benchmark_puppet.py (its quick benchmark, the keys checked there): not twice.
+RUN_ELSEWHERE = ("bench-puppet",)
 
 
 def test_the_readme_names_the_studies_and_benchmarks():
@@ -61,7 +68,7 @@ def test_make_lint_runs_the_checks_and_they_pass():
         assert check in done.stdout, check
 
 
-@pytest.mark.parametrize("target", [t for t in README_TARGETS if t not in ("test", "lint")])
+@pytest.mark.parametrize("target", [t for t in README_TARGETS if t not in ("test", "lint", *RUN_ELSEWHERE)])
 def test_each_readme_make_target_runs_quick_and_writes_its_results(tmp_path, target):
     out = tmp_path / target
     done = _make(target, "QUICK=1", f"OUT={out}", f"ARGS={EXTRA.get(target, '')}")
