@@ -24,6 +24,7 @@ _LOCATION = {
     "plot_cost_histories": "workbench.plots.puppet",
     "plot_best_frames": "workbench.plots.puppet",
     "plot_affine_frames_figure": "workbench.plots.puppet",
+    "frame_index": "workbench.plots.puppet",
     "plot_sweep": "workbench.plots.sweep",
     "plot_warped_grid": "workbench.plots.warps",
     "plot_affine_frames": "workbench.plots.warps",

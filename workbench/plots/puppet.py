@@ -6,7 +6,7 @@ import numpy as np
 
 from workbench.marionette.body_plan import NUM_POINTS, RODS, STRINGS
 
-__all__ = ["plot_cost_histories", "plot_best_frames", "plot_affine_frames_figure"]
+__all__ = ["plot_cost_histories", "plot_best_frames", "plot_affine_frames_figure", "frame_index"]
 
 
 def _pyplot():
@@ -51,6 +51,17 @@ def plot_cost_histories(path, results):
     plt.close(fig)
 
 
+def frame_index(tau: np.ndarray, fraction: float) -> int:
+    """The point of ``tau`` (N,) nearest ``fraction`` of the way through its span, in time (not in points: on a
+    graded mesh half the points can lie in the first 0.7 s).
+
+    >>> frame_index(np.array([0.0, 0.1, 0.2, 1.0, 2.0]), 0.5)
+    3
+    """
+    tau = np.asarray(tau, float)
+    return int(np.argmin(np.abs(tau - (tau[0] + fraction * (tau[-1] - tau[0])))))
+
+
 def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.75, 0.9, 1.0), simulated=None):
     """Fig. 7: the best imitation at a few fractions of playback (reference) time, the warped dancer beside it.
 
@@ -64,12 +75,14 @@ def plot_best_frames(path, setup, best, fractions=(0.0, 0.15, 0.3, 0.45, 0.6, 0.
     x = optimised if simulated is None else np.asarray(simulated)
     if x.shape != optimised.shape:
         raise ValueError(f"simulated states have shape {x.shape}, the answer's {optimised.shape}")
-    N = len(x)
+    tau = np.asarray(best["tau"], float)
+    if tau.shape != (len(x),):
+        raise ValueError(f"the answer's tau has shape {tau.shape}, its states {x.shape}")
     offset = np.array([0.55, 0.0])
     # One scale for every frame, so that the frames compare.
     fig, axes = plt.subplots(1, len(fractions), figsize=(2.0 * len(fractions), 3.4), sharex=True, sharey=True)
     for ax, fraction in zip(axes, fractions):
-        k = int(round(fraction * (N - 1)))
+        k = frame_index(tau, fraction)
         rho = system.points(x[k, :11])
         P = x[k, 22:30].reshape(4, 2)
         ref = target[k] + offset
