@@ -258,7 +258,7 @@ class _IterationRecorder(ca.Callback):
         self.stopped_at_deadline = False
         #: the iterate of lowest cost among those within NEARLY_FEASIBLE of the constraints (None if none was)
         self.best_z: np.ndarray | None = None
-        self.best_cost = np.inf
+        self.best_index: int | None = None
         self.progress = progress
         self.progress_seconds = float(progress_seconds)
         self._last_report = 0.0
@@ -310,8 +310,10 @@ class _IterationRecorder(ca.Callback):
         self.cost.append(float(values["f"]))
         self.violation.append(float(max(worst_g, worst_x, 0.0)))
         self.seconds.append(stamp)
-        if self.violation[-1] <= NEARLY_FEASIBLE and self.cost[-1] < self.best_cost:
-            self.best_cost, self.best_z = self.cost[-1], z.copy()
+        if self.violation[-1] <= NEARLY_FEASIBLE and (
+            self.best_index is None or self.cost[-1] < self.cost[self.best_index]
+        ):
+            self.best_index, self.best_z = len(self.cost) - 1, z.copy()
         if self.progress is not None and stamp - self._last_report >= self.progress_seconds:
             self._last_report = stamp
             self.progress(len(self.cost) - 1, self.cost[-1], stamp)
@@ -342,7 +344,7 @@ class CasadiIpoptRun:
     ``ipopt_seconds`` the solver's wall time as CasADi reports it (``t_wall_total``); ``evaluation_seconds``
     [s] of it spent evaluating the cost, constraints and their first and second derivatives (the rest is
     IPOPT's own work, mostly MUMPS on the KKT system); ``best_z`` the iterate of lowest cost within
-    :data:`NEARLY_FEASIBLE` of the constraints (None if none was).
+    :data:`NEARLY_FEASIBLE` of the constraints (None if none was), ``best_index`` its place in the histories.
     """
 
     cost: float
@@ -359,6 +361,7 @@ class CasadiIpoptRun:
     violation_history: list[float] = field(default_factory=list)
     seconds_history: list[float] = field(default_factory=list)
     best_z: np.ndarray | None = None
+    best_index: int | None = None
 
     def seconds_to_within(self, best_cost: float, fraction: float = 0.01, feasibility: float = 1e-6) -> float | None:
         """[s] to the first iterate with cost ``<= best_cost (1 + fraction)`` and violation ``<= feasibility``; None if never."""
@@ -441,4 +444,5 @@ def solve_casadi_ipopt(
         violation_history=list(recorder.violation),
         seconds_history=list(recorder.seconds),
         best_z=recorder.best_z,
+        best_index=recorder.best_index,
     )

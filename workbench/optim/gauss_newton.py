@@ -811,8 +811,6 @@ class GaussNewtonSQP:
         The same measure for every solver's answer (IPOPT's own ``inf_du`` uses its own multipliers and
         barrier, so it can be lower).
         """
-        import qdldl
-
         _, g, _ = self._cost_derivatives(z)
         c, J = self.constraints_jacobian(z)
         with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
@@ -830,8 +828,7 @@ class GaussNewtonSQP:
             G_active = self._slack_G[sides].tocsc() if sides.size else sp.csc_matrix((0, self.num_vars))
             C = sp.vstack([J, -G_active]).tocsc()[:, free]
             k = C.shape[0]
-            K = sp.bmat([[sp.identity(free.size), C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
-            solution = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([-g[free], np.zeros(k)]))
+            solution = _least_norm_solve(C, np.concatenate([-g[free], np.zeros(k)]))
             lam, nu = solution[free.size : free.size + m], solution[free.size + m :]
             if not np.any(nu < 0) or attempt == 4:
                 break
@@ -864,8 +861,6 @@ class GaussNewtonSQP:
         What an interior-point solve that stopped at a time limit needs: IPOPT's last iterate is a few 1e-5
         off the dynamics, and ``dz`` is of that size, so the cost moves by ``g . dz`` only.
         """
-        import qdldl
-
         z = np.clip(np.asarray(z, float).copy(), self.lb, self.ub)
 
         def residual(z):
@@ -884,9 +879,7 @@ class GaussNewtonSQP:
                 held = self.equal | (z <= self.lb) | (z >= self.ub)
             free = np.flatnonzero(~held)
             C_free = C[:, free]
-            k = C_free.shape[0]
-            K = sp.bmat([[sp.identity(free.size), C_free.T], [C_free, -1e-12 * sp.identity(k)]], format="csc")
-            step = qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(np.concatenate([np.zeros(free.size), -r]))
+            step = _least_norm_solve(C_free, np.concatenate([np.zeros(free.size), -r]))
             trial = z.copy()
             trial[free] += step[: free.size]
             trial = np.clip(trial, self.lb, self.ub)
@@ -1464,6 +1457,17 @@ class GaussNewtonSQP:
         if not self.num_rows:
             return J_entries
         return tuple(np.concatenate([a, b]) for a, b in zip(J_entries, self._row_entries))
+
+
+def _least_norm_solve(C, rhs: np.ndarray) -> np.ndarray:
+    """``[[I, C^T], [C, -eps I]] [r; y] = rhs`` (quasi-definite, one QDLDL factorisation): with ``rhs = [-g; 0]``
+    the least-squares multipliers ``y`` of ``min ||g + C^T y||`` and the residual ``r``; with ``rhs = [0; -c]``
+    the least-norm step ``r`` with ``C r = -c``.  ``C`` (k, n) sparse."""
+    import qdldl
+
+    n, k = C.shape[1], C.shape[0]
+    K = sp.bmat([[sp.identity(n), C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
+    return qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(rhs)
 
 
 class _KKT:

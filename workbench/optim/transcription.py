@@ -638,7 +638,7 @@ class Transcription:
     def _solve_casadi_ipopt(
         self, z0, initial_cost, max_iterations, tolerance, progress, progress_seconds, time_limit, solver_options
     ) -> TrackingSolution:
-        from workbench.optim.casadi_ipopt import NEARLY_FEASIBLE, casadi_program, solve_casadi_ipopt
+        from workbench.optim.casadi_ipopt import casadi_program, solve_casadi_ipopt
 
         if self._casadi is None:
             self._casadi = casadi_program(self)
@@ -666,23 +666,26 @@ class Transcription:
             started = time.perf_counter()
             engine = self.gauss_newton()
             candidates = [("last iterate", run.z, run.cost, run.violation)]
-            if run.best_z is not None and not np.array_equal(run.best_z, run.z):
-                best_index = int(np.argmin([c if v <= NEARLY_FEASIBLE else np.inf for c, v in zip(costs, violations)]))
-                candidates.append((f"iterate {best_index}", run.best_z, costs[best_index], violations[best_index]))
+            i = run.best_index
+            if run.best_z is not None and i is not None and i != len(costs) - 1:
+                candidates.append((f"iterate {i}", run.best_z, costs[i], violations[i]))
             projected = []
             for name, point, cost, violation in candidates:
                 moved, left = engine.project(point)
-                projected.append((self.cost(moved) if left <= 1e-6 else np.inf, left, name, moved, cost, violation))
+                # the cheaper of those on the constraints (1e-6), else the nearer
+                projected.append((left > 1e-6, float(self.cost(moved)), left, name, moved, cost, violation))
             seconds += time.perf_counter() - started
-            _, left, name, moved, cost, violation = min(projected, key=lambda entry: (entry[0], entry[1]))
+            _, moved_cost, left, name, moved, cost, violation = min(
+                projected, key=lambda entry: (entry[0], entry[2] if entry[0] else entry[1])
+            )
             if left < run.violation:
                 message += (
                     f"; its {name}, {violation:.1e} off the constraints, projected onto them (to "
-                    f"{left:.1e}): cost {cost:.6g} -> {self.cost(moved):.6g}"
+                    f"{left:.1e}): cost {cost:.6g} -> {moved_cost:.6g}"
                 )
                 z = moved
                 # The projection is the solve's last step: on record as one more point of the histories.
-                costs.append(float(self.cost(moved)))
+                costs.append(moved_cost)
                 stamps.append(seconds)
                 violations.append(left)
         return self._solution(
