@@ -102,7 +102,7 @@ class PuppetConfig:
     )
     # The second stage (workbench.optim.casadi_ipopt), off by default.  Gauss-Newton's feasible path falls fast at
     # first and then crawls, where IPOPT with the exact Hessian from its answer keeps going: on start 0, one
-    # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 2.957.
+    # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 3.449.
     # But its answers are livelier (open-loop growth e^(9 t)-e^(10 t)) and the default mesh is not faithful for
     # them: with --ipopt-seconds 60, two of five starts drifted 12 and 21 mm in a 0.5 s window (bar 5 mm), and on
     # 30 ms steps after 0.7 s one still 7.2 mm (measured, docs/gauss_newton.md).
@@ -354,7 +354,6 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
     stages.append(stage(second, time.perf_counter() - started - first_seconds))
     better = second.max_constraint_violation <= 1e-6 and second.cost < first.cost
     chosen = second if better else first
-    offset = first_seconds
     return (
         dataclasses.replace(
             chosen,
@@ -364,7 +363,7 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
             solve_seconds=time.perf_counter() - started,
             cost_history=list(first.cost_history) + list(second.cost_history[1:]),
             cost_history_seconds=list(first.cost_history_seconds)
-            + [offset + stamp for stamp in second.cost_history_seconds[1:]],
+            + [first_seconds + stamp for stamp in second.cost_history_seconds[1:]],
             violation_history=list(first.violation_history) + list(second.violation_history[1:]),
             message=(
                 f"{first.solver}: {first.message}; then {second.message}"
