@@ -97,6 +97,48 @@ def test_symbolic_output_matches_point_positions(marionette):
         assert _close(np.asarray(output(x)).ravel(), y)
 
 
+@pytest.mark.parametrize("strings", ["slack", "taut"])
+def test_residual_curvature_kernel_matches_the_exact_hessian_of_the_symbolic_residual(marionette, strings):
+    # The kernel differences the exact Jacobians centrally (step 1e-5 (1 + |x_j|)): its error is the
+    # truncation O(step^2) times the third derivatives plus the roundoff eps |R_x| / step, which is large
+    # where a row's Jacobian dwarfs its curvature (the strings' stiffness against the masses' terms):
+    # measured at most 2.7e-6 of a row's largest entry on these states, so the bar is 1e-5; a wrong or
+    # missing term (the F columns' dM/dx, the nu-nu centripetal block) changes entries by O(1) of their size.
+    rng = np.random.default_rng({"slack": 11, "taut": 12}[strings])
+    x, F, lam = ca.SX.sym("x", 30), ca.SX.sym("F", 11), ca.SX.sym("lam", 11)
+    R = marionette_residual_symbolic(marionette)(x, ca.DM.zeros(8), 0.0, F)
+    hessian = ca.Function("H", [x, F, lam], [ca.hessian(ca.dot(lam, R), ca.vertcat(x, F))[0]])
+    low, high = (0.6, 0.95) if strings == "slack" else (1.02, 1.1)
+    X = np.stack([_state(marionette, rng, rng.uniform(low, high, 4)) for _ in range(4)])
+    Fs = rng.normal(size=(4, 11)) * 10.0
+    Lam = rng.normal(size=(4, 11))
+    ours = marionette.residual_curvature(X, np.zeros((4, 8)), np.zeros(4), Fs, Lam)
+    assert ours.shape == (4, 41, 41)
+    for p in range(4):
+        exact = np.asarray(hessian(X[p], Fs[p], Lam[p]))
+        assert np.max(np.abs(exact[30:, 30:])) == 0  # R is affine in F
+        assert np.max(np.abs(exact[:30, 30:])) > 0 and np.max(np.abs(exact[11:22, 11:22])) > 0
+        assert _close(ours[p], exact, rtol=1e-5)
+
+
+def test_output_curvature_closed_form_matches_the_exact_hessian_and_the_default_differences(marionette):
+    from workbench.systems.base import ControlSystem
+
+    rng = np.random.default_rng(13)
+    x, G = ca.SX.sym("x", 30), ca.SX.sym("G", 20)
+    y = marionette_output_symbolic(marionette)(x)
+    hessian = ca.Function("H", [x, G], [ca.hessian(ca.dot(G, y), x)[0]])
+    X = np.stack([_state(marionette, rng, np.ones(4)) for _ in range(3)])
+    weights = rng.normal(size=(3, 20))
+    ours = marionette.output_curvature(X, weights)
+    differenced = ControlSystem.output_curvature(marionette, X, weights)  # the base class's default
+    for p in range(3):
+        exact = np.asarray(hessian(X[p], weights[p]))
+        assert np.max(np.abs(exact[11:, :])) == 0  # y reads q only
+        assert _close(ours[p], exact[:11, :11])  # closed form: roundoff only
+        assert _close(differenced[p], exact[:11, :11], rtol=1e-7)  # O(step^2) differences
+
+
 @pytest.fixture(scope="module", params=[TRAPEZOID, HERMITE_SIMPSON], ids=lambda scheme: scheme.name)
 def small_puppet(request):
     """The 0.5 s, 11-knot puppet with the study's handle-acceleration bound: its transcription, start 0's guess

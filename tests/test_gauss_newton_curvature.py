@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tests.test_transcription import oscillator_problem
-from workbench.errors import InputError
+from workbench.errors import DimensionError, InputError, SolverError
 from workbench.mocap.builtin import builtin_dancer
 from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
 from workbench.optim.schemes import HERMITE_SIMPSON
@@ -83,6 +83,38 @@ def test_each_curvature_term_is_present(puppet):
         _, curv, _ = gn.curvature_blocks(z, multipliers)
         assert np.max(np.abs(curv)) > 0
         np.testing.assert_allclose(curv, np.swapaxes(curv, 1, 2), atol=1e-9 * np.max(np.abs(curv)))
+
+
+def test_the_systems_batched_residual_curvature_equals_the_per_point_differences(puppet):
+    # The marionette's form gives residual_curvature (one compiled loop); without it the SQP differences the
+    # residual's Jacobian itself, point by point.  Both are central differences with the same steps, so they
+    # agree to the differences' roundoff (1e-9 of the largest entry), and the answer must not depend on which.
+    import dataclasses
+
+    setup, transcription, gn = puppet
+    assert gn.form.residual_curvature is not None
+    z, lam = _point(transcription, setup, 5)
+    _, batched, base = gn.curvature_blocks(z, lam)
+    fallback = GaussNewtonSQP(transcription)
+    fallback.form = dataclasses.replace(fallback.form, residual_curvature=None)
+    _, looped, base_looped = fallback.curvature_blocks(z, lam)
+    np.testing.assert_array_equal(base, base_looped)
+    np.testing.assert_allclose(batched, looped, rtol=0, atol=1e-9 * np.max(np.abs(looped)))
+
+
+def test_a_residual_curvature_of_the_wrong_shape_is_refused_in_one_line(puppet):
+    import dataclasses
+
+    setup, transcription, _ = puppet
+    gn = GaussNewtonSQP(transcription)
+    gn.form = dataclasses.replace(gn.form, residual_curvature=lambda X, U, t, F, lam: np.zeros((X.shape[0], 3, 3)))
+    z, lam = _point(transcription, setup, 6)
+    with pytest.raises(SolverError, match=r"residual_curvature returned shape \(21, 3, 3\), expected \(21, 41, 41\)"):
+        gn.curvature_blocks(z, lam)
+    with pytest.raises(DimensionError, match="residual_curvature F must have shape"):
+        transcription.problem.system.residual_curvature(
+            np.zeros((2, 30)), None, None, np.zeros((2, 10)), np.zeros((2, 11))
+        )
 
 
 def test_convexified_blocks_are_psd(puppet):

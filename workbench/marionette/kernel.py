@@ -31,7 +31,7 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
         return wrap
 
 
-__all__ = ["AVAILABLE", "residual_kernel", "explicit_kernel"]
+__all__ = ["AVAILABLE", "residual_kernel", "explicit_kernel", "residual_curvature_kernel"]
 
 
 @njit(cache=True, fastmath=False)
@@ -251,3 +251,60 @@ def explicit_kernel(x, A, T, W, m, d, g, mu, ks, js, k1, k2, l2, want_jac):
         return acc, R_x
     _core(x[:11], x[11:22], x[22:], acc, A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
     return acc, -np.linalg.solve(M, R_x)
+
+
+@njit(cache=True)
+def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, l2):
+    """``(N, 41, 41)``: per point ``p`` the Hessian of ``Lam[p]^T R(x, F)`` over ``(x (30), F (11))``.
+
+    ``R`` is affine in ``F`` with ``R_F = M(q)``, so the ``F``-``F`` block is zero and the ``x``-``F``
+    block is ``d(Lam^T M)/dx``; the ``x``-``x`` block is ``d(Lam^T R_x)/dx``.  Both come from central
+    differences of the exact Jacobians ``R_x`` and ``M`` (``step = 1e-5 (1 + |x_j|)``, error
+    ``O(step^2)``), 60 evaluations of the inverse dynamics per point; the ``x``-``x`` block is symmetrised.
+    ``X`` (N, 30), ``Fs`` (N, 11) and ``Lam`` (N, 11); points with ``Lam[p] = 0`` are left zero.
+    """
+    N = X.shape[0]
+    out = np.zeros((N, 41, 41))
+    R = np.empty(11)
+    R_x = np.empty((11, 30))
+    M = np.empty((11, 11))
+    plus_x = np.empty(30)
+    plus_F = np.empty(11)
+    for p in range(N):
+        nonzero = False
+        for i in range(11):
+            if Lam[p, i] != 0.0:
+                nonzero = True
+        if not nonzero:
+            continue
+        xp = X[p].copy()
+        for j in range(30):
+            step = 1e-5 * (1.0 + abs(X[p, j]))
+            for sign in (1.0, -1.0):
+                xp[j] = X[p, j] + sign * step
+                _core(xp[:11], xp[11:22], xp[22:], Fs[p], A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
+                for c in range(30):
+                    acc = 0.0
+                    for i in range(11):
+                        acc += Lam[p, i] * R_x[i, c]
+                    if sign > 0.0:
+                        plus_x[c] = acc
+                    else:
+                        out[p, c, j] = (plus_x[c] - acc) / (2.0 * step)
+                for c in range(11):
+                    acc = 0.0
+                    for i in range(11):
+                        acc += Lam[p, i] * M[i, c]
+                    if sign > 0.0:
+                        plus_F[c] = acc
+                    else:
+                        out[p, 30 + c, j] = (plus_F[c] - acc) / (2.0 * step)
+            xp[j] = X[p, j]
+        for a_ in range(30):
+            for b_ in range(a_ + 1, 30):
+                value = 0.5 * (out[p, a_, b_] + out[p, b_, a_])
+                out[p, a_, b_] = value
+                out[p, b_, a_] = value
+            for c in range(11):
+                out[p, a_, 30 + c] = out[p, 30 + c, a_]
+    return out

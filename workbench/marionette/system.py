@@ -298,8 +298,27 @@ class Marionette(ControlSystem):
                 state_indices=np.arange(n),
                 uses_input=False,
                 uses_time=False,
+                residual_curvature=self.residual_curvature if self.compiled else None,
             )
         return self._form
+
+    def residual_curvature(self, X, U, t, F, lam) -> np.ndarray:
+        """``(N, 41, 41)``: per point the Hessian of ``lam[p]^T R`` over ``(x (30), F (11))``
+        (:func:`~workbench.marionette.kernel.residual_curvature_kernel`, central differences of the exact
+        Jacobians inside one compiled loop); ``X`` (N, 30), ``F`` and ``lam`` (N, 11); ``U``, ``t`` unused
+        (``R`` reads neither)."""
+        X = np.ascontiguousarray(X, dtype=float)
+        F = np.ascontiguousarray(F, dtype=float)
+        lam = np.ascontiguousarray(lam, dtype=float)
+        N = X.shape[0]
+        for name, value, width in (("X", X, self.num_states), ("F", F, NUM_Q), ("lam", lam, NUM_Q)):
+            if value.shape != (N, width):
+                raise DimensionError(
+                    f"{self.name}: residual_curvature {name} must have shape ({N}, {width}), got {value.shape}"
+                )
+            if not np.all(np.isfinite(value)):
+                check_finite(f"{self.name} residual_curvature {name}", value)
+        return marionette_kernel.residual_curvature_kernel(X, F, lam, *self._kernel_constants)
 
     def residual(self, x, u, t, F):
         """``(R (11,), R_x (11, 30), R_u (11, 8) zeros, R_t (11,) zeros, R_F = M (11, 11))``."""
@@ -370,6 +389,31 @@ class Marionette(ControlSystem):
         h_x[1::2, 1] = 1.0
         h_x[:, 2:NUM_Q] = np.einsum("kr,rx->kxr", self._A, JE).reshape(self.num_outputs, _NUM_RODS) @ self._T
         return y, h_x
+
+    def output_curvature(self, X, G) -> np.ndarray:
+        """``(N, 11, 11)``: the Hessian of ``G[p]^T y`` over ``q`` at each ``X[p]``, in closed form.
+
+        ``y_k = q_base + sum_r A[k, r] E_r(phi_r)`` with ``phi = T theta`` and ``E_r`` the rod vector
+        turned by ``phi_r``, so ``d^2 E_r / d phi_r^2 = -E_r`` and nothing else is curved: with
+        ``G_k`` (2,) the weights on point ``k``, the ``theta``-``theta`` block is
+        ``T^T diag_r(-sum_k A[k, r] G_k . E_r) T`` and the base rows are zero.  ``X`` (N, 30), ``G`` (N, 20).
+        """
+        X = np.asarray(X, float)
+        G = np.asarray(G, float)
+        N = X.shape[0]
+        if X.shape != (N, self.num_states) or G.shape != (N, self.num_outputs):
+            raise DimensionError(
+                f"{self.name}: output_curvature takes X ({N}, {self.num_states}) and G ({N}, {self.num_outputs}), "
+                f"got {X.shape} and {G.shape}"
+            )
+        phi = X[:, 2:NUM_Q] @ self._TT  # (N, 9)
+        c, s = np.cos(phi), np.sin(phi)
+        dx, dz = self._d[:, 0], self._d[:, 1]
+        E = np.stack([c * dx + s * dz, c * dz - s * dx], axis=2)  # (N, 9, 2), as _rod_vectors
+        weights = np.einsum("kr,nkj,nrj->nr", self._A, G.reshape(N, NUM_POINTS, 2), E)  # sum_k A[k,r] G_k.E_r
+        out = np.zeros((N, NUM_Q, NUM_Q))
+        out[:, 2:, 2:] = -np.einsum("rs,nr,rt->nst", self._T, weights, self._T)
+        return out
 
     # --- helpers ------------------------------------------------------------
     def state(self, q, nu=None, p=None) -> np.ndarray:

@@ -98,6 +98,12 @@ class ImplicitForm:
         state_indices: the entries of ``x`` that ``R`` depends on.
         uses_input / uses_time: whether ``R`` depends on ``u`` / ``t``; the
             transcription passes those variables to the callback only when true.
+        residual_curvature: optional, batched over ``N`` points:
+            ``residual_curvature(X_sub (N, k), U (N, m), t (N,), F (N, n_F), lam (N, n_F)) -> (N, w, w)``,
+            per point the Hessian of ``lam[p]^T R`` over the residual's arguments in the order
+            ``(x_sub, u if uses_input, F)`` (``w`` their count), symmetric.  The Gauss-Newton SQP's
+            convexified curvature asks for it; None: it differences ``residual``'s Jacobians itself,
+            one Python call per point and column.
     """
 
     A_x: np.ndarray
@@ -107,6 +113,7 @@ class ImplicitForm:
     state_indices: np.ndarray
     uses_input: bool
     uses_time: bool
+    residual_curvature: Callable | None = None
 
     @property
     def num_auxiliary(self) -> int:
@@ -193,6 +200,30 @@ class ControlSystem:
             raise NotImplementedError(f"{self.name}: implement h_jacobian")
         C = self.output_matrix
         return C @ np.asarray(x, float), C
+
+    def output_curvature(self, X: np.ndarray, G: np.ndarray) -> np.ndarray:
+        """``(N, k, k)``: per point ``p`` the Hessian of ``G[p]^T h(x)`` at ``X[p]`` over
+        ``x[output_state_indices]`` (``k`` of them); ``X`` (N, n), ``G`` (N, p).
+
+        The default differences :meth:`h_jacobian` centrally (``step = 1e-5 (1 + |x_j|)``, error
+        ``O(step^2)``) and symmetrises; zero for a linear output.  A system with a closed form overrides it.
+        """
+        X = np.asarray(X, float)
+        G = np.asarray(G, float)
+        out_idx = np.asarray(self.output_state_indices)
+        out = np.zeros((X.shape[0], out_idx.size, out_idx.size))
+        if self.output_matrix is not None:
+            return out
+        for k in range(X.shape[0]):
+            for jpos, j in enumerate(out_idx):
+                step = 1e-5 * (1 + abs(X[k, j]))
+                rows = []
+                for sign in (1.0, -1.0):
+                    xk = X[k].copy()
+                    xk[j] += sign * step
+                    rows.append(G[k] @ np.asarray(self.h_jacobian(xk)[1])[:, out_idx])
+                out[k, :, jpos] = (rows[0] - rows[1]) / (2 * step)
+        return 0.5 * (out + np.swapaxes(out, 1, 2))
 
     # --- helpers --------------------------------------------------------
     def transcription_form(self) -> ImplicitForm:
