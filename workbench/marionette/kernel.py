@@ -254,6 +254,16 @@ def explicit_kernel(x, A, T, W, m, d, g, mu, ks, js, k1, k2, l2, want_jac):
 
 
 @njit(cache=True)
+def _contract(lam, K, out):
+    """``out = lam^T K`` for ``K`` (11, w)."""
+    for c in range(K.shape[1]):
+        acc = 0.0
+        for i in range(11):
+            acc += lam[i] * K[i, c]
+        out[c] = acc
+
+
+@njit(cache=True)
 def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, l2):
     """``(N, 41, 41)``: per point ``p`` the Hessian of ``Lam[p]^T R(x, F)`` over ``(x (30), F (11))``.
 
@@ -270,6 +280,8 @@ def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, 
     M = np.empty((11, 11))
     plus_x = np.empty(30)
     plus_F = np.empty(11)
+    now_x = np.empty(30)
+    now_F = np.empty(11)
     for p in range(N):
         nonzero = False
         for i in range(11):
@@ -283,22 +295,14 @@ def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, 
             for sign in (1.0, -1.0):
                 xp[j] = X[p, j] + sign * step
                 _core(xp[:11], xp[11:22], xp[22:], Fs[p], A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
-                for c in range(30):
-                    acc = 0.0
-                    for i in range(11):
-                        acc += Lam[p, i] * R_x[i, c]
-                    if sign > 0.0:
-                        plus_x[c] = acc
-                    else:
-                        out[p, c, j] = (plus_x[c] - acc) / (2.0 * step)
-                for c in range(11):
-                    acc = 0.0
-                    for i in range(11):
-                        acc += Lam[p, i] * M[i, c]
-                    if sign > 0.0:
-                        plus_F[c] = acc
-                    else:
-                        out[p, 30 + c, j] = (plus_F[c] - acc) / (2.0 * step)
+                _contract(Lam[p], R_x, now_x)
+                _contract(Lam[p], M, now_F)
+                if sign > 0.0:
+                    plus_x[:] = now_x
+                    plus_F[:] = now_F
+                else:
+                    out[p, :30, j] = (plus_x - now_x) / (2.0 * step)
+                    out[p, 30:, j] = (plus_F - now_F) / (2.0 * step)
             xp[j] = X[p, j]
         for a_ in range(30):
             for b_ in range(a_ + 1, 30):
