@@ -87,8 +87,8 @@ class PuppetConfig:
     curvature: str = field(
         default="convexified",
         metadata=option(
-            "the Gauss-Newton model's curvature: the cost's only, or with the constraints' convexified",
-            choices=("gauss_newton", "convexified"),
+            "the Gauss-Newton model's curvature: the cost's only, with the constraints' convexified, or exact (inertia-corrected)",
+            choices=("gauss_newton", "convexified", "exact"),
         ),
     )
     # The rollout keeps every trial point on the dynamics.  Without it (an infeasible-path SQP, chord corrections)
@@ -117,16 +117,20 @@ class PuppetConfig:
     )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     # Issue 16 asks that every start end within 120 s (warm-up included): on the default graded mesh a
-    # convexified Gauss-Newton step takes 1-3 s in a worker beside another, so the time limit ends the starts.
+    # convexified Gauss-Newton step takes 1-2 s in a worker beside another, so the time limit ends the starts.
+    # The solve overruns its limit by the guess's rollout (~2 s) and the last iteration (1-3 s): at 115 s the DTW
+    # start took 120.03 s in all (measured, bench-puppet), so 112.
     time_limit: float = field(
-        default=115.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+        default=112.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
     descent_steps: int = field(
         default=0, metadata=option("steps of the paper's steepest descent before the solver (0: none)", minimum=0)
     )
-    max_iterations: int = field(default=60, metadata=option("solver iterations per start", minimum=1))
+    # A cap above what the time limit allows: with the compiled curvature 60 steps took 85-100 s, and three of
+    # five starts ended at 60 steps, not at the time limit (measured); with 500 the time limit ends them.
+    max_iterations: int = field(default=500, metadata=option("solver iterations per start", minimum=1))
     start_offset: float = field(
         default=0.0, metadata=option("start of the span in the clip", unit="s", minimum=0.0, aliases=("--offset",))
     )

@@ -1,13 +1,15 @@
-"""The Gauss-Newton SQP's optional curvature (``GaussNewtonOptions.curvature = "convexified"``).
+"""The Gauss-Newton SQP's optional curvature (``GaussNewtonOptions.curvature``: ``"convexified"``, ``"exact"``).
 
 The assembled Lagrangian Hessian (the Gauss-Newton Hessian plus :meth:`GaussNewtonSQP.curvature_blocks`,
 before convexification) against central differences of the Lagrangian's gradient ``grad f + J^T lam``
-on a small Hermite-Simpson puppet (fixed seeds); the convexified blocks are PSD; and a convexified
-solve finds the default's optimum on the oscillator.
+on a small Hermite-Simpson puppet (fixed seeds); the convexified blocks are PSD; the exact curvature's
+inertia correction gives the KKT matrix the inertia of a descent step (against dense eigenvalues); and
+convexified and exact solves find the default's optimum on the oscillator.
 """
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from tests.test_transcription import oscillator_problem
 from workbench.errors import DimensionError, InputError, SolverError
@@ -136,19 +138,56 @@ def test_convexified_blocks_are_psd(puppet):
     np.testing.assert_allclose(values, (convex - base).ravel())
 
 
-def test_convexified_solve_finds_the_default_optimum_on_the_oscillator():
+@pytest.mark.parametrize("curvature", ["convexified", "exact"])
+def test_curved_solve_finds_the_default_optimum_on_the_oscillator(curvature):
     problem = oscillator_problem(time_warp=NonparametricWarp(), R_v=1.0)
     runs = {}
-    for curvature in ("gauss_newton", "convexified"):
+    for name in ("gauss_newton", curvature):
         transcription = Transcription(problem)
-        runs[curvature] = transcription.solve(
-            solver="gauss_newton", tolerance=1e-10, max_iterations=500, solver_options={"curvature": curvature}
+        runs[name] = transcription.solve(
+            solver="gauss_newton", tolerance=1e-10, max_iterations=500, solver_options={"curvature": name}
         )
-        assert runs[curvature].success, (curvature, runs[curvature].message)
-    default, convex = runs["gauss_newton"], runs["convexified"]
-    assert convex.cost == pytest.approx(default.cost, rel=1e-7)
-    np.testing.assert_allclose(convex.u, default.u, atol=1e-4)
-    np.testing.assert_allclose(convex.v, default.v, atol=1e-4)
+        assert runs[name].success, (name, runs[name].message)
+    default, curved = runs["gauss_newton"], runs[curvature]
+    assert curved.cost == pytest.approx(default.cost, rel=1e-7)
+    np.testing.assert_allclose(curved.u, default.u, atol=1e-4)
+    np.testing.assert_allclose(curved.v, default.v, atol=1e-4)
+
+
+def _dense_inertia(kkt):
+    K = sp.bmat([[kkt.H, kkt.J.T], [kkt.J, None]]).toarray()  # the unregularised matrix the factors stand for
+    eigenvalues = np.linalg.eigvalsh(K)
+    tiny = 1e-9 * np.max(np.abs(eigenvalues))
+    return int(np.sum(eigenvalues > tiny)), int(np.sum(eigenvalues < -tiny))
+
+
+@pytest.mark.parametrize("multiplier_scale", [1e-3, 30.0])
+def test_inertia_correction_gives_the_kkt_matrix_a_descent_inertia(multiplier_scale):
+    # The oscillator's defects are bilinear in the warp's theta and the states, so the exact curvature is
+    # indefinite; with small multipliers the Gauss-Newton part dominates and no shift is needed, with large
+    # ones the reduced Hessian is indefinite.  The pivots' count must agree with the dense eigenvalues
+    # (Sylvester), and after the correction the KKT matrix has n positive and m negative eigenvalues.
+    from workbench.optim.gauss_newton import _KKT
+
+    transcription = Transcription(oscillator_problem(time_warp=NonparametricWarp(), R_v=1.0, num_knots=15))
+    gn = GaussNewtonSQP(transcription)
+    rng = np.random.default_rng(7)
+    z = transcription.initial_vector(None) + 0.1 * rng.standard_normal(gn.num_vars)
+    lam = multiplier_scale * rng.standard_normal(gn.num_constraints)
+    _, _, cost_entries = gn._cost_derivatives(z)
+    curvature_entries = gn._curvature_entries(z, lam, convexified=False)
+    H_entries = tuple(np.concatenate([a, b]) for a, b in zip(cost_entries, curvature_entries))
+    _, J_entries = gn._constraints(z, jacobian=True)
+    J_all = gn._kkt_entries(J_entries)
+    kkt = _KKT(gn.num_vars, gn.num_constraints + gn.num_rows)
+    active = gn.equal.copy()
+    kkt.factor(H_entries, J_all, active, 1e-8)
+    descent = (gn.num_vars, gn.num_constraints + gn.num_rows)
+    assert kkt.has_descent_inertia() == (_dense_inertia(kkt) == descent)
+    assert kkt.has_descent_inertia() == (multiplier_scale < 1)  # not vacuous: both cases occur
+    shift, tries = gn._correct_inertia(kkt, H_entries, J_all, active, 1e-8, None, 0.0)
+    assert (shift > 0) == (multiplier_scale > 1) and (tries > 0) == (shift > 0)
+    assert kkt.has_descent_inertia() and _dense_inertia(kkt) == descent
 
 
 def test_unknown_curvature_is_refused():

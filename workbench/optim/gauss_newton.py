@@ -73,7 +73,7 @@ if TYPE_CHECKING:  # the transcription imports this module (lazily): no runtime 
 
 __all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun", "CURVATURES"]
 
-CURVATURES = ("gauss_newton", "convexified")
+CURVATURES = ("gauss_newton", "convexified", "exact")
 
 
 @dataclass
@@ -93,10 +93,15 @@ class GaussNewtonOptions:
         rollout: make every trial point feasible by :meth:`GaussNewtonSQP.rollout` (exact, causal) before
             judging it; False uses only the chord corrections (an infeasible-path SQP).
         verbose: print one line per iteration and per rejected trial.
-        curvature: ``"gauss_newton"`` (the Gauss-Newton Hessian of the cost alone) or ``"convexified"``:
+        curvature: ``"gauss_newton"`` (the Gauss-Newton Hessian of the cost alone), ``"convexified"``:
             add the Lagrangian's curvature at the iterate with the previous QP's multipliers, per point
             (:meth:`GaussNewtonSQP.curvature_blocks`), each point's block convexified (negative eigenvalues
-            clipped at 0) so the KKT matrix stays quasi-definite.
+            clipped at 0) so the KKT matrix stays quasi-definite; or ``"exact"``: the same curvature unclipped
+            (the Lagrangian's Hessian, the true Newton step where the reduced Hessian is positive definite),
+            with IPOPT's inertia correction (Wachter and Biegler 2006, Algorithm IC): when the factorised KKT
+            matrix has not ``n`` positive and ``m`` negative pivots, ``delta_w I`` is added to ``H`` and the
+            matrix factorised again, ``delta_w`` from a third of the last one used (else 1e-4) growing eightfold
+            (a hundredfold the first time) until it has.
         barrier, barrier_final: the log barrier's weight on the program's linear rows (the input-rate
             bound) at the start and at the end (a primal-dual barrier: the rows' multipliers take Newton
             steps from ``lambda s = mu omega`` and weight the barrier's curvature ``lambda / s``; measured on
@@ -727,9 +732,10 @@ class GaussNewtonSQP:
             out[k] = (vectors * np.maximum(eigenvalues, 0.0)) @ vectors.T
         return out
 
-    def _curvature_entries(self, z, lam):
-        """The convexified curvature as Hessian entries ``(rows, cols, values)`` on a fixed pattern (the
-        dense per-point blocks, zeros when ``lam`` is None): ``convexify(gn + curvature) - gn``."""
+    def _curvature_entries(self, z, lam, convexified: bool = True):
+        """The curvature as Hessian entries ``(rows, cols, values)`` on a fixed pattern (the dense per-point
+        blocks, zeros when ``lam`` is None): ``convexify(gn + curvature) - gn``, or with ``convexified`` False
+        the curvature itself."""
         columns = self._curvature_layout()
         N, width = columns.shape
         rows = np.repeat(columns, width, axis=1).ravel()
@@ -737,6 +743,8 @@ class GaussNewtonSQP:
         if lam is None:
             return rows, cols, np.zeros(rows.size)
         _, curv, gn = self.curvature_blocks(z, lam)
+        if not convexified:
+            return rows, cols, curv.ravel()
         return rows, cols, (self.convexify(gn + curv) - gn).ravel()
 
     def lagrangian_hessian(self, z: np.ndarray, lam: np.ndarray) -> sp.csr_matrix:
@@ -1181,12 +1189,14 @@ class GaussNewtonSQP:
         delta = float(options.damping)
         mu = 0.0
         nz = self.num_vars
-        convexified = options.curvature == "convexified"
+        curved = options.curvature != "gauss_newton"
+        exact = options.curvature == "exact"
+        inertia_shift = 0.0  # the last delta_w the inertia correction needed (exact curvature)
 
-        def hessian(z, H_entries, lam):  # the Gauss-Newton entries, and the convexified curvature's
-            if not convexified:
+        def hessian(z, H_entries, lam):  # the Gauss-Newton entries, and the curvature's (convexified or not)
+            if not curved:
                 return H_entries
-            extra = self._curvature_entries(z, lam)
+            extra = self._curvature_entries(z, lam, convexified=not exact)
             return tuple(np.concatenate([a, b]) for a, b in zip(H_entries, extra))
 
         # The linear rows' log barrier (interior: the start must be strictly inside them).
@@ -1256,6 +1266,11 @@ class GaussNewtonSQP:
                 try:
                     factorisations += 1
                     kkt.factor(H_entries, J_all, active, delta, rows_on)
+                    if exact:
+                        inertia_shift, tries = self._correct_inertia(
+                            kkt, H_entries, J_all, active, delta, rows_on, inertia_shift
+                        )
+                        factorisations += tries
                     solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     delta *= 10
@@ -1469,6 +1484,26 @@ class GaussNewtonSQP:
             num_active_bounds=int(np.sum(active & ~self.equal)) + int(np.sum((row_side != 0) & ~self.row_equal)),
         )
 
+    @staticmethod
+    def _correct_inertia(kkt, H_entries, J_entries, active, delta, rows_on, last_shift):
+        """``(delta_w, factorisations)``: factorise ``kkt`` again with ``H + (delta + delta_w) I`` until its
+        pivots have the inertia of a step that descends on the constraints' tangent space (``n`` positive,
+        ``m`` negative: the reduced Hessian positive definite), IPOPT's rule for ``delta_w``; 0 if the
+        factorisation already has it.  Raises ValueError if ``delta_w`` would pass 1e10 (no such shift)."""
+        if kkt.has_descent_inertia():
+            return 0.0, 0
+        shift = max(1e-20, last_shift / 3) if last_shift > 0 else 1e-4
+        growth = 8.0 if last_shift > 0 else 100.0
+        tries = 0
+        while True:
+            kkt.factor(H_entries, J_entries, active, delta + shift, rows_on)
+            tries += 1
+            if kkt.has_descent_inertia():
+                return shift, tries
+            shift *= growth
+            if shift > 1e10:
+                raise ValueError(f"no inertia correction up to delta_w = {shift / growth:g} gives a descent step")
+
     def _kkt_entries(self, J_entries):
         """The equality constraints' Jacobian entries with the warp rows' appended (the KKT constraint block)."""
         if not self.num_rows:
@@ -1565,6 +1600,15 @@ class _KKT:
             self._factor = qdldl.Solver(regularised, upper=True)
         else:
             self._factor.update(regularised, upper=True)
+
+    def has_descent_inertia(self) -> bool:
+        """Whether the factors' pivots ``D`` count ``num_vars`` positive and ``num_constraints`` negative
+        (Sylvester: the inertia of ``L D L^T`` is that of ``D``); held variables' unit and switched-off rows'
+        ``-1`` diagonals count as the right sign, so the test is the same whatever is held."""
+        if self._factor is None:
+            raise SolverError("has_descent_inertia asked before any factorisation")
+        D = self._factor.factors()[1]
+        return int(np.sum(D > 0)) == self.nz and int(np.sum(D < 0)) == self.nc
 
     def hessian_times(self, d):
         """``(H + delta I) d`` with held variables masked (their rows give ``d_i``)."""
