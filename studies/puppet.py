@@ -684,7 +684,7 @@ def peak_speeds(answer: dict) -> dict:
 
 def check_answer(config: PuppetConfig, setup, best: dict):
     """``(fonc_residual or None, tracking_error)`` of the best start's answer; prints the reach report."""
-    from workbench.puppet.problem import REACH_TOLERANCE, figure_height, tracking_error
+    from workbench.puppet.problem import REACH_TOLERANCE, START_TRANSIENT, figure_height, tracking_error
 
     fonc = best.get("fonc_residual")  # computed in the start's worker, on its own scheme (first_order_residual)
     puppet_points = np.array([setup.system.points(xk[:NUM_Q]) for xk in best["x"]]).reshape(-1, 10, 2)
@@ -693,7 +693,9 @@ def check_answer(config: PuppetConfig, setup, best: dict):
     print(
         f"puppet: the best answer's points end {error['rms']:.3f} m RMS from the warped dancer's "
         f"({error['relative_rms']:.0%} of the puppet's height), at worst {error['max']:.3f} m "
-        f"({error['worst_point']} at {error['worst_time']:.2f} s)",
+        f"({error['worst_point']} at {error['worst_time']:.2f} s); from {START_TRANSIENT:g} s on "
+        f"{error['rms_after_start']:.3f} m RMS (the first {START_TRANSIENT:g} s hold {error['start_share']:.0%} of "
+        "the squared error)",
         flush=True,
     )
     if not error["reachable"]:

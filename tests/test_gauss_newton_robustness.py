@@ -40,11 +40,11 @@ def test_a_numerical_failure_mid_solve_keeps_the_steps_taken(monkeypatch):
     calls = {"count": 0}
     original = GaussNewtonSQP._curvature_entries
 
-    def failing(self, z, lam):
+    def failing(self, z, lam, **options):
         calls["count"] += 1
         if calls["count"] == 3:
             raise np.linalg.LinAlgError("Internal Error.")
-        return original(self, z, lam)
+        return original(self, z, lam, **options)
 
     monkeypatch.setattr(GaussNewtonSQP, "_curvature_entries", failing)
     z0 = transcription.initial_vector()

@@ -38,6 +38,9 @@ def check_outputs(out, summary):
     assert summary["affine_map_nonsingular"]
     assert abs(np.linalg.det(np.array(best["M"]))) > 0.1
     assert summary["tracking_error"]["rms"] >= 0 and "worst_point" in summary["tracking_error"]
+    # where the error lies: after the start transient (an RMS of its own) and the start's share of the whole
+    error = summary["tracking_error"]
+    assert 0 <= error["start_share"] <= 1 and np.isfinite(error["rms_after_start"])
     for key in ("initial_cost", "final_cost", "cost_terms", "iterations", "seconds", "status", "M", "z"):
         assert key in best
     check_answers(out, summary)

@@ -174,6 +174,7 @@ _LOCATION = {
     "figure_height": "workbench.puppet.problem",
     "tracking_error": "workbench.puppet.problem",
     "REACH_TOLERANCE": "workbench.puppet.problem",
+    "START_TRANSIENT": "workbench.puppet.problem",
     "MarionetteReferee": "workbench.referee.marionette_referee",
     "StringForceSystem": "workbench.referee.marionette_referee",
     "HandleDriver": "workbench.referee.marionette_referee",

@@ -16,6 +16,7 @@ _LOCATION = {
     "AVAILABLE": "workbench.marionette.kernel",
     "residual_kernel": "workbench.marionette.kernel",
     "explicit_kernel": "workbench.marionette.kernel",
+    "residual_curvature_kernel": "workbench.marionette.kernel",
     "DEFAULT_MARIONETTE_SDF": "workbench.marionette.model",
     "MARIONETTE_NAMESPACE": "workbench.marionette.model",
     "MarionetteParameters": "workbench.marionette.model",

@@ -17,6 +17,7 @@ _LOCATION = {
     "figure_height": "workbench.puppet.problem",
     "tracking_error": "workbench.puppet.problem",
     "REACH_TOLERANCE": "workbench.puppet.problem",
+    "START_TRANSIENT": "workbench.puppet.problem",
 }
 
 __all__, __getattr__, __dir__ = attach(__name__, _LOCATION)

@@ -48,6 +48,7 @@ __all__ = [
     "figure_height",
     "tracking_error",
     "REACH_TOLERANCE",
+    "START_TRANSIENT",
 ]
 
 #: an answer whose points end, in RMS over knots and points, farther than this fraction of the puppet's
@@ -102,19 +103,29 @@ def figure_height(points: np.ndarray) -> float:
     return float(np.nanmedian(points[:, 0, 1] - feet))
 
 
+#: [s] of reference time: the start, where the puppet hangs at rest and its servo-bounded handles (u(0) = 0,
+#: |du/dt| <= 20 m/s^2) cannot yet put it in the dancer's pose; :func:`tracking_error` reports the error after
+#: it apart (the best default answer of 2026-12-18: 42 % of the squared error in the first 0.3 s, measured).
+START_TRANSIENT = 0.5
+
+
 def tracking_error(points: np.ndarray, target: np.ndarray, tau: np.ndarray, height: float) -> dict:
     """How far the puppet's points end from the (warped) dancer's: ``points``, ``target`` (N, 10, 2) [m].
 
     Returns ``rms`` (over time and points: the trapezoid rule in ``tau`` over the knots, so that a graded
     mesh's fine start does not outweigh the rest of the dance; on uniform knots the ends count half) and
     ``max`` distances [m], the point and time [s] of the largest, ``relative_rms = rms / height`` and
-    ``reachable = relative_rms <= REACH_TOLERANCE``.
+    ``reachable = relative_rms <= REACH_TOLERANCE``; and where the error lies: ``rms_after_start``, the same
+    RMS over the knots from :data:`START_TRANSIENT` on (their trapezoid weights), and ``start_share``, the
+    fraction of the squared error (as ``rms`` weighs it) before then.  ``rms`` is the figure the issue judges.
 
     >>> tau = np.array([0.0, 1.0])
     >>> points = np.zeros((2, 10, 2)); target = np.zeros((2, 10, 2)); target[1, 0] = [0.3, 0.4]
     >>> e = tracking_error(points, target, tau, height=1.0)
     >>> round(e["max"], 12), e["worst_point"], e["worst_time"], round(e["rms"], 12)
     (0.5, 'head', 1.0, 0.111803398875)
+    >>> round(e["rms_after_start"], 12), e["start_share"]
+    (0.158113883008, 0.0)
     """
     distance = np.linalg.norm(np.asarray(points, float) - np.asarray(target, float), axis=2)  # (N, 10)
     k, i = np.unravel_index(int(np.argmax(distance)), distance.shape)
@@ -123,9 +134,15 @@ def tracking_error(points: np.ndarray, target: np.ndarray, tau: np.ndarray, heig
     weights = np.zeros(tau.size)
     weights[:-1] += h / 2
     weights[1:] += h / 2
-    rms = float(np.sqrt(np.sum(weights * np.mean(distance**2, axis=1)) / (tau[-1] - tau[0])))
+    squared = weights * np.mean(distance**2, axis=1)
+    rms = float(np.sqrt(np.sum(squared) / (tau[-1] - tau[0])))
+    later = tau >= tau[0] + START_TRANSIENT
+    rms_after = float(np.sqrt(np.sum(squared[later]) / np.sum(weights[later]))) if np.any(later) else float("nan")
+    total = float(np.sum(squared))
     return {
         "rms": rms,
+        "rms_after_start": rms_after,
+        "start_share": float(np.sum(squared[~later]) / total) if total > 0 else 0.0,
         "max": float(distance[k, i]),
         "worst_point": POINT_NAMES[i],
         "worst_time": float(tau[k]),
