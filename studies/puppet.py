@@ -91,11 +91,13 @@ class PuppetConfig:
             choices=("gauss_newton", "convexified", "exact"),
         ),
     )
-    # The rollout keeps every trial point on the dynamics.  Without it (an infeasible-path SQP, chord corrections)
-    # the costs fall further in 115 s (measured: 2.59-3.20 against 3.47-4.08 with it), but two of four random
-    # starts then missed the referee's 5 mm windowed bar (22.7 and 7.0 mm) and the DTW start failed.
+    # The rollout keeps every trial point on the dynamics, but each trial is then a rollout of a motion that is
+    # unstable open loop, and the feasible path crawls: start 0 went 3.4491 -> 3.4482 over its last 60 s.  Without
+    # it (an infeasible-path SQP, chord corrections onto the linearised constraints) the five default starts ended
+    # 2.162 / 2.780 / 2.813 / 2.918 / 2.967 against 3.448 / 4.319 / 3.641 / 3.621 / 3.102, all faithful on the
+    # default mesh (measured, 2026-12-18; on the previous 60 ms mesh three of them drifted 27-41 mm in a window).
     feasible_path: bool = field(
-        default=True,
+        default=False,
         metadata=option(
             "Gauss-Newton: make every trial point feasible by the scheme's rollout (else chord corrections)"
         ),
@@ -177,6 +179,7 @@ class PuppetConfig:
             time_limit=300.0,
             max_iterations=60,
             plant_checks=False,
+            feasible_path=True,  # as before the default changed: the quick runs and their tests were measured so
         )
 
     def check(self) -> None:
@@ -198,10 +201,12 @@ class PuppetConfig:
 
 
 #: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
-#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md).  60 ms after
-#: that is faithful for Gauss-Newton's answers, not for the livelier ones of the IPOPT stage (``--ipopt-seconds``):
-#: two of five drifted 12 and 21 mm in a 0.5 s window, and with 30 ms steps one still 7.2 mm (measured).
-DEFAULT_MESH = "0.3:0.0025,0.7:0.01,6:0.06"
+#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md); then 30 ms,
+#: and 10 ms over the last 0.3 s, where the motion ends free (no terminal condition) and the answers move most.
+#: The infeasible-path answers (the default since 2026-12-18) on the previous "0.3:0.0025,0.7:0.01,6:0.06" drifted
+#: up to 27-41 mm in their last 0.5 s window and 6-10 mm at 3-3.5 s on three of five starts; on this mesh (715
+#: points) every start stayed within 2.84 mm (measured, five starts, the referee's 0.5 s windows).
+DEFAULT_MESH = "0.3:0.0025,0.7:0.01,5.7:0.03,6:0.01"
 
 
 def mesh_segments(text: str) -> list[tuple[float, float]]:

@@ -105,7 +105,7 @@ def figure_height(points: np.ndarray) -> float:
 
 #: [s] of reference time: the start, where the puppet hangs at rest and its servo-bounded handles (u(0) = 0,
 #: |du/dt| <= 20 m/s^2) cannot yet put it in the dancer's pose; :func:`tracking_error` reports the error after
-#: it apart (the best default answer of 2026-12-18: 42 % of the squared error in the first 0.3 s, measured).
+#: it apart (the best default answer of 2026-12-18: 49 % of the squared error in the first 0.5 s, measured).
 START_TRANSIENT = 0.5
 
 
