@@ -86,3 +86,32 @@ def test_the_infeasible_path_keeps_the_rows_while_it_corrects_the_dynamics():
     assert transcription.constraint_violation(run.z) < 1e-8
     assert transcription.linear_rows.violation(run.z) == 0.0
     assert engine.cost(run.z) == pytest.approx(snopt.cost, rel=1e-7)
+
+
+def test_the_kkt_solves_slow_fallbacks_do_not_start_past_the_time_limit(monkeypatch):
+    # GMRES and SuperLU are the KKT solve's fallbacks when refinement stalls; one infeasible-path iteration of the
+    # puppet spent 51 s in them and ended a 135 s solve at 152 s (measured).  Here refinement is made to stall
+    # (the matrix product the residual is checked with returns zeros) and the factorisation to take longer than
+    # the whole limit: the solve must stop at the time limit without starting either fallback.
+    import time
+
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    original_factor = module._KKT.factor
+
+    def slow_factor(self, *args, **kwargs):
+        original_factor(self, *args, **kwargs)
+        time.sleep(0.3)
+
+    monkeypatch.setattr(module._KKT, "factor", slow_factor)
+    monkeypatch.setattr(module._KKT, "_times", lambda self, x: np.zeros_like(x))
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda self, rhs, start: calls.append("gmres") or start)
+    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda self, rhs: calls.append("superlu") or rhs)
+    transcription = Transcription(oscillator_problem(R_v=1.0))
+    gn = GaussNewtonSQP(transcription)
+    z0 = transcription.initial_vector(None)
+    started = time.perf_counter()
+    run = gn.solve(z0, GaussNewtonOptions(time_limit=0.2))
+    assert run.status is SolveStatus.TIME_LIMIT, run.message
+    assert calls == [] and time.perf_counter() - started < 2.0

@@ -1136,6 +1136,7 @@ class GaussNewtonSQP:
         for _ in range(max_steps):
             if violation <= tolerance:
                 break
+            kkt._check_deadline()  # each chord step may need the KKT solve's slow fallbacks
             theta = z[self.layout.theta]
             correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)]))[:nz]
             correction[active] = 0.0
@@ -1237,7 +1238,7 @@ class GaussNewtonSQP:
         damping_reset_at = -1
         # Releases, holds and damping retries solve the QP again without a step: bound them too.
         max_factorisations = 10 * options.max_iterations + 100
-        kkt = _KKT(nz, num_eq + self.num_rows)
+        kkt = _KKT(nz, num_eq + self.num_rows, None if options.time_limit is None else start + options.time_limit)
         J_all = self._kkt_entries(J_entries)
 
         def elapsed():
@@ -1540,10 +1541,15 @@ class _KKT:
 
     REGULARISATION = 1e-8
 
-    def __init__(self, num_vars: int, num_constraints: int):
+    def __init__(self, num_vars: int, num_constraints: int, deadline: float | None = None):
         self.nz, self.nc = num_vars, num_constraints
         self.size = num_vars + num_constraints
         self._factor = None
+        self.deadline = deadline
+
+    def _check_deadline(self):
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _TimeUp
 
     def _pattern(self, H_entries, J_entries):
         nz, size = self.nz, self.size
@@ -1635,7 +1641,10 @@ class _KKT:
         inaccurate where ``H + delta I`` has pivots near ``delta``; measured: a 0.84 residual on a
         Hermite-Simpson oscillator whose ``K`` has condition number 835), GMRES preconditioned by the factors
         takes over, and if that fails too the unregularised ``K`` is solved by sparse LU with partial
-        pivoting (13 s on the puppet's default program, so the last resort).
+        pivoting (13 s on the puppet's default program, so the last resort).  Past :attr:`deadline` (wall
+        clock, ``time.perf_counter``; None for none) neither fallback starts: the solve raises the time limit
+        instead (measured before the check: one infeasible-path iteration of the puppet's start 3 spent 51 s in
+        its chord corrections' GMRES and SuperLU solves, ending the 135 s solve at 152 s).
         """
         solution = self._factor.solve(rhs)
         scale = 1e-12 * (1 + np.max(np.abs(rhs)))
@@ -1647,8 +1656,10 @@ class _KKT:
         else:
             tolerance = 1e-9 * (1 + np.max(np.abs(rhs)))
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
+                self._check_deadline()
                 solution = self._preconditioned_solve(rhs, solution)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
+                self._check_deadline()
                 solution = self._pivoted_solve(rhs)
         if not np.all(np.isfinite(solution)):
             raise ValueError("non-finite KKT solution")
