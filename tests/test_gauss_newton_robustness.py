@@ -115,3 +115,64 @@ def test_the_kkt_solves_slow_fallbacks_do_not_start_past_the_time_limit(monkeypa
     run = gn.solve(z0, GaussNewtonOptions(time_limit=0.2))
     assert run.status is SolveStatus.TIME_LIMIT, run.message
     assert calls == [] and time.perf_counter() - started < 2.0
+
+
+class HalfSolver:
+    """Stands in for a poor quasi-definite factorisation: every solve returns half the exact answer, so
+    iterative refinement only halves the residual each step and stalls short of its 1e-12."""
+
+    def __init__(self, K):
+        self.exact = np.linalg.inv(K)
+        self.solves = 0
+
+    def solve(self, rhs):
+        self.solves += 1
+        return 0.5 * self.exact @ rhs
+
+
+def stalled_kkt(seed=0):
+    from workbench.optim.gauss_newton import _KKT
+
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((6, 6))
+    H = A @ A.T + np.eye(6)
+    J = rng.standard_normal((2, 6))
+    hr, hc = np.nonzero(np.ones((6, 6)))
+    jr, jc = np.nonzero(np.ones((2, 6)))
+    kkt = _KKT(6, 2)
+    kkt.factor((hr, hc, H[hr, hc]), (jr, jc, J[jr, jc]), np.zeros(6, dtype=bool), 0.0)
+    K = np.block([[H, J.T], [J, np.zeros((2, 2))]])
+    kkt._factor = HalfSolver(K)
+    return kkt, K, rng.standard_normal(8)
+
+
+def test_the_kkt_fallback_measured_cheaper_goes_first_and_a_built_lu_answers_its_matrix(monkeypatch):
+    # When refinement stalls the solve falls back to GMRES or to a pivoted LU.  The LU goes first only once it
+    # has been measured cheaper than GMRES (the quick Hermite-Simpson program: 0.07 s against 0.14 s; the
+    # default puppet program: 12 s against 0.5-1.3 s), and once built it answers every later solve with the
+    # same matrix, without the stalled refinement.
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    gmres, lu = module._KKT._preconditioned_solve, module._KKT._pivoted_solve
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x: calls.append("gmres") or gmres(s, r, x))
+    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
+
+    kkt, K, rhs = stalled_kkt()
+    assert np.max(np.abs(K @ kkt.solve(rhs) - rhs)) < 1e-9
+    assert calls == ["gmres"] and kkt._gmres_seconds > 0 and kkt._lu is None  # nothing measured the LU yet
+
+    kkt, K, rhs = stalled_kkt()
+    kkt._gmres_seconds, kkt._lu_seconds = 1.0, 0.01  # an LU was measured cheaper than the last GMRES
+    calls.clear()
+    assert np.max(np.abs(K @ kkt.solve(rhs) - rhs)) < 1e-9
+    assert calls == ["lu"]
+    solves = kkt._factor.solves
+    assert np.max(np.abs(K @ kkt.solve(2 * rhs) - 2 * rhs)) < 1e-9
+    assert kkt._factor.solves == solves and calls == ["lu"]  # the LU answered directly
+
+    kkt, K, rhs = stalled_kkt()
+    kkt._gmres_seconds, kkt._lu_seconds = 1.0, 10.0  # the LU was dearer: GMRES first
+    calls.clear()
+    kkt.solve(rhs)
+    assert calls == ["gmres"]

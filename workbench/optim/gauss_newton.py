@@ -1546,6 +1546,10 @@ class _KKT:
         self.size = num_vars + num_constraints
         self._factor = None
         self.deadline = deadline
+        self._lu = None
+        # The fallbacks' last measured costs (wall seconds): a GMRES solve, and building the pivoted LU.
+        self._gmres_seconds: float | None = None
+        self._lu_seconds: float | None = None
 
     def _check_deadline(self):
         if self.deadline is not None and time.perf_counter() > self.deadline:
@@ -1639,13 +1643,19 @@ class _KKT:
         curvature and the barrier's curvature the first solve can be off by 1e-3 relative, and refinement
         takes 6-9 steps to 1e-13 (measured).  When refinement stalls (the quasi-definite factorisation is
         inaccurate where ``H + delta I`` has pivots near ``delta``; measured: a 0.84 residual on a
-        Hermite-Simpson oscillator whose ``K`` has condition number 835), GMRES preconditioned by the factors
-        takes over, and if that fails too the unregularised ``K`` is solved by sparse LU with partial
-        pivoting (13 s on the puppet's default program, so the last resort).  Past :attr:`deadline` (wall
-        clock, ``time.perf_counter``; None for none) neither fallback starts: the solve raises the time limit
-        instead (measured before the check: one infeasible-path iteration of the puppet's start 3 spent 51 s in
-        its chord corrections' GMRES and SuperLU solves, ending the 135 s solve at 152 s).
+        Hermite-Simpson oscillator whose ``K`` has condition number 835), one of two fallbacks takes over:
+        GMRES preconditioned by the factors, or sparse LU with partial pivoting on the unregularised ``K``
+        (SuperLU), factorised once per ``K`` and then answering every later solve with it directly.  Which
+        goes first is measured, not guessed: GMRES, until an LU has been built and took less time than the
+        last GMRES solve.  On the puppet's default program (46,382 rows) the LU takes 12 s and GMRES 0.5-1.3
+        s; on the quick Hermite-Simpson program (3,416 rows) the LU takes 0.07 s and GMRES 0.14 s, often
+        failing there (97 of 283 calls) before the LU anyway.  Past :attr:`deadline` (wall clock,
+        ``time.perf_counter``; None for none) neither fallback starts: the solve raises the time limit instead
+        (measured before the check: one infeasible-path iteration of the puppet's start 3 spent 51 s in its
+        chord corrections' GMRES and SuperLU solves, ending the 135 s solve at 152 s).
         """
+        if self._lu is not None:  # this K's refinement stalled before: its pivoted factors answer
+            return self._finite(self._lu.solve(rhs))
         solution = self._factor.solve(rhs)
         scale = 1e-12 * (1 + np.max(np.abs(rhs)))
         for _ in range(10):
@@ -1657,34 +1667,50 @@ class _KKT:
             tolerance = 1e-9 * (1 + np.max(np.abs(rhs)))
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self._check_deadline()
+                if self._lu_cheaper():
+                    return self._finite(self._pivoted_solve(rhs))
                 solution = self._preconditioned_solve(rhs, solution)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self._check_deadline()
                 solution = self._pivoted_solve(rhs)
+        return self._finite(solution)
+
+    @staticmethod
+    def _finite(solution):
         if not np.all(np.isfinite(solution)):
             raise ValueError("non-finite KKT solution")
         return solution
+
+    def _lu_cheaper(self) -> bool:
+        """Whether building the pivoted LU took less time, when last measured, than the last GMRES solve."""
+        return (
+            self._lu_seconds is not None and self._gmres_seconds is not None and self._lu_seconds < self._gmres_seconds
+        )
 
     def _preconditioned_solve(self, rhs, start):
         """GMRES on the unregularised ``K`` preconditioned by the factors (measured on the puppet: 1e-13 in
         0.5-1.3 s where SuperLU took 13 s)."""
         from scipy.sparse.linalg import LinearOperator, gmres
 
+        started = time.perf_counter()
         size = rhs.size
         operator = LinearOperator((size, size), matvec=self._times)
         preconditioner = LinearOperator((size, size), matvec=self._factor.solve)
         solution, _ = gmres(operator, rhs, x0=start, M=preconditioner, rtol=1e-12, atol=0.0, restart=50, maxiter=4)
+        self._gmres_seconds = time.perf_counter() - started
         return solution if np.all(np.isfinite(solution)) else start
 
     def _pivoted_solve(self, rhs):
         """``K^-1 rhs`` by SuperLU on the unregularised ``K`` (factorised once per factorisation of ``K``)."""
-        if getattr(self, "_lu", None) is None:
+        if self._lu is None:
+            started = time.perf_counter()
             bottom = None if self.off is None else sp.diags(self.off)
             K = sp.bmat([[self.H, self.J.T], [self.J, bottom]], format="csc")
             try:
                 self._lu = splu(K)
             except RuntimeError as error:  # exactly singular
                 raise ValueError(f"singular KKT matrix: {error}") from error
+            self._lu_seconds = time.perf_counter() - started
         return self._lu.solve(rhs)
 
 
