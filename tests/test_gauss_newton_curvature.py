@@ -185,7 +185,7 @@ def test_inertia_correction_gives_the_kkt_matrix_a_descent_inertia(multiplier_sc
     descent = (gn.num_vars, gn.num_constraints + gn.num_rows)
     assert kkt.has_descent_inertia() == (_dense_inertia(kkt) == descent)
     assert kkt.has_descent_inertia() == (multiplier_scale < 1)  # not vacuous: both cases occur
-    shift, tries = gn._correct_inertia(kkt, H_entries, J_all, active, 1e-8, None, 0.0)
+    shift, tries = kkt.correct_inertia(H_entries, J_all, active, 1e-8, None, 0.0)
     assert (shift > 0) == (multiplier_scale > 1) and (tries > 0) == (shift > 0)
     assert kkt.has_descent_inertia() and _dense_inertia(kkt) == descent
 

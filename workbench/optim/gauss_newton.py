@@ -1136,7 +1136,7 @@ class GaussNewtonSQP:
         for _ in range(max_steps):
             if violation <= tolerance:
                 break
-            kkt._check_deadline()  # each chord step may need the KKT solve's slow fallbacks
+            kkt.check_deadline()  # each chord step may need the KKT solve's slow fallbacks
             theta = z[self.layout.theta]
             correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)]))[:nz]
             correction[active] = 0.0
@@ -1268,8 +1268,8 @@ class GaussNewtonSQP:
                     factorisations += 1
                     kkt.factor(H_entries, J_all, active, delta, rows_on)
                     if exact:
-                        inertia_shift, tries = self._correct_inertia(
-                            kkt, H_entries, J_all, active, delta, rows_on, inertia_shift
+                        inertia_shift, tries = kkt.correct_inertia(
+                            H_entries, J_all, active, delta, rows_on, inertia_shift
                         )
                         factorisations += tries
                     solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
@@ -1485,26 +1485,6 @@ class GaussNewtonSQP:
             num_active_bounds=int(np.sum(active & ~self.equal)) + int(np.sum((row_side != 0) & ~self.row_equal)),
         )
 
-    @staticmethod
-    def _correct_inertia(kkt, H_entries, J_entries, active, delta, rows_on, last_shift):
-        """``(delta_w, factorisations)``: factorise ``kkt`` again with ``H + (delta + delta_w) I`` until its
-        pivots have the inertia of a step that descends on the constraints' tangent space (``n`` positive,
-        ``m`` negative: the reduced Hessian positive definite), IPOPT's rule for ``delta_w``; 0 if the
-        factorisation already has it.  Raises ValueError if ``delta_w`` would pass 1e10 (no such shift)."""
-        if kkt.has_descent_inertia():
-            return 0.0, 0
-        shift = max(1e-20, last_shift / 3) if last_shift > 0 else 1e-4
-        growth = 8.0 if last_shift > 0 else 100.0
-        tries = 0
-        while True:
-            kkt.factor(H_entries, J_entries, active, delta + shift, rows_on)
-            tries += 1
-            if kkt.has_descent_inertia():
-                return shift, tries
-            shift *= growth
-            if shift > 1e10:
-                raise ValueError(f"no inertia correction up to delta_w = {shift / growth:g} gives a descent step")
-
     def _kkt_entries(self, J_entries):
         """The equality constraints' Jacobian entries with the warp rows' appended (the KKT constraint block)."""
         if not self.num_rows:
@@ -1551,7 +1531,8 @@ class _KKT:
         self._gmres_seconds: float | None = None
         self._lu_seconds: float | None = None
 
-    def _check_deadline(self):
+    def check_deadline(self):
+        """Raises the time limit (``_TimeUp``) once the wall clock is past :attr:`deadline`."""
         if self.deadline is not None and time.perf_counter() > self.deadline:
             raise _TimeUp
 
@@ -1620,6 +1601,25 @@ class _KKT:
         D = self._factor.factors()[1]
         return int(np.sum(D > 0)) == self.nz and int(np.sum(D < 0)) == self.nc
 
+    def correct_inertia(self, H_entries, J_entries, active, delta, rows_on, last_shift):
+        """``(delta_w, factorisations)``: factorise again with ``H + (delta + delta_w) I`` until the pivots
+        have the inertia of a step that descends on the constraints' tangent space (``n`` positive, ``m``
+        negative: the reduced Hessian positive definite), IPOPT's rule for ``delta_w``; 0 if the present
+        factorisation already has it.  Raises ValueError if ``delta_w`` would pass 1e10 (no such shift)."""
+        if self.has_descent_inertia():
+            return 0.0, 0
+        shift = max(1e-20, last_shift / 3) if last_shift > 0 else 1e-4
+        growth = 8.0 if last_shift > 0 else 100.0
+        tries = 0
+        while True:
+            self.factor(H_entries, J_entries, active, delta + shift, rows_on)
+            tries += 1
+            if self.has_descent_inertia():
+                return shift, tries
+            shift *= growth
+            if shift > 1e10:
+                raise ValueError(f"no inertia correction up to delta_w = {shift / growth:g} gives a descent step")
+
     def hessian_times(self, d):
         """``(H + delta I) d`` with held variables masked (their rows give ``d_i``)."""
         return self.H @ d
@@ -1666,12 +1666,12 @@ class _KKT:
         else:
             tolerance = 1e-9 * (1 + np.max(np.abs(rhs)))
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
-                self._check_deadline()
+                self.check_deadline()
                 if self._lu_cheaper():
                     return self._finite(self._pivoted_solve(rhs))
                 solution = self._preconditioned_solve(rhs, solution)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
-                self._check_deadline()
+                self.check_deadline()
                 solution = self._pivoted_solve(rhs)
         return self._finite(solution)
 
