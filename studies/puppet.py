@@ -401,7 +401,8 @@ def compile_kernels() -> float:
     rest = system.state(np.zeros(NUM_Q), p=DEFAULT_HANDLES)
     system.f_jacobians(rest, np.zeros(NUM_P))
     system.residual(rest, np.zeros(NUM_P), 0.0, np.zeros(NUM_Q))
-    if system.compiled:  # the convexified curvature's kernel
+    if system.compiled:  # the batched residual's and the convexified curvature's kernels
+        system.residual_batch(rest[None], None, None, np.zeros((1, NUM_Q)), True)
         system.residual_curvature(rest[None], None, None, np.zeros((1, NUM_Q)), np.ones((1, NUM_Q)))
     return time.perf_counter() - started
 

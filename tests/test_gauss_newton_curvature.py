@@ -104,6 +104,46 @@ def test_the_systems_batched_residual_curvature_equals_the_per_point_differences
     np.testing.assert_allclose(batched, looped, rtol=0, atol=1e-9 * np.max(np.abs(looped)))
 
 
+@pytest.mark.parametrize("jacobian", [False, True])
+def test_the_systems_batched_residual_equals_the_per_point_calls(puppet, jacobian):
+    # The marionette's form gives residual_batch (one compiled loop over the points); without it the SQP calls
+    # the residual once per point.  Both run the same compiled inverse dynamics in the same order, so the
+    # constraints and their Jacobian agree to the last bit.
+    import dataclasses
+
+    setup, transcription, gn = puppet
+    assert gn.form.residual_batch is not None
+    z, _ = _point(transcription, setup, 7)
+    looped = GaussNewtonSQP(transcription)
+    looped.form = dataclasses.replace(looped.form, residual_batch=None)
+    batched_c, batched_J = gn._constraints(z, jacobian=jacobian)
+    looped_c, looped_J = looped._constraints(z, jacobian=jacobian)
+    np.testing.assert_array_equal(batched_c, looped_c)
+    if jacobian:
+        for batched_part, looped_part in zip(batched_J, looped_J):
+            np.testing.assert_array_equal(batched_part, looped_part)
+    else:
+        assert batched_J is None and looped_J is None
+
+
+def test_a_batched_residual_of_the_wrong_shape_is_refused_in_one_line(puppet):
+    import dataclasses
+
+    setup, transcription, _ = puppet
+    gn = GaussNewtonSQP(transcription)
+    gn.form = dataclasses.replace(
+        gn.form, residual_batch=lambda X, U, t, F, jacobian: (np.zeros((X.shape[0], 11)), np.zeros((X.shape[0], 11, 3)))
+    )
+    z, _ = _point(transcription, setup, 8)
+    gn._constraints(z, jacobian=False)  # R has its shape: only the Jacobian's blocks are wrong
+    with pytest.raises(
+        SolverError, match=r"residual_batch returned blocks of shape \(21, 11, 3\), expected \(21, 11, 41\)"
+    ):
+        gn._constraints(z, jacobian=True)
+    with pytest.raises(DimensionError, match="residual_batch F must have shape"):
+        transcription.problem.system.residual_batch(np.zeros((2, 30)), None, None, np.zeros((2, 10)), True)
+
+
 def test_a_residual_curvature_of_the_wrong_shape_is_refused_in_one_line(puppet):
     import dataclasses
 

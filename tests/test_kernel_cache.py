@@ -20,7 +20,7 @@ compile_kernels()
 from workbench.marionette import kernel as k
 print(json.dumps({name: [sum(getattr(k, name).stats.cache_hits.values()),
                          sum(getattr(k, name).stats.cache_misses.values())]
-                  for name in ("residual_kernel", "explicit_kernel", "residual_curvature_kernel")}))
+                  for name in ("residual_kernel", "residual_batch_kernel", "explicit_kernel", "residual_curvature_kernel")}))
 """
 
 

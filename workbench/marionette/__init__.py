@@ -15,6 +15,7 @@ _LOCATION = {
     "ROOT": "workbench.marionette.body_plan",
     "AVAILABLE": "workbench.marionette.kernel",
     "residual_kernel": "workbench.marionette.kernel",
+    "residual_batch_kernel": "workbench.marionette.kernel",
     "explicit_kernel": "workbench.marionette.kernel",
     "residual_curvature_kernel": "workbench.marionette.kernel",
     "DEFAULT_MARIONETTE_SDF": "workbench.marionette.model",

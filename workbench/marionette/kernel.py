@@ -31,7 +31,7 @@ except ImportError:  # pragma: no cover - exercised only where numba is absent
         return wrap
 
 
-__all__ = ["AVAILABLE", "residual_kernel", "explicit_kernel", "residual_curvature_kernel"]
+__all__ = ["AVAILABLE", "residual_kernel", "residual_batch_kernel", "explicit_kernel", "residual_curvature_kernel"]
 
 
 @njit(cache=True, fastmath=False)
@@ -236,6 +236,27 @@ def residual_kernel(x, a, A, T, W, m, d, g, mu, ks, js, k1, k2, l2):
     M = np.empty((11, 11))
     _core(x[:11], x[11:22], x[22:], a, A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
     return R, R_x, M
+
+
+@njit(cache=True)
+def residual_batch_kernel(X, Fs, want_jac, A, T, W, m, d, g, mu, ks, js, k1, k2, l2):
+    """``(R (N, 11), blocks (N, 11, 41))``: :func:`residual_kernel` at every point in one compiled loop, each
+    block ``[R_x | M]`` (the Jacobian over ``(x (30), F (11))``; ``R`` is affine in ``F`` with ``R_F = M``),
+    or ``blocks`` of shape (0, 11, 41) when not ``want_jac`` (``R_x`` not formed)."""
+    N = X.shape[0]
+    R_all = np.empty((N, 11))
+    blocks = np.empty((N if want_jac else 0, 11, 41))
+    R = np.empty(11)
+    R_x = np.empty((11, 30))
+    M = np.empty((11, 11))
+    for p in range(N):
+        x = X[p]
+        _core(x[:11], x[11:22], x[22:], Fs[p], A, T, W, m, d, g, mu, ks, js, k1, k2, l2, want_jac, R, R_x, M)
+        R_all[p] = R
+        if want_jac:
+            blocks[p, :, :30] = R_x
+            blocks[p, :, 30:] = M
+    return R_all, blocks
 
 
 @njit(cache=True)

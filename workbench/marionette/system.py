@@ -299,6 +299,7 @@ class Marionette(ControlSystem):
                 uses_input=False,
                 uses_time=False,
                 residual_curvature=self.residual_curvature if self.compiled else None,
+                residual_batch=self.residual_batch if self.compiled else None,
             )
         return self._form
 
@@ -319,6 +320,23 @@ class Marionette(ControlSystem):
             if not np.all(np.isfinite(value)):
                 check_finite(f"{self.name} residual_curvature {name}", value)
         return marionette_kernel.residual_curvature_kernel(X, F, lam, *self._kernel_constants)
+
+    def residual_batch(self, X, U, t, F, jacobian: bool):
+        """``(R (N, 11), blocks (N, 11, 41) or None)``: :meth:`residual` at ``N`` points in one compiled loop
+        (:func:`~workbench.marionette.kernel.residual_batch_kernel`), each block the Jacobian ``[R_x | M]``
+        over ``(x (30), F (11))`` when ``jacobian``; ``X`` (N, 30), ``F`` (N, 11); ``U``, ``t`` unused."""
+        X = np.ascontiguousarray(X, dtype=float)
+        F = np.ascontiguousarray(F, dtype=float)
+        N = X.shape[0]
+        for name, value, width in (("X", X, self.num_states), ("F", F, NUM_Q)):
+            if value.shape != (N, width):
+                raise DimensionError(
+                    f"{self.name}: residual_batch {name} must have shape ({N}, {width}), got {value.shape}"
+                )
+            if not np.all(np.isfinite(value)):
+                check_finite(f"{self.name} residual_batch {name}", value)
+        R, blocks = marionette_kernel.residual_batch_kernel(X, F, bool(jacobian), *self._kernel_constants)
+        return R, (blocks if jacobian else None)
 
     def residual(self, x, u, t, F):
         """``(R (11,), R_x (11, 30), R_u (11, 8) zeros, R_t (11,) zeros, R_F = M (11, 11))``."""

@@ -384,6 +384,21 @@ class GaussNewtonSQP:
             if jacobian:
                 raise SolverError("constraint Jacobian requested at a non-finite point")
             return np.full(self.N * self.nF, np.nan), None
+        if self.form.residual_batch is not None:
+            U = u if self.m else np.zeros((self.N, 0))
+            values, data = self.form.residual_batch(x[:, idx], U, t, F, jacobian)
+            values = np.asarray(values, float)
+            width = idx.size + (self.m if self.uses_u else 0) + (1 if self.uses_t else 0) + self.nF
+            expected = [("R", values, (self.N, self.nF))]
+            if jacobian:
+                data = np.asarray(data, float)
+                expected.append(("blocks", data, (self.N, self.nF, width)))
+            for name, array, shape in expected:
+                if array.shape != shape:
+                    raise SolverError(
+                        f"{self.view.system.name}: residual_batch returned {name} of shape {array.shape}, expected {shape}"
+                    )
+            return values.ravel(), (data.ravel() if jacobian else None)
         for k in range(self.N):
             R, R_x, R_u, R_t, R_F = self.form.residual(x[k, idx], u[k] if self.m else zero_u, t[k], F[k])
             values[k] = R

@@ -104,6 +104,11 @@ class ImplicitForm:
             ``(x_sub, u if uses_input, F)`` (``w`` their count), symmetric.  The Gauss-Newton SQP's
             convexified curvature asks for it; None: it differences ``residual``'s Jacobians itself,
             one Python call per point and column.
+        residual_batch: optional, batched over ``N`` points:
+            ``residual_batch(X_sub (N, k), U (N, m), t (N,), F (N, n_F), jacobian) -> (R (N, n_F), blocks)``,
+            ``blocks`` (N, n_F, w) per point ``[R_x_sub | R_u if uses_input | R_t if uses_time | R_F]`` when
+            ``jacobian``, else None.  The Gauss-Newton SQP evaluates its constraints through it (every
+            line-search trial and chord step); None: one Python call of ``residual`` per point.
     """
 
     A_x: np.ndarray
@@ -114,6 +119,7 @@ class ImplicitForm:
     uses_input: bool
     uses_time: bool
     residual_curvature: Callable | None = None
+    residual_batch: Callable | None = None
 
     @property
     def num_auxiliary(self) -> int:
