@@ -176,3 +176,22 @@ def test_the_kkt_fallback_measured_cheaper_goes_first_and_a_built_lu_answers_its
     calls.clear()
     kkt.solve(rhs)
     assert calls == ["gmres"]
+
+
+def test_a_kkt_solve_asked_for_a_relative_residual_stops_refining_there(monkeypatch):
+    # The chord corrections solve only to CHORD_RTOL of the violation they correct (the iteration itself corrects
+    # the rest): on the puppet's start 0 that halved the factor solves in 60 s (1071 -> 530) and took 35
+    # iterations to 3.226 where 28 took 3.334 (measured).  With a factorisation that halves the residual per
+    # step, 1e-2 takes seven solves, no fallback, while to roundoff refinement stalls and GMRES takes over.
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    gmres = module._KKT._preconditioned_solve
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x: calls.append("gmres") or gmres(s, r, x))
+    kkt, K, rhs = stalled_kkt(1)
+    x = kkt.solve(rhs, rtol=1e-2)
+    assert np.max(np.abs(K @ x - rhs)) <= 1e-2 * np.max(np.abs(rhs))
+    assert kkt._factor.solves == 7 and calls == []
+    assert 0 < module.CHORD_RTOL < 1
+    x = kkt.solve(rhs)
+    assert calls == ["gmres"] and np.max(np.abs(K @ x - rhs)) < 1e-9

@@ -1153,7 +1153,8 @@ class GaussNewtonSQP:
                 break
             kkt.check_deadline()  # each chord step may need the KKT solve's slow fallbacks
             theta = z[self.layout.theta]
-            correction = kkt.solve(np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)]))[:nz]
+            rhs = np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)])
+            correction = kkt.solve(rhs, rtol=CHORD_RTOL)[:nz]
             correction[active] = 0.0
             # Inside the linear rows too (the barrier's slacks stay positive): the correction by the fraction
             # to their boundary, else every corrected trial of an infeasible-path solve may land outside them.
@@ -1518,6 +1519,10 @@ def _least_norm_solve(C, rhs: np.ndarray) -> np.ndarray:
     return qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(rhs)
 
 
+#: How closely each chord step solves its linear system, relative to the violation it corrects.
+CHORD_RTOL = 1e-3
+
+
 class _KKT:
     """The KKT matrix ``[[H + delta I, J^T], [J, 0]]`` on a fixed sparsity pattern, factorised by QDLDL.
 
@@ -1651,8 +1656,10 @@ class _KKT:
         lower = self.J @ top if self.off is None else self.J @ top + self.off * bottom
         return np.concatenate([self.H @ top + self.J.T @ bottom, lower])
 
-    def solve(self, rhs):
+    def solve(self, rhs, rtol: float = 0.0):
         """``K^-1 rhs``, refined against the unregularised ``K``; raises ValueError if not finite.
+
+        ``rtol``: the residual, relative to ``max |rhs|``, at which refinement may stop early (0: to roundoff).
 
         Up to ten refinement steps (each one solve with the factors): on the puppet with the convexified
         curvature and the barrier's curvature the first solve can be off by 1e-3 relative, and refinement
@@ -1672,14 +1679,15 @@ class _KKT:
         if self._lu is not None:  # this K's refinement stalled before: its pivoted factors answer
             return self._finite(self._lu.solve(rhs))
         solution = self._factor.solve(rhs)
-        scale = 1e-12 * (1 + np.max(np.abs(rhs)))
+        size = float(np.max(np.abs(rhs)))
+        scale = max(1e-12 * (1 + size), rtol * size)
         for _ in range(10):
             residual = rhs - self._times(solution)
             if np.max(np.abs(residual)) <= scale:
                 break
             solution = solution + self._factor.solve(residual)
         else:
-            tolerance = 1e-9 * (1 + np.max(np.abs(rhs)))
+            tolerance = max(1e-9 * (1 + size), rtol * size)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self.check_deadline()
                 if self._lu_cheaper():
