@@ -155,6 +155,22 @@ def test_output_is_point_major_positions_and_its_jacobian_matches_finite_differe
     np.testing.assert_allclose(h_x, fd, rtol=0, atol=1e-8)
 
 
+def test_the_vectorised_outputs_equal_the_per_state_output_and_jacobian(system):
+    # The solvers evaluate the outputs at every point at once; the same formulas as h_jacobian, reassociated
+    # by the vectorised products only, so they agree to roundoff of the O(1) m positions (1e-14).
+
+    rng = np.random.default_rng(6)
+    X = np.stack([_hanging_state(system, rng) for _ in range(5)])
+    Y, H = system.outputs(X, jacobian=True)
+    assert Y.shape == (5, 20) and H.shape == (5, 20, 30)
+    np.testing.assert_allclose(system.outputs(X), Y, rtol=0, atol=0)
+    looped_Y, looped_H = ControlSystem.outputs(system, X, jacobian=True)  # the default: h_jacobian per state
+    np.testing.assert_allclose(Y, looped_Y, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(H, looped_H, rtol=0, atol=1e-14)
+    with pytest.raises(DimensionError, match=r"outputs takes X \(N, 30\)"):
+        system.outputs(X[:, :11])
+
+
 def test_zero_configuration_is_the_sdf_pose(system):
     rho = system.points(np.zeros(11))
     # pelvis at the origin, head straight above it, feet below the knees (sdf/marionette.sdf)

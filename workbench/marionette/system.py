@@ -408,6 +408,30 @@ class Marionette(ControlSystem):
         h_x[:, 2:NUM_Q] = np.einsum("kr,rx->kxr", self._A, JE).reshape(self.num_outputs, _NUM_RODS) @ self._T
         return y, h_x
 
+    def outputs(self, X, jacobian: bool = False):
+        """The ten points' positions at ``N`` states, vectorised over them: ``Y`` (N, 20), or with
+        ``jacobian`` ``(Y, H)`` with ``H`` (N, 20, 30) (zero outside the ``q`` columns), as :meth:`h_jacobian`
+        at each state (``y_k = q_base + sum_r A[k, r] E_r(phi_r)``, ``phi = T theta``)."""
+        X = np.asarray(X, float)
+        N = X.shape[0]
+        if X.ndim != 2 or X.shape[1] != self.num_states:
+            raise DimensionError(f"{self.name}: outputs takes X (N, {self.num_states}), got {X.shape}")
+        if not np.isfinite(X.sum()):
+            check_finite(f"{self.name} outputs X", X)
+        phi = X[:, 2:NUM_Q] @ self._TT  # (N, 9)
+        c, s = np.cos(phi), np.sin(phi)
+        dx, dz = self._d[:, 0], self._d[:, 1]
+        E = np.stack([c * dx + s * dz, c * dz - s * dx], axis=2)  # (N, 9, 2), as _rod_vectors
+        Y = (X[:, None, :2] + np.einsum("kr,nrj->nkj", self._A, E)).reshape(N, self.num_outputs)
+        if not jacobian:
+            return Y
+        JE = np.stack([E[:, :, 1], -E[:, :, 0]], axis=2)  # dE_r/dphi_r
+        H = np.zeros((N, self.num_outputs, self.num_states))
+        H[:, 0::2, 0] = 1.0
+        H[:, 1::2, 1] = 1.0
+        H[:, :, 2:NUM_Q] = np.einsum("kr,nrx->nkxr", self._A, JE).reshape(N, self.num_outputs, _NUM_RODS) @ self._T
+        return Y, H
+
     def output_curvature(self, X, G) -> np.ndarray:
         """``(N, 11, 11)``: the Hessian of ``G[p]^T y`` over ``q`` at each ``X[p]``, in closed form.
 

@@ -482,12 +482,8 @@ class GaussNewtonSQP:
             y = x @ np.asarray(C_lin, float).T
         else:
             out_idx = np.asarray(system.output_state_indices)
-            ys, hs = [], []
-            for k in range(N):
-                yk, hk = system.h_jacobian(x[k])
-                ys.append(yk)
-                hs.append(hk[:, out_idx])
-            y, h_x = np.array(ys), np.array(hs)
+            y, h_all = system.outputs(x, jacobian=True)
+            h_x = h_all[:, :, out_idx]
         e = y - target
         Qe = e @ Q  # Q symmetric
         grad_x_out = 2 * omega[:, None] * np.einsum("kpj,kp->kj", h_x, Qe)
@@ -690,13 +686,12 @@ class GaussNewtonSQP:
             target = view.target(c)
             Q = np.asarray(view.Q, float)
             separable = L.c is None  # the tracking's Gauss-Newton H_xx is then separable by points
-            G = np.empty((N, system.num_outputs))
-            for k in range(N):
-                yk, hk = system.h_jacobian(x[k])
-                G[k] = Q @ (yk - target[k])
-                if separable:
-                    ho = hk[:, out_idx]
-                    gn[k][np.ix_(ox + out_idx, ox + out_idx)] += 2 * omega[k] * ho.T @ Q @ ho
+            y, h_all = system.outputs(x, jacobian=True)
+            G = (y - target) @ Q.T
+            if separable:
+                ho = h_all[:, :, out_idx]
+                block = 2 * omega[:, None, None] * np.einsum("kpi,pq,kqj->kij", ho, Q, ho)
+                gn[:, (ox + out_idx)[:, None], (ox + out_idx)[None, :]] += block
             # 2 omega_p nabla^2 (G_p^T h): the system's closed form or its differences (ControlSystem)
             hess = np.asarray(system.output_curvature(x, G), float)
             curv[:, (ox + out_idx)[:, None], (ox + out_idx)[None, :]] += 2 * omega[:, None, None] * hess

@@ -486,10 +486,7 @@ class Transcription:
 
     def outputs(self, x: np.ndarray) -> np.ndarray:
         """(N, p) ``h(x_k)``."""
-        system = self.problem.system
-        if system.output_matrix is not None:
-            return x @ system.output_matrix.T
-        return np.array([system.h(xk) for xk in x])
+        return self.problem.system.outputs(x)
 
     def target(self, c: np.ndarray | None) -> np.ndarray:
         """(N, p) the warped reference ``s_c(r_bar(tau_k))``."""
