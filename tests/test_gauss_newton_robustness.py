@@ -106,7 +106,9 @@ def test_the_kkt_solves_slow_fallbacks_do_not_start_past_the_time_limit(monkeypa
 
     monkeypatch.setattr(module._KKT, "factor", slow_factor)
     monkeypatch.setattr(module._KKT, "_times", lambda self, x: np.zeros_like(x))
-    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda self, rhs, start: calls.append("gmres") or start)
+    monkeypatch.setattr(
+        module._KKT, "_preconditioned_solve", lambda self, rhs, start, tolerance=0.0: calls.append("gmres") or start
+    )
     monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda self, rhs: calls.append("superlu") or rhs)
     transcription = Transcription(oscillator_problem(R_v=1.0))
     gn = GaussNewtonSQP(transcription)
@@ -155,7 +157,9 @@ def test_the_kkt_fallback_measured_cheaper_goes_first_and_a_built_lu_answers_its
 
     calls = []
     gmres, lu = module._KKT._preconditioned_solve, module._KKT._pivoted_solve
-    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x: calls.append("gmres") or gmres(s, r, x))
+    monkeypatch.setattr(
+        module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or gmres(s, r, x, tol)
+    )
     monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
 
     kkt, K, rhs = stalled_kkt()
@@ -187,7 +191,9 @@ def test_a_kkt_solve_asked_for_a_relative_residual_stops_refining_there(monkeypa
 
     calls = []
     gmres = module._KKT._preconditioned_solve
-    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x: calls.append("gmres") or gmres(s, r, x))
+    monkeypatch.setattr(
+        module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or gmres(s, r, x, tol)
+    )
     kkt, K, rhs = stalled_kkt(1)
     x = kkt.solve(rhs, rtol=1e-2)
     assert np.max(np.abs(K @ x - rhs)) <= 1e-2 * np.max(np.abs(rhs))

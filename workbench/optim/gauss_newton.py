@@ -1687,7 +1687,7 @@ class _KKT:
                 self.check_deadline()
                 if self._lu_cheaper():
                     return self._finite(self._pivoted_solve(rhs))
-                solution = self._preconditioned_solve(rhs, solution)
+                solution = self._preconditioned_solve(rhs, solution, tolerance)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self.check_deadline()
                 solution = self._pivoted_solve(rhs)
@@ -1705,16 +1705,20 @@ class _KKT:
             self._lu_seconds is not None and self._gmres_seconds is not None and self._lu_seconds < self._gmres_seconds
         )
 
-    def _preconditioned_solve(self, rhs, start):
-        """GMRES on the unregularised ``K`` preconditioned by the factors (measured on the puppet: 1e-13 in
-        0.5-1.3 s where SuperLU took 13 s)."""
+    def _preconditioned_solve(self, rhs, start, tolerance: float = 0.0):
+        """GMRES on the unregularised ``K`` preconditioned by the factors, to a residual of ``tolerance`` (the
+        2-norm, so the largest entry is within it too), or if 0 to 1e-12 of ``rhs`` (measured on the puppet:
+        1e-13 in 0.5-1.3 s where SuperLU took 13 s).  To 1e-12 GMRES had taken 25.6 s of start 3's 112 s (26
+        calls, up to 2.7 s each) and 62.9 s of its refinement re-solve's 123 s; to the solve's own tolerance
+        the start's 23 calls took 12.8 s (a different path: the iterates differ at roundoff)."""
         from scipy.sparse.linalg import LinearOperator, gmres
 
         started = time.perf_counter()
         size = rhs.size
         operator = LinearOperator((size, size), matvec=self._times)
         preconditioner = LinearOperator((size, size), matvec=self._factor.solve)
-        solution, _ = gmres(operator, rhs, x0=start, M=preconditioner, rtol=1e-12, atol=0.0, restart=50, maxiter=4)
+        accuracy = dict(rtol=0.0, atol=tolerance) if tolerance > 0 else dict(rtol=1e-12, atol=0.0)
+        solution, _ = gmres(operator, rhs, x0=start, M=preconditioner, restart=50, maxiter=4, **accuracy)
         self._gmres_seconds = time.perf_counter() - started
         return solution if np.all(np.isfinite(solution)) else start
 
