@@ -201,3 +201,27 @@ def test_a_kkt_solve_asked_for_a_relative_residual_stops_refining_there(monkeypa
     assert 0 < module.CHORD_RTOL < 1
     x = kkt.solve(rhs)
     assert calls == ["gmres"] and np.max(np.abs(K @ x - rhs)) < 1e-9
+
+
+def test_a_chord_step_whose_kkt_solve_fails_ends_the_corrections_not_the_solve(monkeypatch):
+    # A chord correction's KKT solve may fail (a non-finite solution, or a singular pivoted LU): that trial point
+    # is then left as it is and the line search judges it, as when a correction no longer halves the violation.
+    # Before, the ValueError escaped the solve.  Here every chord step's solve fails (the main steps' do not).
+    from workbench.optim import gauss_newton as module
+
+    original = module._KKT.solve
+    failures = []
+
+    def failing_chord_steps(self, rhs, rtol=0.0):
+        if rtol > 0:
+            failures.append(rtol)
+            raise ValueError("non-finite KKT solution")
+        return original(self, rhs, rtol)
+
+    monkeypatch.setattr(module._KKT, "solve", failing_chord_steps)
+    transcription = Transcription(oscillator_problem(R_v=0.2))
+    engine = GaussNewtonSQP.from_transcription(transcription)
+    z0 = transcription.initial_vector()
+    run = engine.solve(z0, GaussNewtonOptions(rollout=False, max_iterations=20))
+    assert failures and run.status is not SolveStatus.FAILED, run.message
+    assert engine.cost(run.z) <= engine.cost(z0) and transcription.constraint_violation(run.z) < 1e-6

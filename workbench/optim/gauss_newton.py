@@ -1149,7 +1149,10 @@ class GaussNewtonSQP:
             kkt.check_deadline()  # each chord step may need the KKT solve's slow fallbacks
             theta = z[self.layout.theta]
             rhs = np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)])
-            correction = kkt.solve(rhs, rtol=CHORD_RTOL)[:nz]
+            try:
+                correction = kkt.solve(rhs, rtol=CHORD_RTOL)[:nz]
+            except ValueError:  # a non-finite or singular solve: no correction; the line search judges the point
+                break
             correction[active] = 0.0
             # Inside the linear rows too (the barrier's slacks stay positive): the correction by the fraction
             # to their boundary, else every corrected trial of an infeasible-path solve may land outside them.
