@@ -225,3 +225,35 @@ def test_a_chord_step_whose_kkt_solve_fails_ends_the_corrections_not_the_solve(m
     run = engine.solve(z0, GaussNewtonOptions(rollout=False, max_iterations=20))
     assert failures and run.status is not SolveStatus.FAILED, run.message
     assert engine.cost(run.z) <= engine.cost(z0) and transcription.constraint_violation(run.z) < 1e-6
+
+
+def test_a_pivoted_lu_that_would_end_past_the_time_limit_is_not_started(monkeypatch):
+    # SuperLU cannot be interrupted: one on the puppet's default program took 27 s and ended its start at 125.7 s
+    # of 112.  After GMRES fails, the LU starts only if it is expected to end in time (the last LU's seconds, else
+    # LU_COST_FACTOR times the QDLDL factorisation); otherwise the solve raises ValueError, which the SQP answers
+    # with more damping (a main step) or by ending its chord corrections.
+    import time
+
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or x)
+    lu = module._KKT._pivoted_solve
+    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
+
+    kkt, K, rhs = stalled_kkt(2)
+    kkt._factor_seconds = 0.1  # expected LU: 100 x 0.1 s or more, against 1 s left
+    kkt.deadline = time.perf_counter() + 1.0
+    with pytest.raises(ValueError, match="would end past the time limit"):
+        kkt.solve(rhs)
+    assert calls == ["gmres"]
+
+    kkt, K, rhs = stalled_kkt(2)
+    kkt._factor_seconds = 0.1
+    kkt._lu_seconds = 0.01  # an LU was measured: its time is the estimate
+    kkt._gmres_seconds = 0.001  # and dearer than GMRES, so GMRES still goes first
+    kkt.deadline = time.perf_counter() + 1.0
+    calls.clear()
+    x = kkt.solve(rhs)
+    assert calls == ["gmres", "lu"] and np.max(np.abs(K @ x - rhs)) < 1e-9
+    assert module.LU_COST_FACTOR * 0.17 > 27.0  # covers the default program's measured LU (27 s, 0.17 s updates)

@@ -1519,6 +1519,9 @@ def _least_norm_solve(C, rhs: np.ndarray) -> np.ndarray:
 
 #: How closely each chord step solves its linear system, relative to the violation it corrects.
 CHORD_RTOL = 1e-3
+#: The pivoted LU's expected time as a multiple of the QDLDL factorisation's, when no LU has been measured yet
+#: (measured ratios 4-160, see ``_KKT._check_lu_ends_in_time``).
+LU_COST_FACTOR = 200.0
 
 
 class _KKT:
@@ -1548,6 +1551,7 @@ class _KKT:
         # The fallbacks' last measured costs (wall seconds): a GMRES solve, and building the pivoted LU.
         self._gmres_seconds: float | None = None
         self._lu_seconds: float | None = None
+        self._factor_seconds = 0.0
 
     def check_deadline(self):
         """Raises the time limit (``_TimeUp``) once the wall clock is past :attr:`deadline`."""
@@ -1605,10 +1609,12 @@ class _KKT:
         self.H = sp.csr_matrix((hd, (hr, hc)), shape=(nz, nz)) + sp.diags(np.where(active, 1.0, delta))
         self.J = sp.csr_matrix((jd, (jr, jc)), shape=(nc, nz))
         self._lu = None  # the pivoted fallback's factors belong to the previous matrix
+        started = time.perf_counter()
         if self._factor is None:
             self._factor = qdldl.Solver(regularised, upper=True)
         else:
             self._factor.update(regularised, upper=True)
+        self._factor_seconds = time.perf_counter() - started
 
     def has_descent_inertia(self) -> bool:
         """Whether the factors' pivots ``D`` count ``num_vars`` positive and ``num_constraints`` negative
@@ -1693,8 +1699,27 @@ class _KKT:
                 solution = self._preconditioned_solve(rhs, solution, tolerance)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self.check_deadline()
+                self._check_lu_ends_in_time()
                 solution = self._pivoted_solve(rhs)
         return self._finite(solution)
+
+    def _check_lu_ends_in_time(self):
+        """Raises ValueError (the caller then damps the step more, or ends its chord corrections) when the
+        pivoted LU, not yet built for this matrix, is expected to end past :attr:`deadline`: SuperLU cannot be
+        interrupted, and on the puppet's default program one LU took 27 s and ended its start at 125.7 s.  The
+        expected time is the last LU's in this solve if one was measured, else ``LU_COST_FACTOR`` times this
+        matrix's QDLDL factorisation.  The ratio grows with the size, measured: 4 on the quick Hermite-Simpson
+        program (3,416 rows, 0.10 s against 0.025 s), about 160 on the default program (66,470 rows, 27 s
+        against QDLDL's 0.17 s updates)."""
+        if self.deadline is None or self._lu is not None:
+            return
+        expected = self._lu_seconds if self._lu_seconds is not None else LU_COST_FACTOR * self._factor_seconds
+        left = self.deadline - time.perf_counter()
+        if expected > left:
+            raise ValueError(
+                f"KKT solve not accurate and the pivoted LU (expected {expected:.1f} s) would end past the time "
+                f"limit ({left:.1f} s left)"
+            )
 
     @staticmethod
     def _finite(solution):
