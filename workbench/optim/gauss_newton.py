@@ -57,7 +57,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
@@ -389,7 +389,7 @@ class GaussNewtonSQP:
             values, data = self.form.residual_batch(x[:, idx], U, t, F, jacobian)
             values = np.asarray(values, float)
             width = idx.size + (self.m if self.uses_u else 0) + (1 if self.uses_t else 0) + self.nF
-            expected = [("R", values, (self.N, self.nF))]
+            expected: list[tuple[str, np.ndarray, tuple[int, ...]]] = [("R", values, (self.N, self.nF))]
             if jacobian:
                 data = np.asarray(data, float)
                 expected.append(("blocks", data, (self.N, self.nF, width)))
@@ -1545,9 +1545,9 @@ class _KKT:
     def __init__(self, num_vars: int, num_constraints: int, deadline: float | None = None):
         self.nz, self.nc = num_vars, num_constraints
         self.size = num_vars + num_constraints
-        self._factor = None
+        self._factor: Any = None  # qdldl.Solver once factorised
         self.deadline = deadline
-        self._lu = None
+        self._lu: Any = None  # SuperLU's factors of this K, once the pivoted fallback has built them
         # The fallbacks' last measured costs (wall seconds): a GMRES solve, and building the pivoted LU.
         self._gmres_seconds: float | None = None
         self._lu_seconds: float | None = None
