@@ -573,7 +573,9 @@ def refine_start(config: PuppetConfig, solution) -> dict:
     error), ``rolled_out_cost`` its inputs' cost rolled out by the finer scheme.  The re-solve starts from the
     interpolated states, without the rollout (an infeasible-path SQP): the answers are unstable open loop, so
     a rollout of their inputs is another motion (measured: 6.74 against the answer's 3.01, and the feasible
-    path re-solved from there only to 5.42 in 119 s).  ``cost`` is the re-solve's after the start's time limit.
+    path re-solved from there only to 5.42 in 119 s).  Only when the interpolated states are more than
+    :data:`REFINE_CHORD_REACH` off the finer dynamics (the quick program's) does it take the feasible path
+    from the rollout instead; ``path`` says which.  ``cost`` is the re-solve's after the start's time limit.
     """
     from workbench.optim.transcription import Transcription
     from workbench.referee.refinement import warm_start

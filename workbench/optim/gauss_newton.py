@@ -1673,9 +1673,11 @@ class _KKT:
         GMRES preconditioned by the factors, or sparse LU with partial pivoting on the unregularised ``K``
         (SuperLU), factorised once per ``K`` and then answering every later solve with it directly.  Which
         goes first is measured, not guessed: GMRES, until an LU has been built and took less time than the
-        last GMRES solve.  On the puppet's default program (46,382 rows) the LU takes 12 s and GMRES 0.5-1.3
-        s; on the quick Hermite-Simpson program (3,416 rows) the LU takes 0.07 s and GMRES 0.14 s, often
-        failing there (97 of 283 calls) before the LU anyway.  Past :attr:`deadline` (wall clock,
+        last GMRES solve.  On the puppet's default program (66,470 rows) one LU took 27 s and GMRES takes
+        0.3-2.7 s (on the previous 60 ms mesh, 46,382 rows: 12 s against 0.5-1.3 s); on the quick
+        Hermite-Simpson program (3,416 rows) the LU takes 0.07 s and GMRES 0.14 s, often failing there (97 of
+        283 calls) before the LU anyway.  An LU expected to end past the deadline is not started
+        (:meth:`_check_lu_ends_in_time`).  Past :attr:`deadline` (wall clock,
         ``time.perf_counter``; None for none) neither fallback starts: the solve raises the time limit instead
         (measured before the check: one infeasible-path iteration of the puppet's start 3 spent 51 s in its
         chord corrections' GMRES and SuperLU solves, ending the 135 s solve at 152 s).
@@ -1695,6 +1697,7 @@ class _KKT:
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self.check_deadline()
                 if self._lu_cheaper():
+                    self._check_lu_ends_in_time()
                     return self._finite(self._pivoted_solve(rhs))
                 solution = self._preconditioned_solve(rhs, solution, tolerance)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
