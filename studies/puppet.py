@@ -538,12 +538,6 @@ def first_order_residual(transcription, solution, guess, label: str) -> float | 
 
 #: The re-simulations and rates of a start's referee entries (with ``cost_scale``, ``output_scale``,
 #: ``faithfulness_warning`` and ``referee_seconds``; the best start's also at the top level of the summary).
-# The refinement's re-solve starts from the interpolated states (the infeasible path) when their defects on the
-# finer mesh are at most this, else from the inputs' rollout (the feasible path).  Between the two measured
-# cases: the default mesh's answer is 0.0057 off there and the chord corrections close it in 26 iterations;
-# the quick 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.
-REFINE_CHORD_REACH = 0.1
-
 REFEREE_KEYS = (
     "resim_open_loop",
     "resim_windowed",
@@ -562,6 +556,13 @@ REFEREE_EXTRAS = (
     "plant_check_seconds",
     "referee_error",
 )
+
+
+#: The refinement's re-solve starts from the interpolated states (the infeasible path) when their defects on the
+#: finer mesh are at most this, else from the inputs' rollout (the feasible path).  Between the two measured
+#: cases: the default mesh's answer is 0.0057 off there and the chord corrections close it in 26 iterations;
+#: the quick 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.
+REFINE_CHORD_REACH = 0.1
 
 
 def refine_start(config: PuppetConfig, solution) -> dict:
@@ -592,15 +593,15 @@ def refine_start(config: PuppetConfig, solution) -> dict:
         return solve_program(config, transcription, guess, seconds, feasible_path=feasible_path)[0]
 
     warm_violation = float(transcription.constraint_violation(z0))
-    if warm_violation > REFINE_CHORD_REACH:
-        # The interpolated states are too far off the finer defects for the chord corrections to pull in (the
-        # quick 31-knot trapezoid's are 3.2 there and were still 0.84 off after its 60 iterations, measured):
-        # straight to the feasible path from the inputs' rollout.
-        refined = resolve(True, config.time_limit)
+    # Too far off the finer defects for the chord corrections to pull in (the quick 31-knot trapezoid's are 3.2
+    # there and were still 0.84 off after its 60 iterations, measured): straight to the feasible path.
+    feasible_first = warm_violation > REFINE_CHORD_REACH
+    refined = resolve(feasible_first, config.time_limit)
+    if feasible_first:
         path = f"feasible (the interpolated states are off the finer dynamics by {warm_violation:.1e})"
     else:
-        refined, path = resolve(False, config.time_limit), "infeasible (from the interpolated states)"
-    if refined.max_constraint_violation > 1e-6 and path.startswith("infeasible"):
+        path = "infeasible (from the interpolated states)"
+    if refined.max_constraint_violation > 1e-6 and not feasible_first:
         # Too far off the finer defects for the chord corrections (measured on the quick 31-knot trapezoid: its
         # defects 3.2 there): the feasible path from the inputs' rollout, in the time left.
         remaining = max(1.0, config.time_limit - (time.perf_counter() - started))

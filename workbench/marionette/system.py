@@ -165,6 +165,13 @@ class Marionette(ControlSystem):
         s = np.sin(phi)[:, None]
         return c * self._d + s * self._Jd, c * self._Jd - s * self._d
 
+    def _rod_vectors_batch(self, theta):
+        """:meth:`_rod_vectors` at ``N`` configurations: ``theta`` (N, 9) -> ``E``, ``JE`` (N, 9, 2)."""
+        phi = theta @ self._TT
+        c = np.cos(phi)[:, :, None]
+        s = np.sin(phi)[:, :, None]
+        return c * self._d + s * self._Jd, c * self._Jd - s * self._d
+
     def points(self, q) -> np.ndarray:
         """``rho_1..rho_10`` (10, 2) m for configuration ``q`` (11,)."""
         q = self._check("q", q, NUM_Q)
@@ -418,14 +425,10 @@ class Marionette(ControlSystem):
             raise DimensionError(f"{self.name}: outputs takes X (N, {self.num_states}), got {X.shape}")
         if not np.isfinite(X.sum()):
             check_finite(f"{self.name} outputs X", X)
-        phi = X[:, 2:NUM_Q] @ self._TT  # (N, 9)
-        c, s = np.cos(phi), np.sin(phi)
-        dx, dz = self._d[:, 0], self._d[:, 1]
-        E = np.stack([c * dx + s * dz, c * dz - s * dx], axis=2)  # (N, 9, 2), as _rod_vectors
+        E, JE = self._rod_vectors_batch(X[:, 2:NUM_Q])  # (N, 9, 2) each
         Y = (X[:, None, :2] + np.einsum("kr,nrj->nkj", self._A, E)).reshape(N, self.num_outputs)
         if not jacobian:
             return Y
-        JE = np.stack([E[:, :, 1], -E[:, :, 0]], axis=2)  # dE_r/dphi_r
         H = np.zeros((N, self.num_outputs, self.num_states))
         H[:, 0::2, 0] = 1.0
         H[:, 1::2, 1] = 1.0
@@ -448,10 +451,7 @@ class Marionette(ControlSystem):
                 f"{self.name}: output_curvature takes X ({N}, {self.num_states}) and G ({N}, {self.num_outputs}), "
                 f"got {X.shape} and {G.shape}"
             )
-        phi = X[:, 2:NUM_Q] @ self._TT  # (N, 9)
-        c, s = np.cos(phi), np.sin(phi)
-        dx, dz = self._d[:, 0], self._d[:, 1]
-        E = np.stack([c * dx + s * dz, c * dz - s * dx], axis=2)  # (N, 9, 2), as _rod_vectors
+        E, _ = self._rod_vectors_batch(X[:, 2:NUM_Q])  # (N, 9, 2)
         weights = np.einsum("kr,nkj,nrj->nr", self._A, G.reshape(N, NUM_POINTS, 2), E)  # sum_k A[k,r] G_k.E_r
         out = np.zeros((N, NUM_Q, NUM_Q))
         out[:, 2:, 2:] = -np.einsum("rs,nr,rt->nst", self._T, weights, self._T)

@@ -375,9 +375,6 @@ class GaussNewtonSQP:
     def _residuals(self, z, jacobian: bool):
         x, u, F, t, theta, _ = self._split(z)
         idx = self.state_indices
-        values = np.empty((self.N, self.nF))
-        blocks = []
-        zero_u = np.zeros(self.m)
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(F)) and np.all(np.isfinite(u))):
             # A diverged trial point: report non-finite constraints (the callers reject it) instead of
             # letting the system's own input check raise.
@@ -399,6 +396,9 @@ class GaussNewtonSQP:
                         f"{self.view.system.name}: residual_batch returned {name} of shape {array.shape}, expected {shape}"
                     )
             return values.ravel(), (data.ravel() if jacobian else None)
+        values = np.empty((self.N, self.nF))
+        blocks = []
+        zero_u = np.zeros(self.m)
         for k in range(self.N):
             R, R_x, R_u, R_t, R_F = self.form.residual(x[k, idx], u[k] if self.m else zero_u, t[k], F[k])
             values[k] = R

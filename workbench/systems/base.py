@@ -209,17 +209,17 @@ class ControlSystem:
 
     def outputs(self, X: np.ndarray, jacobian: bool = False):
         """:meth:`h` at ``N`` states ``X`` (N, n): ``Y`` (N, p), or with ``jacobian`` ``(Y, H)`` with ``H``
-        (N, p, n) the :meth:`h_jacobian` at each.  The default calls :meth:`h_jacobian` once per state; a
+        (N, p, n) the :meth:`h_jacobian` at each.  The default calls :meth:`h` (or :meth:`h_jacobian`) once per state; a
         system whose solves evaluate many states overrides it with one vectorised evaluation."""
         X = np.asarray(X, float)
         if self.output_matrix is not None:
             C = np.asarray(self.output_matrix, float)
             Y = X @ C.T
             return (Y, np.broadcast_to(C, (X.shape[0],) + C.shape)) if jacobian else Y
+        if not jacobian:
+            return np.array([np.asarray(self.h(x), float) for x in X]).reshape(X.shape[0], self.num_outputs)
         pairs = [self.h_jacobian(x) for x in X]
         Y = np.array([np.asarray(y, float) for y, _ in pairs]).reshape(X.shape[0], self.num_outputs)
-        if not jacobian:
-            return Y
         return Y, np.array([np.asarray(h, float) for _, h in pairs]).reshape(X.shape[0], self.num_outputs, -1)
 
     def output_curvature(self, X: np.ndarray, G: np.ndarray) -> np.ndarray:
