@@ -203,6 +203,39 @@ def test_a_kkt_solve_asked_for_a_relative_residual_stops_refining_there(monkeypa
     assert calls == ["gmres"] and np.max(np.abs(K @ x - rhs)) < 1e-9
 
 
+def test_a_chord_step_takes_its_refined_solution_without_the_slow_fallbacks(monkeypatch):
+    # A chord step is judged by the violation it leaves, so its solve needs no GMRES or LU when refinement stalls
+    # (they had cost the puppet's starts up to 2 s per chord step).  With a factorisation that halves the residual
+    # per step: ten refinements, no fallback, the residual left 2^-11 of the right-hand side.  And the SQP's chord steps
+    # ask for exactly that, while its main steps keep the fallbacks.
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or x)
+    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or r)
+    kkt, K, rhs = stalled_kkt(2)
+    x = kkt.solve(rhs, rtol=1e-6, fallbacks=False)
+    assert calls == [] and kkt._factor.solves == 11
+    # The first solve leaves rhs / 2, each refinement halves it: the residual left is exactly rhs 2^-11.
+    np.testing.assert_allclose(K @ x - rhs, -(2.0**-11) * rhs, rtol=1e-9, atol=1e-15)
+
+    monkeypatch.undo()
+    asked = []
+    original = module._KKT.solve
+    monkeypatch.setattr(
+        module._KKT,
+        "solve",
+        lambda s, r, rtol=0.0, fallbacks=True: asked.append((rtol, fallbacks)) or original(s, r, rtol, fallbacks),
+    )
+    transcription = Transcription(oscillator_problem(R_v=0.2))
+    run = GaussNewtonSQP.from_transcription(transcription).solve(
+        transcription.initial_vector(), GaussNewtonOptions(rollout=False, max_iterations=20)
+    )
+    assert run.iterations > 0
+    assert {fallbacks for rtol, fallbacks in asked if rtol > 0} == {False}  # the chord steps
+    assert {fallbacks for rtol, fallbacks in asked if rtol == 0} == {True}  # the main steps
+
+
 def test_a_chord_step_whose_kkt_solve_fails_ends_the_corrections_not_the_solve(monkeypatch):
     # A chord correction's KKT solve may fail (a non-finite solution, or a singular pivoted LU): that trial point
     # is then left as it is and the line search judges it, as when a correction no longer halves the violation.
@@ -212,11 +245,11 @@ def test_a_chord_step_whose_kkt_solve_fails_ends_the_corrections_not_the_solve(m
     original = module._KKT.solve
     failures = []
 
-    def failing_chord_steps(self, rhs, rtol=0.0):
+    def failing_chord_steps(self, rhs, rtol=0.0, fallbacks=True):
         if rtol > 0:
             failures.append(rtol)
             raise ValueError("non-finite KKT solution")
-        return original(self, rhs, rtol)
+        return original(self, rhs, rtol, fallbacks)
 
     monkeypatch.setattr(module._KKT, "solve", failing_chord_steps)
     transcription = Transcription(oscillator_problem(R_v=0.2))

@@ -1136,7 +1136,11 @@ class GaussNewtonSQP:
         iteration's factorisation (a few milliseconds each; held warp rows kept on their bounds).
         Stops at ``tolerance``, when a step no longer halves the violation or would push ``theta``
         across a warp row, or after ``max_steps``; returns ``(z, c(z))``, ``c`` None when the
-        constraints are not finite.
+        constraints are not finite.  A chord step whose refinement stalls is taken as refined, without the
+        KKT solve's GMRES and LU fallbacks: the violation it leaves judges it, as any chord step's does.
+        Measured on the puppet's default program, five starts of 112 s two at a time, the same run
+        conditions: 1.962 / 2.473 / 2.371 / 2.532 / 2.647 without them against 2.460 / 2.533 / 2.640 / 2.674 /
+        2.736 with them (GMRES had taken up to 2 s per chord step).
         """
         c = self.constraints(z)
         if not np.all(np.isfinite(c)):
@@ -1146,11 +1150,11 @@ class GaussNewtonSQP:
         for _ in range(max_steps):
             if violation <= tolerance:
                 break
-            kkt.check_deadline()  # each chord step may need the KKT solve's slow fallbacks
+            kkt.check_deadline()
             theta = z[self.layout.theta]
             rhs = np.concatenate([np.zeros(nz), -c, self._row_rhs(theta, row_side)])
             try:
-                correction = kkt.solve(rhs, rtol=CHORD_RTOL)[:nz]
+                correction = kkt.solve(rhs, rtol=CHORD_RTOL, fallbacks=False)[:nz]
             except ValueError:  # a non-finite or singular solve: no correction; the line search judges the point
                 break
             correction[active] = 0.0
@@ -1401,7 +1405,11 @@ class GaussNewtonSQP:
                     ):
                         accepted = True
                         break
-                    say(f"a = {alpha:.3g} rejected: cost {cost:.5f} -> {trial_cost:.5f}, delta {delta:.2g}")
+                    left = float(np.max(np.abs(trial_c), initial=0.0)) if trial_c is not None else np.inf
+                    say(
+                        f"a = {alpha:.3g} rejected: cost {cost:.5f} -> {trial_cost:.5f}, violation left {left:.1e}, "
+                        f"delta {delta:.2g}"
+                    )
                     alpha *= 0.5
                 if not accepted:
                     delta *= 4
@@ -1660,10 +1668,12 @@ class _KKT:
         lower = self.J @ top if self.off is None else self.J @ top + self.off * bottom
         return np.concatenate([self.H @ top + self.J.T @ bottom, lower])
 
-    def solve(self, rhs, rtol: float = 0.0):
+    def solve(self, rhs, rtol: float = 0.0, fallbacks: bool = True):
         """``K^-1 rhs``, refined against the unregularised ``K``; raises ValueError if not finite.
 
         ``rtol``: the residual, relative to ``max |rhs|``, at which refinement may stop early (0: to roundoff).
+        ``fallbacks``: False returns the refined solution as it is when refinement stalls, for a caller that
+        judges the answer itself (a chord step, by the violation it leaves).
 
         Up to ten refinement steps (each one solve with the factors): on the puppet with the convexified
         curvature and the barrier's curvature the first solve can be off by 1e-3 relative, and refinement
@@ -1693,6 +1703,8 @@ class _KKT:
                 break
             solution = solution + self._factor.solve(residual)
         else:
+            if not fallbacks:
+                return self._finite(solution)
             tolerance = max(1e-9 * (1 + size), rtol * size)
             if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
                 self.check_deadline()
