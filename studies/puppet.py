@@ -120,8 +120,9 @@ class PuppetConfig:
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     # Issue 16 asks that every start end within 120 s (warm-up included): on the default graded mesh a
     # convexified Gauss-Newton step takes 1-2 s in a worker beside another, so the time limit ends the starts.
-    # The solve overruns its limit by the guess's rollout (~2 s) and the last iteration (1-3 s): at 115 s the DTW
-    # start took 120.03 s in all (measured, bench-puppet), so 112.
+    # The solve overruns its limit by the guess's rollout (~3 s) and by the last iteration's part that runs
+    # past it (an iteration that would end past it is not started since 2026-12-21): at 115 s the DTW start took
+    # 120.03 s in all (measured, bench-puppet), so 112.
     time_limit: float = field(
         default=112.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )

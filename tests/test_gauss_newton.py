@@ -287,6 +287,30 @@ def test_time_limit_is_reported(puppet):
     assert "time limit" in solution.message
 
 
+def test_no_iteration_is_started_that_the_last_ones_time_says_would_end_past_the_limit(monkeypatch):
+    # A puppet iteration takes 2-5 s, and a start that began one just before its 112 s limit ended at 120 s, the
+    # issue's bar.  A clock that advances 1 s per cost evaluation (one at the start, one per accepted step): the
+    # steps end at 2, 3 and 4 s; at 4 s, 0.5 s before the limit, the next one would end at 5 s and is not started
+    # (without the check it was, and the solve ended at 5 s of its 4.5).
+    from workbench.optim import gauss_newton as module
+
+    clock = {"now": 0.0}
+    original = GaussNewtonSQP._cost_derivatives
+
+    def ticking(self, z):
+        clock["now"] += 1.0
+        return original(self, z)
+
+    monkeypatch.setattr(GaussNewtonSQP, "_cost_derivatives", ticking)
+    monkeypatch.setattr(module.time, "perf_counter", lambda: clock["now"])
+    transcription = Transcription(oscillator_problem(R_v=0.2))
+    engine = GaussNewtonSQP.from_transcription(transcription)
+    options = GaussNewtonOptions(time_limit=4.5, max_iterations=1000, tolerance=1e-300, feasibility_tolerance=1e-300)
+    run = engine.solve(transcription.initial_vector(), options)
+    assert run.status is SolveStatus.TIME_LIMIT, run.message
+    assert run.seconds_history == [0.0, 2.0, 3.0, 4.0] and run.seconds == 4.0
+
+
 def test_every_accepted_step_lowers_the_cost_of_a_feasible_iterate(puppet):
     setup, transcription, _ = puppet
     solution = transcription.solve(random_start(setup, 0), solver="gauss_newton", max_iterations=15)

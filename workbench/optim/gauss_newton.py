@@ -1191,7 +1191,8 @@ class GaussNewtonSQP:
         of actual to predicted decrease (Levenberg-Marquardt): ``rho > 0.75`` thirds it, ``rho < 0.25``
         or a backtracked step doubles it, and a failed line search quadruples it and solves the QP again.
         Convergence is declared only at the initial damping (a heavily damped step is short whatever
-        the gradient).  Releases, holds and retries count against ``10 max_iterations + 100`` QPs.
+        the gradient).  An iteration is not started when the last accepted step's time would take it past
+        ``time_limit``.  Releases, holds and retries count against ``10 max_iterations + 100`` QPs.
         A held warp row is one more row of the KKT system (``a_r^T d_theta = bound_r - a_r^T theta``).
         """
         options.check()
@@ -1271,7 +1272,10 @@ class GaussNewtonSQP:
 
         try:
             while iteration < options.max_iterations:
-                if options.time_limit is not None and elapsed() > options.time_limit:
+                # Not started if it would end past the limit, judged by the last accepted step's time: an
+                # iteration of the puppet takes 2-5 s, and a bench start with 112 s for its solve took 120.0 s.
+                expected = history[-1][2] - history[-2][2] if len(history) > 1 else 0.0
+                if options.time_limit is not None and elapsed() + expected > options.time_limit:
                     raise _TimeUp
                 if factorisations >= max_factorisations:
                     status, message = (
