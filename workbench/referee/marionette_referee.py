@@ -98,6 +98,7 @@ class StringForceSystem(LeafSystem):
             self.ends.append(j)
         self.poses_port = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
         self.p_port = self.DeclareVectorInputPort("p", _NUM_P)
+        self._points_B_homogeneous = [np.append(point, 1.0) for point in self.points_B]
         self._spatial_force = SpatialForce
         self._zero = np.zeros(3)
         self._applied = []
@@ -114,8 +115,11 @@ class StringForceSystem(LeafSystem):
         """``(points rho, forces)``, four 3-vectors each in world [m, N], for body ``poses`` and ends ``p`` (8,)."""
         rhos, forces = [], []
         k1k2, k2 = 2.0 * self.k1 * self.k2, self.k2
-        for body, point, j, rest2 in zip(self.bodies, self.points_B, self.ends, self.rest2):
-            rho = poses[body].multiply(point)
+        # The pose as its 3 x 4 matrix times the point's homogeneous coordinates: one pybind call and one numpy
+        # product, where RigidTransform.multiply's shape-matching wrapper took 9 us a call (profiled: 13 s of a
+        # start's 79 s referee).
+        for body, point, j, rest2 in zip(self.bodies, self._points_B_homogeneous, self.ends, self.rest2):
+            rho = poses[body].GetAsMatrix34() @ point
             dx = float(rho[0]) - float(p[2 * j])
             dz = float(rho[2]) - float(p[2 * j + 1])
             s = k1k2 * math.exp(k2 * (dx * dx + dz * dz - rest2))
@@ -245,6 +249,8 @@ class MarionetteReferee:
         self._strings_context = self.strings.GetMyContextFromRoot(context)
         self._bodies = [plant.GetBodyByName(marionette_body_name(k)) for k in range(NUM_POINTS)]
         self._com = [np.asarray(b.default_com(), float) for b in self._bodies]
+        self._body_indices = [int(b.index()) for b in self._bodies]
+        self._com_homogeneous = [np.append(c, 1.0) for c in self._com]
 
     @property
     def description(self) -> str:
@@ -273,7 +279,9 @@ class MarionetteReferee:
     def points(self) -> np.ndarray:
         """The ten points ``rho_1..rho_10`` (10, 2) [m] of the simulator's state, from the plant's body poses."""
         poses = self.plant.get_body_poses_output_port().Eval(self._plant_context)
-        return np.array([poses[int(b.index())].multiply(c)[[0, 2]] for b, c in zip(self._bodies, self._com)])
+        return np.array(
+            [(poses[b].GetAsMatrix34() @ c)[[0, 2]] for b, c in zip(self._body_indices, self._com_homogeneous)]
+        )
 
     def points_of(self, x) -> np.ndarray:
         """The ten points (10, 2) [m] of state ``x`` (30,) by the plant's kinematics (sets the context's state)."""
