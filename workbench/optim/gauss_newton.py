@@ -1140,7 +1140,8 @@ class GaussNewtonSQP:
         KKT solve's GMRES and LU fallbacks: the violation it leaves judges it, as any chord step's does.
         Measured on the puppet's default program, five starts of 112 s two at a time, the same run
         conditions: 1.962 / 2.473 / 2.371 / 2.532 / 2.647 without them against 2.460 / 2.533 / 2.640 / 2.674 /
-        2.736 with them (GMRES had taken up to 2 s per chord step).
+        2.736 with them (GMRES had taken up to 2 s per chord step); a second run of the same chord steps ended
+        starts 0-3 at 2.499 / 2.778 / 2.640 / 2.250: the runs' spread is as large as the difference.
         """
         c = self.constraints(z)
         if not np.all(np.isfinite(c)):
