@@ -1410,11 +1410,12 @@ class GaussNewtonSQP:
                     ):
                         accepted = True
                         break
-                    left = float(np.max(np.abs(trial_c), initial=0.0)) if trial_c is not None else np.inf
-                    say(
-                        f"a = {alpha:.3g} rejected: cost {cost:.5f} -> {trial_cost:.5f}, violation left {left:.1e}, "
-                        f"delta {delta:.2g}"
-                    )
+                    if options.verbose:  # the violation the corrections left: why most trials are rejected
+                        left = float(np.max(np.abs(trial_c), initial=0.0)) if trial_c is not None else np.inf
+                        say(
+                            f"a = {alpha:.3g} rejected: cost {cost:.5f} -> {trial_cost:.5f}, violation left "
+                            f"{left:.1e}, delta {delta:.2g}"
+                        )
                     alpha *= 0.5
                 if not accepted:
                     delta *= 4

@@ -69,6 +69,16 @@ _NUM_Q = 11
 _NUM_P = 8
 
 
+def _in_world(pose, homogeneous: np.ndarray) -> np.ndarray:
+    """``X_WB p_B`` (3,) for a body pose and a point's homogeneous coordinates ``(p_B, 1)`` (4,).
+
+    The pose's 3 x 4 matrix times the point: one pybind call and one numpy product, where
+    ``RigidTransform.multiply``'s shape-matching wrapper took 9 us a call (profiled: 13 s of a start's 79 s
+    referee, in the string forces' 186,480 evaluations).
+    """
+    return pose.GetAsMatrix34() @ homogeneous
+
+
 class StringForceSystem(LeafSystem):
     """The four exponential strings as forces on the plant: ``body_poses`` and ``p`` (8,) in, spatial forces out.
 
@@ -115,11 +125,8 @@ class StringForceSystem(LeafSystem):
         """``(points rho, forces)``, four 3-vectors each in world [m, N], for body ``poses`` and ends ``p`` (8,)."""
         rhos, forces = [], []
         k1k2, k2 = 2.0 * self.k1 * self.k2, self.k2
-        # The pose as its 3 x 4 matrix times the point's homogeneous coordinates: one pybind call and one numpy
-        # product, where RigidTransform.multiply's shape-matching wrapper took 9 us a call (profiled: 13 s of a
-        # start's 79 s referee).
         for body, point, j, rest2 in zip(self.bodies, self._points_B_homogeneous, self.ends, self.rest2):
-            rho = poses[body].GetAsMatrix34() @ point
+            rho = _in_world(poses[body], point)
             dx = float(rho[0]) - float(p[2 * j])
             dz = float(rho[2]) - float(p[2 * j + 1])
             s = k1k2 * math.exp(k2 * (dx * dx + dz * dz - rest2))
@@ -279,9 +286,7 @@ class MarionetteReferee:
     def points(self) -> np.ndarray:
         """The ten points ``rho_1..rho_10`` (10, 2) [m] of the simulator's state, from the plant's body poses."""
         poses = self.plant.get_body_poses_output_port().Eval(self._plant_context)
-        return np.array(
-            [(poses[b].GetAsMatrix34() @ c)[[0, 2]] for b, c in zip(self._body_indices, self._com_homogeneous)]
-        )
+        return np.array([_in_world(poses[b], c)[[0, 2]] for b, c in zip(self._body_indices, self._com_homogeneous)])
 
     def points_of(self, x) -> np.ndarray:
         """The ten points (10, 2) [m] of state ``x`` (30,) by the plant's kinematics (sets the context's state)."""
