@@ -325,6 +325,45 @@ def test_every_accepted_step_lowers_the_cost_of_a_feasible_iterate(puppet):
     assert solution.max_constraint_violation < 1e-6
 
 
+def test_a_last_iterate_slightly_off_the_constraints_is_moved_onto_them_not_discarded(puppet):
+    # A time-limited infeasible-path solve can end on an iterate 1e-7 off the dynamics: returning the best
+    # feasible iterate instead threw away the last steps (the puppet's start 3: 2.674 returned, 2.322 reached).
+    setup, transcription, gn = puppet
+
+    def violation_of(z):
+        return float(np.max(np.abs(gn.constraints(z))))
+
+    z = gn.solve(transcription.initial_vector(random_start(setup, 0)), GaussNewtonOptions(max_iterations=15)).z
+    assert violation_of(z) <= 1e-8
+    off = z.copy()
+    L = transcription.layout
+    rng = np.random.default_rng(3)
+    off[L.x[1:]] += 1e-6 * rng.standard_normal(L.x[1:].shape)  # x_0 is held: its bound stays exact
+    violation = violation_of(off)
+    assert violation > 1e-8  # not vacuous: the point misses the 1e-8 tolerance
+    cost = gn.cost(off)
+    worse = (cost + 1.0, z)
+    moved, note = gn._answer_on_constraints(off, (cost, violation, 0.0), worse, 1e-8)
+    assert violation_of(moved) <= 1e-8 and "moved onto them" in note
+    # The move is of the perturbation's size (1e-6), so the cost moves by about g . dz, far below 1e-3.
+    assert abs(gn.cost(moved) - cost) < 1e-3
+    # A cheaper feasible iterate on record is still preferred.
+    better = (gn.cost(moved) - 1.0, z)
+    kept, note = gn._answer_on_constraints(off, (cost, violation, 0.0), better, 1e-8)
+    assert kept is z and "best feasible" in note
+
+
+def test_a_variable_is_named_by_its_block_and_indices(puppet):
+    # The verbose line says which bound cut a step ("bound of u[12, 3]"): the name must point at that variable.
+    _, transcription, gn = puppet
+    L = transcription.layout
+    assert gn.variable_label(int(L.u[4, 3])) == "u[4, 3]"
+    assert gn.variable_label(int(L.x[0, 17])) == "x[0, 17]"
+    assert gn.variable_label(int(L.t[2])) == "t[2]"
+    with pytest.raises(IndexError, match="not in the decision vector"):
+        gn.variable_label(gn.num_vars)
+
+
 def test_bad_options_are_refused():
     transcription = Transcription(oscillator_problem())
     with pytest.raises(SolverError, match="unknown gauss_newton option 'trust'"):

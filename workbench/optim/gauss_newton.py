@@ -349,6 +349,17 @@ class GaussNewtonSQP:
             return 1.0
         return float(min(1.0, np.min(fraction * s[falling] / -Gd[falling])))
 
+    def variable_label(self, i: int) -> str:
+        """The name of decision variable ``i`` in the layout's terms, e.g. ``u[12, 3]`` (point 12, input 3)."""
+        for name in ("x", "u", "F", "t", "theta", "c"):
+            block = getattr(self.layout, name)
+            if block is None or block.size == 0:
+                continue
+            where = np.argwhere(block == i)
+            if where.size:
+                return f"{name}[{', '.join(str(int(j)) for j in where[0])}]"
+        raise IndexError(f"variable {i} is not in the decision vector ({self.num_vars} variables)")
+
     def _build_constant_hessian(self):
         """The time-warp term's exact Hessian ``2 R_v B^T W B`` as (rows, cols, values) in ``z``."""
         view, L = self.view, self.layout
@@ -1361,14 +1372,15 @@ class GaussNewtonSQP:
                     to_lower = np.where(free & (d < 0), (self.lb - z) / d, np.inf)
                     to_upper = np.where(free & (d > 0), (self.ub - z) / d, np.inf)
                 limits = np.minimum(to_lower, to_upper)
-                step_limit, blocking = 1.0, None
+                step_limit, blocking, limited_by = 1.0, None, ""
                 if limits.size and float(np.min(limits)) < 1.0:
                     step_limit = max(0.0, float(np.min(limits)))
                     blocking = np.flatnonzero(limits <= step_limit * (1 + 1e-12) + 1e-15)
+                    limited_by = f"bound of {self.variable_label(int(blocking[0]))}" if options.verbose else "bound"
                 # The free warp rows the step meets first (general rows lower <= A theta <= upper).
                 row_limit, blocking_rows, blocking_sides = self._row_step_limit(theta, d[self.layout.theta], row_side)
                 if row_limit < step_limit * (1 - 1e-12) - 1e-15:
-                    step_limit, blocking = row_limit, None
+                    step_limit, blocking, limited_by = row_limit, None, "warp row"
                 elif step_limit < row_limit * (1 - 1e-12) - 1e-15:
                     blocking_rows = blocking_sides = blocking_rows[:0]
                 else:  # both within roundoff of the same step: both block
@@ -1382,6 +1394,7 @@ class GaussNewtonSQP:
                         blocking_rows[:0],
                         blocking_sides[:0],
                     )
+                    limited_by = "linear rows' fraction to the boundary"
                 if step_limit <= 1e-12 and (blocking is not None or blocking_rows.size):
                     # Already on the bound it would cross: hold it there and solve the QP again.
                     if blocking is not None:
@@ -1413,7 +1426,7 @@ class GaussNewtonSQP:
                     if options.verbose:  # the violation the corrections left: why most trials are rejected
                         left = float(np.max(np.abs(trial_c), initial=0.0)) if trial_c is not None else np.inf
                         say(
-                            f"a = {alpha:.3g} rejected: cost {cost:.5f} -> {trial_cost:.5f}, violation left "
+                            f"a = {alpha:.3g} rejected: objective {cost:.5f} -> {trial_cost:.5f}, violation left "
                             f"{left:.1e}, delta {delta:.2g}"
                         )
                     alpha *= 0.5
@@ -1469,7 +1482,9 @@ class GaussNewtonSQP:
                 ):
                     best_feasible = (true_cost, z.copy())
                 say(
-                    f"a = {alpha:.3g}, rho {rho:.2f}, delta {delta:.2g}, cost {true_cost:.6f}, "
+                    f"a = {alpha:.3g}"
+                    + (f" (a_max {step_limit:.3g}: {limited_by})" if limited_by else "")
+                    + f", rho {rho:.2f}, delta {delta:.2g}, cost {true_cost:.6f}, "
                     f"violation {history[-1][1]:.1e}, {seconds:.2f} s"
                     + (f", barrier mu {barrier_mu:.2g}" if self.num_slacks else "")
                 )
@@ -1493,12 +1508,9 @@ class GaussNewtonSQP:
             )
         if self.num_slacks:
             message += f"; barrier mu {barrier_mu:.2g} on the linear rows (final {options.barrier_final:g})"
-        if history[-1][1] > options.feasibility_tolerance and best_feasible is not None:
-            z = best_feasible[1]
-            message += (
-                f"; the last iterate misses the constraints by {history[-1][1]:.1e}, so the best feasible "
-                f"one (cost {best_feasible[0]:.6g}) is returned"
-            )
+        if history[-1][1] > options.feasibility_tolerance:
+            z, note = self._answer_on_constraints(z, history[-1], best_feasible, options.feasibility_tolerance)
+            message += note
         return GaussNewtonRun(
             z=z,
             status=status,
@@ -1511,6 +1523,37 @@ class GaussNewtonSQP:
             factorisations=factorisations,
             damping=delta,
             num_active_bounds=int(np.sum(active & ~self.equal)) + int(np.sum((row_side != 0) & ~self.row_equal)),
+        )
+
+    def _answer_on_constraints(self, z, last, best_feasible, tolerance):
+        """``(z, note)``: the answer when the last iterate ``z`` (its ``(cost, violation, seconds)`` ``last``)
+        misses the constraints by more than ``tolerance``.
+
+        The infeasible path's iterates are on the constraints only to the chord corrections' accuracy, and a
+        solve stopped by its time limit may end on one that missed ``tolerance`` by a little.  Returning the
+        best feasible iterate instead threw those steps away (measured: the puppet's start 3, 112 s,
+        returned iteration 47's 2.674, where the last, iteration 52, was 2.322 at 1.4e-7 off).  So the last
+        iterate is first moved onto the constraints (:meth:`project`: minimum-norm Newton steps, held bounds
+        kept), and is the answer if it reaches ``tolerance``, stays strictly inside the linear rows and costs
+        no more than the best feasible iterate (``best_feasible``: ``(cost, z)`` or None); else the best
+        feasible iterate, else ``z`` as it is."""
+        try:
+            projected, left = self.project(z, tolerance=tolerance)
+        except (SolverError, ValueError, RuntimeError, FloatingPointError, np.linalg.LinAlgError):
+            projected, left = z, np.inf  # the move failed numerically: as before, the best feasible iterate
+        inside = not self.num_slacks or bool(np.all(self.slacks(projected) > 0))
+        if left <= tolerance and inside:
+            cost = self.cost(projected)
+            if best_feasible is None or cost <= best_feasible[0]:
+                return projected, (
+                    f"; the last iterate missed the constraints by {last[1]:.1e}: moved onto them (violation "
+                    f"{left:.1e}), cost {last[0]:.6g} -> {cost:.6g}"
+                )
+        if best_feasible is None:
+            return z, f"; the last iterate misses the constraints by {last[1]:.1e} (no iterate met {tolerance:g})"
+        return best_feasible[1], (
+            f"; the last iterate misses the constraints by {last[1]:.1e} (moved onto them: {left:.1e}), so the best "
+            f"feasible one (cost {best_feasible[0]:.6g}) is returned"
         )
 
     def _kkt_entries(self, J_entries):
