@@ -123,8 +123,11 @@ class PuppetConfig:
     # The solve overruns its limit by the guess's rollout (~3 s) and by the last iteration's part that runs
     # past it (an iteration that would end past it is not started since 2026-12-21): at 115 s the DTW start took
     # 120.03 s in all (measured, bench-puppet), so 112.
+    # 106 s: the study's five starts, their referees, the plant checks and the refinement are ~1,100 CPU-s on two
+    # processes, and the bench's study took 583 s and 607 s (the same work, two days) at 112 s per start,
+    # whose slowest start took 119.2 s of the 120.
     time_limit: float = field(
-        default=112.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+        default=106.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.

@@ -1509,8 +1509,12 @@ class GaussNewtonSQP:
         if self.num_slacks:
             message += f"; barrier mu {barrier_mu:.2g} on the linear rows (final {options.barrier_final:g})"
         if history[-1][1] > options.feasibility_tolerance:
+            last = z
             z, note = self._answer_on_constraints(z, history[-1], best_feasible, options.feasibility_tolerance)
             message += note
+            if z is not last and (best_feasible is None or z is not best_feasible[1]):
+                # The last iterate, moved onto the constraints: its entry records the point returned, and when.
+                history[-1] = (self.cost(z), float(np.max(np.abs(self.constraints(z)), initial=0.0)), elapsed())
         return GaussNewtonRun(
             z=z,
             status=status,
