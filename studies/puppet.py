@@ -122,10 +122,9 @@ class PuppetConfig:
     # convexified Gauss-Newton step takes 1-2 s in a worker beside another, so the time limit ends the starts.
     # The solve overruns its limit by the guess's rollout (~3 s) and by the last iteration's part that runs
     # past it (an iteration that would end past it is not started since 2026-12-21): at 115 s the DTW start took
-    # 120.03 s in all (measured, bench-puppet), so 112.
-    # 106 s: the study's five starts, their referees, the plant checks and the refinement are ~1,100 CPU-s on two
-    # processes, and the bench's study took 583 s and 607 s (the same work, two days) at 112 s per start,
-    # whose slowest start took 119.2 s of the 120.
+    # 120.03 s in all (measured, bench-puppet), so 112 then.  Now 106: the study's five starts, their referees,
+    # the plant checks and the refinement are ~1,100 CPU-s on two processes, and at 112 s per start the bench's
+    # study took 583 s and then 607 s of its 10 minutes (the same work), its slowest start 119.2 s of the 120.
     time_limit: float = field(
         default=106.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
