@@ -343,13 +343,13 @@ def test_a_last_iterate_slightly_off_the_constraints_is_moved_onto_them_not_disc
     assert violation > 1e-8  # not vacuous: the point misses the 1e-8 tolerance
     cost = gn.cost(off)
     worse = (cost + 1.0, z)
-    moved, note = gn._answer_on_constraints(off, (cost, violation, 0.0), worse, 1e-8)
+    moved, note, _ = gn._answer_on_constraints(off, (cost, violation, 0.0), worse, 1e-8)
     assert violation_of(moved) <= 1e-8 and "moved onto them" in note
     # The move is of the perturbation's size (1e-6), so the cost moves by about g . dz, far below 1e-3.
     assert abs(gn.cost(moved) - cost) < 1e-3
     # A cheaper feasible iterate on record is still preferred.
     better = (gn.cost(moved) - 1.0, z)
-    kept, note = gn._answer_on_constraints(off, (cost, violation, 0.0), better, 1e-8)
+    kept, note, _ = gn._answer_on_constraints(off, (cost, violation, 0.0), better, 1e-8)
     assert kept is z and "best feasible" in note
 
 

@@ -1509,12 +1509,10 @@ class GaussNewtonSQP:
         if self.num_slacks:
             message += f"; barrier mu {barrier_mu:.2g} on the linear rows (final {options.barrier_final:g})"
         if history[-1][1] > options.feasibility_tolerance:
-            last = z
-            z, note = self._answer_on_constraints(z, history[-1], best_feasible, options.feasibility_tolerance)
+            z, note, moved = self._answer_on_constraints(z, history[-1], best_feasible, options.feasibility_tolerance)
             message += note
-            if z is not last and (best_feasible is None or z is not best_feasible[1]):
-                # The last iterate, moved onto the constraints: its entry records the point returned, and when.
-                history[-1] = (self.cost(z), float(np.max(np.abs(self.constraints(z)), initial=0.0)), elapsed())
+            if moved is not None:  # the last iterate's entry records the point returned, and when
+                history[-1] = (*moved, elapsed())
         return GaussNewtonRun(
             z=z,
             status=status,
@@ -1530,8 +1528,9 @@ class GaussNewtonSQP:
         )
 
     def _answer_on_constraints(self, z, last, best_feasible, tolerance):
-        """``(z, note)``: the answer when the last iterate ``z`` (its ``(cost, violation, seconds)`` ``last``)
-        misses the constraints by more than ``tolerance``.
+        """``(z, note, moved)``: the answer when the last iterate ``z`` (its ``(cost, violation, seconds)``
+        ``last``) misses the constraints by more than ``tolerance``; ``moved`` is the returned point's ``(cost,
+        violation)`` when it is the last iterate moved onto them, else None.
 
         The infeasible path's iterates are on the constraints only to the chord corrections' accuracy, and a
         solve stopped by its time limit may end on one that missed ``tolerance`` by a little.  Returning the
@@ -1549,16 +1548,18 @@ class GaussNewtonSQP:
         if left <= tolerance and inside:
             cost = self.cost(projected)
             if best_feasible is None or cost <= best_feasible[0]:
-                return projected, (
+                note = (
                     f"; the last iterate missed the constraints by {last[1]:.1e}: moved onto them (violation "
                     f"{left:.1e}), cost {last[0]:.6g} -> {cost:.6g}"
                 )
+                return projected, note, (cost, left)
         if best_feasible is None:
-            return z, f"; the last iterate misses the constraints by {last[1]:.1e} (no iterate met {tolerance:g})"
-        return best_feasible[1], (
+            return z, f"; the last iterate misses the constraints by {last[1]:.1e} (no iterate met {tolerance:g})", None
+        note = (
             f"; the last iterate misses the constraints by {last[1]:.1e} (moved onto them: {left:.1e}), so the best "
             f"feasible one (cost {best_feasible[0]:.6g}) is returned"
         )
+        return best_feasible[1], note, None
 
     def _kkt_entries(self, J_entries):
         """The equality constraints' Jacobian entries with the warp rows' appended (the KKT constraint block)."""
