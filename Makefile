@@ -29,8 +29,10 @@ venv: $(STAMP)
 study: $(STAMP)
 	$(PY) -m studies.puppet --out $(or $(OUT),results/puppet) $(QUICK_FLAG) $(ARGS)
 
+# Two workers, one test file each (a file's module fixtures are built once): 9 min 14 s against 14 min 22 s
+# serially, the same clone on this 2-core machine (2026-12-21). Plain `pytest` stays serial.
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadfile
 
 # The team's own checks: lint and format (ruff), the layer contracts (import-linter), types (mypy).
 lint: $(STAMP)
