@@ -6,6 +6,8 @@ solver's forward pass; optima against closed forms and against SNOPT and IPOPT o
 with active input, state, ``F`` and time-warp bounds (a box on theta, and general rows).
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -214,6 +216,27 @@ def test_agrees_with_snopt_and_ipopt_when_input_state_or_F_bounds_are_active(bou
     assert ours.max_constraint_violation < 1e-8
     unbounded = Transcription(oscillator_problem(R_v=0.2)).solve(solver="snopt", tolerance=1e-9)
     assert unbounded.cost < best - 1e-4  # the bound does bind
+
+
+@pytest.mark.parametrize("bounds", [{"F_max": 1.0}, {"x_min": [-0.6, -np.inf]}, {"u_min": -0.3, "u_max": 0.3}])
+def test_a_bound_that_cuts_a_step_is_held_there_and_does_not_cut_the_next(bounds, capsys):
+    # On the infeasible path, the chord corrections after a step cut by a bound used to move that variable back
+    # off it; it was released, and the next step met the same bound again a few 1e-3 further on (on these three
+    # programs 17, 6 and 8 such repeats, in 54, 27 and 94 iterations; none, in 37, 26 and 84, with the bound held).
+    transcription = Transcription(oscillator_problem(R_v=0.2, **bounds))
+    references = [transcription.solve(solver=name, tolerance=1e-10) for name in ("snopt", "ipopt")]
+    ours = transcription.solve(
+        solver="gauss_newton",
+        tolerance=1e-10,
+        max_iterations=500,
+        solver_options={"rollout": False, "verbose": True},
+    )
+    assert ours.success, ours.message
+    assert ours.cost == pytest.approx(min(r.cost for r in references), rel=1e-6)  # the same optimum
+    steps = [line for line in capsys.readouterr().out.splitlines() if re.search(r": a = [^ ]+ .*, cost ", line)]
+    cut_by = [found.group(1) if (found := re.search(r"bound of ([^)]+)\)", line)) else None for line in steps]
+    assert any(cut_by)  # bounds do cut steps here
+    assert [a for a, b in zip(cut_by, cut_by[1:]) if a is not None and a == b] == []
 
 
 @pytest.mark.parametrize(
