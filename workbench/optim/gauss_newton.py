@@ -1410,19 +1410,18 @@ class GaussNewtonSQP:
                     if options.time_limit is not None and elapsed() > options.time_limit:
                         raise _TimeUp
                     trial = z + alpha * d
+                    held = active
                     if alpha == step_limit and blocking is not None:
                         trial[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
+                        # ... and held there through the chord corrections: left free, they moved it back off, it
+                        # was released, and the next step met it again a few 1e-3 or 1e-6 further (puppet start 0:
+                        # 10 of 62 steps; 6-17 on the bounded oscillators, 0 now).
+                        held = active.copy()
+                        held[blocking] = True
                     rolled = self._rollout_within_bounds(trial) if options.rollout else None
                     if rolled is not None:
                         trial, trial_c = rolled, self.constraints(rolled)
                     else:
-                        # The bound that cut the step is held through the chord corrections too: left free, they
-                        # moved it back off, it was released, and the next step met it again a few 1e-3 or 1e-6
-                        # further (puppet start 0: 10 of 62 steps; 6-17 on the bounded oscillators, 0 now).
-                        held = active
-                        if alpha == step_limit and blocking is not None:
-                            held = active.copy()
-                            held[blocking] = True
                         trial, trial_c = self._restore(trial, kkt, held, row_side, options.feasibility_tolerance)
                     trial_cost = objective(trial) if trial_c is not None else np.inf
                     if np.isfinite(trial_cost) and merit(trial_cost, trial_c) <= phi0 + options.armijo * alpha * min(
