@@ -3,9 +3,13 @@
 The assembled Lagrangian Hessian (the Gauss-Newton Hessian plus :meth:`GaussNewtonSQP.curvature_blocks`,
 before convexification) against central differences of the Lagrangian's gradient ``grad f + J^T lam``
 on a small Hermite-Simpson puppet (fixed seeds); the convexified blocks are PSD; the exact curvature's
-inertia correction gives the KKT matrix the inertia of a descent step (against dense eigenvalues); and
-convexified and exact solves find the default's optimum on the oscillator.
+inertia correction gives the KKT matrix the inertia of a descent step (against dense eigenvalues);
+convexified and exact solves find the default's optimum on the oscillator; and the exact curvature's
+active set does not cycle at one iterate where it did.
 """
+
+import collections
+import re
 
 import numpy as np
 import pytest
@@ -16,6 +20,7 @@ from workbench.errors import DimensionError, InputError, SolverError
 from workbench.mocap.builtin import builtin_dancer
 from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
 from workbench.optim.schemes import HERMITE_SIMPSON
+from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription
 from workbench.puppet.problem import build_puppet_problem, random_start
 from workbench.warps.time import NonparametricWarp
@@ -233,3 +238,43 @@ def test_inertia_correction_gives_the_kkt_matrix_a_descent_inertia(multiplier_sc
 def test_unknown_curvature_is_refused():
     with pytest.raises(InputError, match="curvature"):
         GaussNewtonOptions(curvature="newton").check()
+
+
+@pytest.mark.parametrize(
+    "R_v, seed, scale",
+    [
+        # Held, a bound's tangent space needed no inertia shift; the unshifted model's multiplier released it,
+        # the released set's model needed delta_w = 1 and its step met the bound again: hold, release, ...
+        (0.2, 0, 0.3),
+        # No shift at all: hold 3 bounds, release 1, release 2, hold 2, release 2, hold 3, ... (degenerate).
+        (1.0, 2, 1.0),
+    ],
+    ids=["inertia-shift", "degenerate"],
+)
+def test_exact_curvature_active_set_does_not_cycle_at_one_iterate(R_v, seed, scale, capsys):
+    # Both cycled at one iterate until the 10 max_iterations + 100 QPs ended the solve (line_search_failed
+    # after 3,100 QPs and 16 and 2 steps; 1,213 and 2,475 holds and releases at that iterate).  Now one QP model
+    # per iterate (the shift does not fall within it) and bounds released and met again there stay held.
+    problem = oscillator_problem(R_v=R_v, x_min=[-0.6, -np.inf])
+    transcription = Transcription(problem)
+    gn = GaussNewtonSQP(transcription)
+    rng = np.random.default_rng(seed)
+    z0 = np.clip(transcription.initial_vector(None) + scale * rng.standard_normal(gn.num_vars), gn.lb, gn.ub)
+    options = GaussNewtonOptions(curvature="exact", tolerance=1e-10, max_iterations=300, rollout=False, verbose=True)
+    run = gn.solve(z0, options)
+    assert run.status is SolveStatus.CONVERGED, run.message
+    reference = transcription.solve(solver="snopt", tolerance=1e-10)
+    assert reference.success, reference.message
+    # A first-order point of the program (the issue's measure), as low as SNOPT's: the inertia-shift case's
+    # program has two optima within 1e-4 (1.621019 and 1.621103; SNOPT ends at the second from the default
+    # guess, this solve at the first).
+    assert gn.kkt_residual(run.z)["scaled"] <= 1e-6
+    assert reference.cost - 1e-4 <= run.cost_history[-1] <= reference.cost * (1 + 1e-8)
+    events = collections.Counter(
+        int(found.group(1))
+        for line in capsys.readouterr().out.splitlines()
+        if (found := re.search(r"gauss-newton (\d+): (released|holding)", line))
+    )
+    assert events  # the bound is held and released here: not vacuous
+    # Measured: at most 3 and 6 holds and releases at one iterate, against 1,213 and 2,475 in the cycles.
+    assert max(events.values()) <= 10, events.most_common(3)

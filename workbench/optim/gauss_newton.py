@@ -1224,6 +1224,17 @@ class GaussNewtonSQP:
         curved = options.curvature != "gauss_newton"
         exact = options.curvature == "exact"
         inertia_shift = 0.0  # the last delta_w the inertia correction needed (exact curvature)
+        # The largest delta_w used at this iterate: the QPs after a hold or a release start from it, so that every
+        # active set at one iterate is judged on one model (with a bound held the tangent space is smaller and may
+        # need no shift; the held bound's multiplier then came from the unshifted model and released it, and the
+        # shifted model's step met it again: an oscillator cycled so 3,100 QPs at one iterate, test_gauss_newton_curvature).
+        shift_floor = 0.0
+        # Bounds (and warp rows) released at this iterate and met again by a zero step at it stay held until the
+        # next step (anti-cycling: with several bounds blocking at once an oscillator cycled hold 3 / release 1 /
+        # release 2 / hold 2 for 3,100 QPs on a positive definite model); released / pinned at this iterate:
+        released_here, pinned = np.zeros(nz, bool), np.zeros(nz, bool)
+        released_rows_here, pinned_rows = np.zeros(len(row_side), bool), np.zeros(len(row_side), bool)
+        unpinned_at = -1
 
         def hessian(z, H_entries, lam):  # the Gauss-Newton entries, and the curvature's (convexified or not)
             if not curved:
@@ -1300,12 +1311,15 @@ class GaussNewtonSQP:
                 rows_on = np.concatenate([np.ones(num_eq, bool), row_side != 0])
                 try:
                     factorisations += 1
-                    kkt.factor(H_entries, J_all, active, delta, rows_on)
+                    kkt.factor(H_entries, J_all, active, delta + shift_floor, rows_on)
                     if exact:
-                        inertia_shift, tries = kkt.correct_inertia(
-                            H_entries, J_all, active, delta, rows_on, inertia_shift
+                        extra, tries = kkt.correct_inertia(
+                            H_entries, J_all, active, delta + shift_floor, rows_on, inertia_shift
                         )
                         factorisations += tries
+                        if extra > 0:  # IPOPT's delta_w^last: kept through QPs that need none
+                            shift_floor += extra
+                            inertia_shift = shift_floor
                     solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     delta *= 10
@@ -1329,6 +1343,7 @@ class GaussNewtonSQP:
                     reduced = kkt.bound_multipliers(grad, d, lam, H_entries, J_all)
                     at_lower = held & (np.abs(z - self.lb) <= np.abs(z - self.ub))
                     release = (at_lower & (reduced < -threshold)) | (held & ~at_lower & (reduced > threshold))
+                    release &= ~pinned
                 if np.any(held_rows):
                     # g + H d + J^T lambda = 0 with lambda_r a_r: a lower bound holds while lambda_r <= 0, an
                     # upper one while lambda_r >= 0.
@@ -1336,9 +1351,12 @@ class GaussNewtonSQP:
                     release_rows = held_rows & (
                         ((row_side < 0) & (lam_rows > threshold)) | ((row_side > 0) & (lam_rows < -threshold))
                     )
+                    release_rows &= ~pinned_rows
                 if np.any(release) or np.any(release_rows):
                     active &= ~release
                     row_side[release_rows] = 0
+                    released_here |= release
+                    released_rows_here |= release_rows
                     say(f"released {int(np.sum(release))} bounds and {int(np.sum(release_rows))} warp rows")
                     continue
                 predicted = -float(grad @ d)  # first-order decrease of the cost along d
@@ -1348,6 +1366,13 @@ class GaussNewtonSQP:
                     1 + abs(cost)
                 )
                 if violation <= options.feasibility_tolerance and abs(predicted) <= threshold_decrease:
+                    if (np.any(pinned) or np.any(pinned_rows)) and unpinned_at != iteration:
+                        # A pinned bound may be held against its multiplier's sign: before convergence is declared
+                        # the release test runs again with the pins lifted, once per iterate (so this cannot cycle).
+                        pinned[:] = False
+                        pinned_rows[:] = False
+                        unpinned_at = iteration
+                        continue
                     if delta > options.damping and damping_reset_at != iteration:
                         # A heavily damped step is short whatever the gradient: judge with the damping reset,
                         # once per iterate (if that step then fails its line search, the damping grows back
@@ -1400,7 +1425,9 @@ class GaussNewtonSQP:
                     if blocking is not None:
                         active[blocking] = True
                         z[blocking] = np.where(d[blocking] < 0, self.lb[blocking], self.ub[blocking])
+                        pinned[blocking] |= released_here[blocking]
                     self._hold_rows(row_side, blocking_rows, blocking_sides)
+                    pinned_rows[blocking_rows] |= released_rows_here[blocking_rows]
                     say(f"holding {0 if blocking is None else blocking.size} bounds, {blocking_rows.size} warp rows")
                     continue
                 phi0 = merit(cost, c)
@@ -1473,6 +1500,9 @@ class GaussNewtonSQP:
                     centre = barrier_mu * self._slack_weights / self.slacks(trial)
                     duals = np.clip(duals, centre / 1e10, centre * 1e10)
                 z = trial
+                shift_floor = 0.0
+                for flags in (released_here, pinned, released_rows_here, pinned_rows):
+                    flags[:] = False
                 # 1: the rollout recomputes x, F and t, so a held state or F bound may have left its bound.
                 gap = np.minimum(np.abs(z - self.lb), np.abs(z - self.ub))
                 active &= self.equal | (gap <= 1e-12 * (1.0 + np.abs(z)))
