@@ -26,6 +26,14 @@ from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.study.workers import process_pool
 
+#: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
+#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md); then 30 ms,
+#: and 10 ms over the last 0.3 s, where the motion ends free (no terminal condition) and the answers move most.
+#: The infeasible-path answers (the default since 2026-12-18) on the previous "0.3:0.0025,0.7:0.01,6:0.06" drifted
+#: up to 27-41 mm in their last 0.5 s window and 6-10 mm at 3-3.5 s on three of five starts; on this mesh (715
+#: points) every start stayed within 2.84 mm (measured, five starts, the referee's 0.5 s windows).
+DEFAULT_MESH = "0.3:0.0025,0.7:0.01,5.7:0.03,6:0.01"
+
 
 @dataclass
 class PuppetConfig:
@@ -53,8 +61,8 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            "a graded mesh UNTIL:STEP,... in seconds (default 0.3:0.0025,0.7:0.01,6:0.06: 2.5 ms steps to 0.3 s, "
-            "10 ms to 0.7 s, then 60 ms), steps cut to fit; segments past --seconds are dropped"
+            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2.5 ms steps to 0.3 s, "
+            "10 ms to 0.7 s, 30 ms to 5.7 s, then 10 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
     # A servo's: a 20 kg cm servo turning a 30 cm lever whose tip carries a quarter of the 0.8 kg puppet,
@@ -201,15 +209,6 @@ class PuppetConfig:
         if self.mesh is not None:
             return mesh_segments(self.mesh)
         return None if self.knots is not None else mesh_segments(DEFAULT_MESH)
-
-
-#: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
-#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md); then 30 ms,
-#: and 10 ms over the last 0.3 s, where the motion ends free (no terminal condition) and the answers move most.
-#: The infeasible-path answers (the default since 2026-12-18) on the previous "0.3:0.0025,0.7:0.01,6:0.06" drifted
-#: up to 27-41 mm in their last 0.5 s window and 6-10 mm at 3-3.5 s on three of five starts; on this mesh (715
-#: points) every start stayed within 2.84 mm (measured, five starts, the referee's 0.5 s windows).
-DEFAULT_MESH = "0.3:0.0025,0.7:0.01,5.7:0.03,6:0.01"
 
 
 def mesh_segments(text: str) -> list[tuple[float, float]]:
@@ -566,6 +565,8 @@ REFEREE_EXTRAS = (
 #: cases: the default mesh's answer is 0.0057 off there and the chord corrections close it in 26 iterations;
 #: the quick 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.
 REFINE_CHORD_REACH = 0.1
+#: the re-solve's answer is a result (its cost comparable with the coarse one's) only this near the finer dynamics
+REFINE_FEASIBLE = 1e-6
 
 
 def refine_start(config: PuppetConfig, solution) -> dict:
@@ -604,12 +605,20 @@ def refine_start(config: PuppetConfig, solution) -> dict:
         path = f"feasible (the interpolated states are off the finer dynamics by {warm_violation:.1e})"
     else:
         path = "infeasible (from the interpolated states)"
-    if refined.max_constraint_violation > 1e-6 and not feasible_first:
+    if refined.max_constraint_violation > REFINE_FEASIBLE and not feasible_first:
         # Too far off the finer defects for the chord corrections (measured on the quick 31-knot trapezoid: its
         # defects 3.2 there): the feasible path from the inputs' rollout, in the time left.
         remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
         path = f"feasible (the infeasible path ended {refined.status}, off the dynamics by {refined.max_constraint_violation:.1e})"
-        refined = resolve(True, remaining)
+        fallback = resolve(True, remaining)
+        if fallback.max_constraint_violation <= refined.max_constraint_violation:
+            refined = fallback
+        else:  # e.g. 1 s left: no step taken, the interpolated states returned (1.5e-2 off, measured)
+            path = (
+                f"infeasible (from the interpolated states; it ended {refined.status}, off the dynamics by "
+                f"{refined.max_constraint_violation:.1e}, and the feasible path in the {remaining:.0f} s left ended "
+                f"farther off, {fallback.max_constraint_violation:.1e})"
+            )
     warm_cost = float(transcription.cost(z0))
     row = {
         "num_knots": fine.problem.num_knots,
@@ -624,10 +633,12 @@ def refine_start(config: PuppetConfig, solution) -> dict:
         "max_constraint_violation": float(refined.max_constraint_violation),
         "path": path,
     }
+    off = row["max_constraint_violation"] > REFINE_FEASIBLE
     print(
         f"  refinement: {row['num_points']} points, the answer there costs {warm_cost:.4f} (defects "
         f"{row['warm_start_violation']:.1e}; its inputs rolled out {row['rolled_out_cost']:.4f}), re-solved "
-        f"{row['cost']:.4f} ({row['status']}, {row['seconds']:.0f} s)",
+        f"{row['cost']:.4f} ({row['status']}, {row['seconds']:.0f} s"
+        + (f"; off the dynamics by {row['max_constraint_violation']:.1e}: not a result)" if off else ")"),
         flush=True,
     )
     return row
@@ -813,9 +824,11 @@ def run(config: PuppetConfig, out) -> dict:
                     "status": str(best["status"]),
                 },
                 "fine": refinement,
+                # None when the re-solve is off the finer dynamics: the cost of such a point is not the
+                # finer program's (a 0-iteration fallback once returned the interpolated states, 1.5e-2 off).
                 "relative_change": (
                     abs(refinement["cost"] - best["final_cost"]) / abs(best["final_cost"])
-                    if "cost" in refinement
+                    if "cost" in refinement and refinement["max_constraint_violation"] <= REFINE_FEASIBLE
                     else None
                 ),
             }

@@ -278,3 +278,35 @@ def test_the_study_solve_hands_an_unfinished_gauss_newton_answer_to_ipopt_and_ke
     assert len(solution.cost_history) == len(solution.cost_history_seconds) == len(solution.violation_history)
     assert solution.cost_history[first["iterations"]] == pytest.approx(first["cost"])
     assert np.all(np.diff(solution.cost_history_seconds) >= 0) and solution.solve_seconds <= 25.0
+
+
+def test_the_refinement_keeps_the_answer_nearer_the_finer_dynamics_and_labels_one_off_them(monkeypatch, capsys):
+    # The graded mesh's exact-curvature answer re-solved twice as fine: the infeasible path ended 4.1e-6 off the
+    # dynamics at its time limit, and the feasible-path fallback, with 1 s left, took no step and returned the
+    # interpolated states, 1.5e-2 off; the table then reported that point's cost, a -0.02 % "change" (measured).
+    import types
+
+    from workbench.optim.status import SolveStatus
+    from workbench.optim.transcription import Transcription
+    from workbench.puppet.problem import random_start
+
+    config = puppet.PuppetConfig.quick()
+    setup = puppet.build_setup(config)
+    coarse = Transcription(setup.problem, rollout="discrete").solve(
+        random_start(setup, 0), solver="gauss_newton", max_iterations=3
+    )
+    answers = {False: (2.0, 4.1e-6), True: (1.9, 1.5e-2)}  # path (feasible?) -> (cost, violation)
+
+    def fake_solve_program(config, transcription, guess, time_limit, progress=None, feasible_path=None):
+        cost, violation = answers[feasible_path]
+        fake = types.SimpleNamespace(
+            cost=cost, status=SolveStatus.TIME_LIMIT, iterations=0, max_constraint_violation=violation
+        )
+        return fake, []
+
+    monkeypatch.setattr(puppet, "solve_program", fake_solve_program)
+    monkeypatch.setattr(puppet, "REFINE_CHORD_REACH", np.inf)  # the infeasible path first, as on the graded mesh
+    row = puppet.refine_start(config, coarse)
+    assert (row["cost"], row["max_constraint_violation"]) == answers[False]
+    assert row["path"].startswith("infeasible") and "1.5e-02" in row["path"]
+    assert "off the dynamics by 4.1e-06: not a result" in capsys.readouterr().out
