@@ -290,3 +290,15 @@ def test_a_pivoted_lu_that_would_end_past_the_time_limit_is_not_started(monkeypa
     x = kkt.solve(rhs)
     assert calls == ["gmres", "lu"] and np.max(np.abs(K @ x - rhs)) < 1e-9
     assert module.LU_COST_FACTOR * 0.17 > 27.0  # covers the default program's measured LU (27 s, 0.17 s updates)
+
+    # Expected to take 0.4 s of the 1 s left: it would end in time, but not with the margin SuperLU needs (one took
+    # 115 s on the refinement's 1,485-point program, 2.07 times what was expected).
+    kkt, K, rhs = stalled_kkt(2)
+    kkt._factor_seconds = 0.1
+    kkt._lu_seconds = 0.4
+    kkt._gmres_seconds = 0.001
+    kkt.deadline = time.perf_counter() + 1.0
+    calls.clear()
+    with pytest.raises(ValueError, match="would end past the time limit"):
+        kkt.solve(rhs)
+    assert calls == ["gmres"]

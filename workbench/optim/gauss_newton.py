@@ -1620,6 +1620,10 @@ CHORD_RTOL = 1e-3
 #: The pivoted LU's expected time as a multiple of the QDLDL factorisation's, when no LU has been measured yet
 #: (measured ratios 4-160, see ``_KKT._check_lu_ends_in_time``).
 LU_COST_FACTOR = 200.0
+#: An LU starts only if this many times its expected time is left: SuperLU's time grows faster than QDLDL's with
+#: the size (on the refinement's 1,485-point puppet program one took 115 s where 55.7 s was expected, 200 x QDLDL's
+#: 0.28 s, and ended its 106 s solve at 152 s, measured).
+LU_TIME_MARGIN = 3.0
 
 
 class _KKT:
@@ -1815,12 +1819,12 @@ class _KKT:
         expected time is the last LU's in this solve if one was measured, else ``LU_COST_FACTOR`` times this
         matrix's QDLDL factorisation.  The ratio grows with the size, measured: 4 on the quick Hermite-Simpson
         program (3,416 rows, 0.10 s against 0.025 s), about 160 on the default program (66,470 rows, 27 s
-        against QDLDL's 0.17 s updates)."""
+        against QDLDL's 0.17 s updates), and it must fit ``LU_TIME_MARGIN`` times in the time left."""
         if self.deadline is None or self._lu is not None:
             return
         expected = self._lu_seconds if self._lu_seconds is not None else LU_COST_FACTOR * self._factor_seconds
         left = self.deadline - time.perf_counter()
-        if expected > left:
+        if LU_TIME_MARGIN * expected > left:
             raise ValueError(
                 f"KKT solve not accurate and the pivoted LU (expected {expected:.1f} s) would end past the time "
                 f"limit ({left:.1f} s left)"
