@@ -33,8 +33,10 @@ from workbench.study.workers import process_pool
 #: up to 27-41 mm in their last 0.5 s window and 6-10 mm at 3-3.5 s on three of five starts; on this mesh (715
 #: points) every start stayed within 2.84 mm (measured, five starts, the referee's 0.5 s windows).  The exact
 #: curvature's answers (the default since 2026-12-21) are livelier there: on 10 ms steps over [0.3, 0.7] s one of
-#: five drifted 5.57 mm at the end of the first window (bar 5 mm); on 7.5 ms steps (743 points) at most 3.01 mm.
-DEFAULT_MESH = "0.3:0.0025,0.7:0.0075,5.7:0.03,6:0.01"
+#: five drifted 5.57 mm at the end of the first window (bar 5 mm); on 7.5 ms steps (743 points) at most 3.01 mm in
+#: one run and 5.70 mm in the next (start 2 again).  That answer restarted every 0.3 s drifts at most 0.28 mm, at
+#: 0.3 s: the first 0.3 s's error, grown ~20-fold by 0.5 s.  Hence 2 ms steps there (803 points).
+DEFAULT_MESH = "0.3:0.002,0.7:0.0075,5.7:0.03,6:0.01"
 
 
 @dataclass
@@ -63,7 +65,7 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2.5 ms steps to 0.3 s, "
+            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2 ms steps to 0.3 s, "
             "7.5 ms to 0.7 s, 30 ms to 5.7 s, then 10 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
@@ -138,8 +140,10 @@ class PuppetConfig:
     # 120.03 s in all (measured, bench-puppet), so 112 then.  Now 106: the study's five starts, their referees,
     # the plant checks and the refinement are ~1,100 CPU-s on two processes, and at 112 s per start the bench's
     # study took 583 s and then 607 s of its 10 minutes (the same work), its slowest start 119.2 s of the 120.
+    # 110 since 2026-12-21: the refinement no longer overruns (a pivoted LU had held it 60 s past its limit) and
+    # the bench's study took 469 s at 106 s per start, its slowest start 108.8 s.
     time_limit: float = field(
-        default=106.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+        default=110.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
