@@ -32,11 +32,11 @@ from workbench.study.workers import process_pool
 #: The infeasible-path answers (the default since 2026-12-18) on the previous "0.3:0.0025,0.7:0.01,6:0.06" drifted
 #: up to 27-41 mm in their last 0.5 s window and 6-10 mm at 3-3.5 s on three of five starts; on this mesh (715
 #: points) every start stayed within 2.84 mm (measured, five starts, the referee's 0.5 s windows).  The exact
-#: curvature's answers (the default since 2026-12-21) are livelier there: on 10 ms steps over [0.3, 0.7] s one of
-#: five drifted 5.57 mm at the end of the first window (bar 5 mm); on 7.5 ms steps (743 points) at most 3.01 mm in
-#: one run and 5.70 mm in the next (start 2 again).  That answer restarted every 0.3 s drifts at most 0.28 mm, at
-#: 0.3 s: the first 0.3 s's error, grown ~20-fold by 0.5 s.  Hence 2 ms steps there (803 points).
-DEFAULT_MESH = "0.3:0.002,0.7:0.0075,5.7:0.03,6:0.01"
+#: curvature's answers (``--curvature exact``) are livelier there: on this mesh one of five drifted 5.57 mm at the
+#: end of the first window (bar 5 mm); on 7.5 ms steps over [0.3, 0.7] s (743 points) at most 3.01 mm in one run
+#: and 5.70 mm in the next (start 2 again, two iterations further); with 2 ms steps to 0.3 s as well (803 points)
+#: at most 1.67 mm, but every start ended higher (2.307-2.745 against 1.919-2.369; docs/gauss_newton.md).
+DEFAULT_MESH = "0.3:0.0025,0.7:0.01,5.7:0.03,6:0.01"
 
 
 @dataclass
@@ -65,8 +65,8 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2 ms steps to 0.3 s, "
-            "7.5 ms to 0.7 s, 30 ms to 5.7 s, then 10 ms), steps cut to fit; segments past --seconds are dropped"
+            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2.5 ms steps to 0.3 s, "
+            "10 ms to 0.7 s, 30 ms to 5.7 s, then 10 ms), steps cut to fit; segments past --seconds are dropped"
         ),
     )
     # A servo's: a 20 kg cm servo turning a 30 cm lever whose tip carries a quarter of the 0.8 kg puppet,
@@ -92,15 +92,16 @@ class PuppetConfig:
             choices=("gauss_newton", "casadi_ipopt", "snopt", "ipopt"),
         ),
     )
-    # The Lagrangian's exact curvature with IPOPT's inertia correction (GaussNewtonOptions.curvature,
-    # docs/gauss_newton.md), since 2026-12-21: the five default starts ended 2.249 / 1.919 / 2.092 / 2.369 / 2.211,
-    # scaled KKT 1.3e-3-5.1e-3, against the convexified curvature's 2.004 / 2.533 / 2.267 / 2.018 / 2.430, KKT
-    # 0.046-0.399 (measured, the study's 106 s per start).  The convexified one had beaten plain Gauss-Newton
-    # (3.47 / 3.49 against 4.18 / 5.08 at 120 s, whose model overpredicted every step); the exact one lost then
-    # (4.866), before its inertia shift kept IPOPT's memory (delta_w^last) through QPs that need none.  The quick
+    # The Lagrangian's curvature, convexified per point (GaussNewtonOptions.curvature, docs/gauss_newton.md):
+    # measured on the default program at 120 s, 3.47 and 3.49 from starts 0 and 1 against plain Gauss-Newton's
+    # 4.18 and 5.08, whose model overpredicted every step.  The exact curvature (inertia-corrected) converges
+    # further since its shift keeps IPOPT's memory (five starts on 743 points, 106 s: 1.919-2.369, scaled KKT
+    # 1.3e-3-5.1e-3, against the convexified 2.004-2.533, KKT 0.046-0.399), but its livelier answers outgrow the
+    # default mesh: one start of five drifted 5.57-5.70 mm in a 0.5 s window on 715 and 743 points (bar 5 mm),
+    # and on 803 points, faithful, every start ended higher (docs/gauss_newton.md).  So it is opt-in.  The quick
     # run keeps plain Gauss-Newton (30 s instead of 51 s, measured; the tests run it many times).
     curvature: str = field(
-        default="exact",
+        default="convexified",
         metadata=option(
             "the Gauss-Newton model's curvature: the cost's only, with the constraints' convexified, or exact (inertia-corrected)",
             choices=("gauss_newton", "convexified", "exact"),
@@ -272,7 +273,7 @@ def build_setup(config: PuppetConfig, refined: bool = False):
     )
 
 
-def solver_options(solver: str, curvature: str = "exact", feasible_path: bool = True) -> dict:
+def solver_options(solver: str, curvature: str = "convexified", feasible_path: bool = True) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
     infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
