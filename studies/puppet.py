@@ -141,10 +141,10 @@ class PuppetConfig:
     # 120.03 s in all (measured, bench-puppet), so 112 then.  Now 106: the study's five starts, their referees,
     # the plant checks and the refinement are ~1,100 CPU-s on two processes, and at 112 s per start the bench's
     # study took 583 s and then 607 s of its 10 minutes (the same work), its slowest start 119.2 s of the 120.
-    # 110 since 2026-12-21: the refinement no longer overruns (a pivoted LU had held it 60 s past its limit) and
-    # the bench's study took 469 s at 106 s per start, its slowest start 108.8 s.
+    # At 110 s (the bench of 2026-12-21, 507 s, slowest start 112.2 s) the starts went further, 1.916-2.413, and
+    # start 1's answer, in another valley, drifted 5.09 mm in a 0.5 s window (bar 5 mm): kept at 106.
     time_limit: float = field(
-        default=110.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+        default=106.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
