@@ -246,22 +246,11 @@ def test_the_answer_trajectory_reads_a_hermite_simpson_rate_as_its_quadratic_and
 def test_a_hermite_simpson_answer_is_reproduced_at_fourth_order_by_the_referee():
     """The scheme's states under sampled inputs, re-simulated (DOP853, rtol 1e-10) under the quadratic input
     they stand for: the drift falls as H^4 (observed order 3.93 from 21 to 41 knots)."""
-    from types import SimpleNamespace
-
+    from tests.test_refinement import sampled_answer
     from workbench.referee.resimulation import resimulate_open_loop
 
     drifts = []
     for knots in (21, 41):
-        problem = oscillator_problem(num_knots=knots, scheme=HERMITE_SIMPSON)
-        transcription = Transcription(problem, rollout="discrete")
-        u = np.sin(2.0 * problem.tau)[:, None]
-        z = transcription.initial_vector(InitialGuess(u=u))
-        L = transcription.layout
-        x = z[L.x]
-        answer = SimpleNamespace(
-            tau=problem.tau, x=x, u=u, v=np.ones(problem.num_points), w=z[L.t], theta=z[L.theta], c=None,
-            y=x[:, :1], target=problem.reference_on_knots(), cost=transcription.cost(z),
-            cost_terms=transcription.cost_terms(x, u, z[L.theta], None),
-        )  # fmt: skip
+        problem, answer = sampled_answer(HERMITE_SIMPSON, knots)
         drifts.append(resimulate_open_loop(answer, problem, with_growth_rate=False).max_drift)
     assert np.log2(drifts[0] / drifts[1]) > 3.6, drifts

@@ -1,17 +1,21 @@
-"""Mesh refinement: an answer warm-starts the same problem on a mesh twice as fine, read as its scheme reads it."""
+"""Mesh refinement: an answer warm-starts the same problem on a mesh twice as fine, read as its scheme reads it;
+its local errors (each interval re-simulated from the answer) are the closed form's one-interval errors, shrink at
+the scheme's local order, and the mesh adapted to them brings every interval below the tolerance."""
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 from tests.test_transcription import oscillator_problem
-from workbench.errors import InputError
+from workbench.errors import DimensionError, InputError
 from workbench.optim.linear_rows import clip_to_rate
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.reference import Reference
 from workbench.optim.schemes import HERMITE_SIMPSON, TRAPEZOID
+from workbench.optim.solution import InitialGuess
 from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription
-from workbench.referee.refinement import halved_mesh, warm_start
+from workbench.referee.refinement import adapted_mesh, halved_mesh, local_errors, warm_start
 from workbench.warps.time import LinearWarp
 
 
@@ -72,3 +76,98 @@ def test_a_converged_answer_warm_starts_the_finer_mesh_near_its_optimum(scheme, 
     )
     with pytest.raises(InputError, match="spans 2 s, the answer's 4 s"):
         warm_start(coarse, coarse_problem, shorter)
+
+
+def sampled_answer(scheme, num_knots: int, knots=None):
+    """The scheme's own states under ``u = sin(2 tau)`` sampled at its points (``v = 1``), as an answer."""
+    from types import SimpleNamespace
+
+    problem = oscillator_problem(num_knots=num_knots, scheme=scheme, knots=knots)
+    transcription = Transcription(problem, rollout="discrete")
+    u = np.sin(2.0 * problem.tau)[:, None]
+    z = transcription.initial_vector(InitialGuess(u=u))
+    L = transcription.layout
+    x = z[L.x]
+    answer = SimpleNamespace(
+        tau=problem.tau, x=x, u=u, v=np.ones(problem.num_points), w=z[L.t], theta=z[L.theta], c=None,
+        y=x[:, :1], target=problem.reference_on_knots(), cost=transcription.cost(z),
+        cost_terms=transcription.cost_terms(x, u, z[L.theta], None),
+    )  # fmt: skip
+    return problem, answer
+
+
+def exact_interval_end(problem, answer, start: int, end: int) -> np.ndarray:
+    """``x`` at point ``end`` of the oscillator started on the answer at point ``start``, in closed form.
+
+    On the interval the input is a polynomial in ``s = tau - tau_start`` of degree <= 2 (linear for the
+    trapezoid, the quadratic through the three points for Hermite-Simpson); with ``p = (u, u', u'')``,
+    ``d/ds (x, p) = [[A, B e1], [0, shift]] (x, p)`` is linear and its flow over the interval one ``expm``.
+    """
+    A, B = problem.system.A, problem.system.Bu
+    tau, u = answer.tau, answer.u[:, 0]
+    H = tau[end] - tau[start]
+    if end - start == 2:  # the quadratic through the ends and the midpoint, in sigma = s / H
+        a, b, c = u[start], -3 * u[start] + 4 * u[start + 1] - u[end], 2 * u[start] - 4 * u[start + 1] + 2 * u[end]
+        p = np.array([a, b / H, 2 * c / H**2])
+    else:
+        p = np.array([u[start], (u[end] - u[start]) / H, 0.0])
+    M = np.zeros((5, 5))
+    M[:2, :2], M[:2, 2:3] = A, B
+    M[2, 3], M[3, 4] = 1.0, 1.0
+    z = scipy.linalg.expm(M * H) @ np.concatenate([answer.x[start], p])
+    return z[:2]
+
+
+@pytest.mark.parametrize("scheme", [TRAPEZOID, HERMITE_SIMPSON], ids=["trapezoid", "hermite_simpson"])
+def test_the_local_errors_are_the_closed_form_one_interval_errors(scheme):
+    # DOP853 at rtol 1e-10 restarted on every interval against the exact flow: agreement to 1e-9 where the
+    # errors themselves are 1e-6-1e-4 (21 knots over 4 s), so the estimator is the one-interval error itself.
+    problem, answer = sampled_answer(scheme, 21)
+    estimate = local_errors(answer, problem)
+    ends = [int(points.max()) for _, points in scheme.stages(problem.num_points)]
+    starts = [0] + ends[:-1]
+    exact = np.array(
+        [np.max(np.abs(exact_interval_end(problem, answer, a, b) - answer.x[b])) for a, b in zip(starts, ends)]
+    )
+    np.testing.assert_allclose(estimate.state_errors, exact, rtol=0, atol=1e-9)
+    assert exact.min() > 1e-7  # the comparison is not of two zeros
+    np.testing.assert_array_equal(estimate.knots, answer.tau[[0] + ends])
+    assert estimate.order == scheme.order and estimate.largest == estimate.errors.max()
+
+
+@pytest.mark.parametrize(
+    "scheme, local_order", [(TRAPEZOID, 3), (HERMITE_SIMPSON, 5)], ids=["trapezoid", "hermite_simpson"]
+)
+def test_the_local_errors_shrink_at_the_schemes_local_order(scheme, local_order):
+    # Halving every interval divides the largest local error by 2^(order + 1): measured 2.96 and 4.93 from 41 to
+    # 81 knots, so +-0.25 tells the orders apart and leaves room for the pre-asymptotic term.
+    largest = [local_errors(*reversed(sampled_answer(scheme, knots))).largest for knots in (41, 81)]
+    assert np.log2(largest[0] / largest[1]) == pytest.approx(local_order, abs=0.25), largest
+
+
+def test_the_adapted_mesh_brings_every_interval_below_the_tolerance_and_refines_only_where_needed():
+    problem, answer = sampled_answer(HERMITE_SIMPSON, 11)
+    estimate = local_errors(answer, problem)
+    tolerance = 0.05 * estimate.largest
+    assert estimate.above(tolerance) < estimate.errors.size  # some intervals are left as they are
+    mesh = adapted_mesh(estimate.knots, estimate.errors, tolerance, estimate.order)
+    assert set(estimate.knots.tolist()) <= set(mesh.tolist())
+    kept = estimate.errors <= tolerance
+    assert mesh.size - estimate.knots.size == np.sum(
+        np.ceil((estimate.errors[~kept] / tolerance) ** (1 / 5) - 1e-9) - 1
+    )
+    finer_problem, finer_answer = sampled_answer(HERMITE_SIMPSON, mesh.size, knots=mesh)
+    assert local_errors(finer_answer, finer_problem).largest <= tolerance
+
+
+def test_the_adapted_mesh_refuses_what_it_cannot_refine_with_the_argument_named():
+    knots = np.array([0.0, 1.0, 2.0])
+    with pytest.raises(DimensionError, match="3 errors for 2 intervals"):
+        adapted_mesh(knots, [1.0, 2.0, 3.0], 1.0, 4)
+    with pytest.raises(InputError, match="tolerance must be > 0"):
+        adapted_mesh(knots, [1.0, 2.0], 0.0, 4)
+    with pytest.raises(InputError, match="finite and >= 0"):
+        adapted_mesh(knots, [1.0, np.nan], 1.0, 4)
+    with pytest.raises(InputError, match="strictly increasing"):
+        adapted_mesh([0.0, 0.0, 1.0], [1.0, 2.0], 1.0, 4)
+    np.testing.assert_array_equal(adapted_mesh(knots, [0.5, 1.0], 1.0, 4), knots)  # at the tolerance: kept

@@ -7,19 +7,31 @@ points as the referee does (:class:`~workbench.referee.trajectory.AnswerTrajecto
 ``u`` and ``v`` quadratic per interval, the state a cubic Hermite) and samples it on the finer problem's
 points, with the inputs brought strictly inside an input-rate bound (the sub-chords of a quadratic can be
 steeper than its chords; :func:`~workbench.optim.linear_rows.clip_to_rate`).
+
+Refining *everywhere* doubles the program.  :func:`local_errors` says where it is needed: each interval
+of the scheme re-simulated from the answer's own state at its start
+(:func:`~workbench.referee.resimulation.resimulate_intervals`), the scheme's local error being what that
+interval leaves between the motion and the answer.  :func:`adapted_mesh` splits the intervals whose
+error is above a tolerance into as many equal parts as the scheme's local order says bring it below:
+an error ``e ~ C H^(p+1)`` of a scheme of order ``p`` falls by ``s^(p+1)`` when ``H`` is cut into
+``s`` parts, so ``s = ceil((e / tol)^(1 / (p + 1)))`` (Betts, "Practical Methods for Optimal Control
+Using Nonlinear Programming", 2nd ed., section 4.7, which estimates the same error by quadrature of the
+collocation residual instead of by simulation).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from workbench.errors import InputError
+from workbench.errors import DimensionError, InputError
 from workbench.optim.linear_rows import clip_to_rate
 from workbench.optim.problem import TrackingProblem
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.referee.trajectory import AnswerTrajectory
 
-__all__ = ["halved_mesh", "warm_start"]
+__all__ = ["halved_mesh", "warm_start", "LocalErrors", "local_errors", "adapted_mesh"]
 
 
 def halved_mesh(knots: np.ndarray) -> np.ndarray:
@@ -62,3 +74,91 @@ def warm_start(solution: TrackingSolution, problem: TrackingProblem, finer: Trac
     if finer.u_rate_max is not None:
         u = clip_to_rate(u, trajectory.t_at(tau), finer.u_rate_max)
     return InitialGuess(x=trajectory.x_nominal(tau), u=u, v=v, c=solution.c)
+
+
+@dataclass(frozen=True)
+class LocalErrors:
+    """The scheme's local error on every interval of an answer (:func:`local_errors`).
+
+    ``knots`` (J+1,): the intervals' ends [s of reference time]; ``errors`` (J,): at each interval's end the
+    drift of the motion restarted on the answer at its start (the referee's drift: the largest of the
+    marionette's points', metres, else of the output coordinates; ``unit``); ``state_errors`` (J,): the
+    largest state component's drift there.  The end, not a Hermite-Simpson midpoint: the end's error is what
+    the next interval starts from and the motion grows (``O(H^(order+1))``), the midpoint's is the cubic's
+    reading of the interval (``O(H^4)``, measured on the oscillator) and is not carried on.  ``order``: the
+    scheme's; ``seconds``: the re-simulation's wall time.
+    """
+
+    knots: np.ndarray
+    errors: np.ndarray
+    state_errors: np.ndarray
+    order: int
+    unit: str
+    seconds: float
+
+    @property
+    def largest(self) -> float:
+        """The largest local error [``unit``]."""
+        return float(np.max(self.errors))
+
+    def above(self, tolerance: float) -> int:
+        """How many intervals have a local error above ``tolerance``."""
+        return int(np.count_nonzero(self.errors > tolerance))
+
+
+def local_errors(solution: TrackingSolution, problem: TrackingProblem, **resimulation) -> LocalErrors:
+    """Every interval of ``solution`` (of ``problem``) re-simulated from its start: the scheme's local errors.
+
+    ``resimulation``: :func:`~workbench.referee.resimulation.resimulate_intervals`'s options (``referee``,
+    ``accuracy``, ``subdivisions``, ...).  Raises the referee's :class:`~workbench.errors.SolverError` when an
+    interval's simulation fails (its error is then unknown, not small).
+    """
+    from workbench.errors import SolverError
+    from workbench.referee.resimulation import resimulate_intervals
+
+    run = resimulate_intervals(solution, problem, **resimulation)
+    if not run.completed:
+        raise SolverError(f"local errors: the re-simulation of an interval failed: {run.message}")
+    ends = np.array([int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)])
+    errors = np.asarray(run.knot_drift, float)[ends]
+    S = int(run.settings["subdivisions"])
+    state_errors = np.max(np.abs(run.x[ends * S] - np.asarray(solution.x, float)[ends]), axis=1)
+    tau = np.asarray(solution.tau, float)
+    return LocalErrors(
+        knots=tau[np.concatenate([[0], ends])],
+        errors=errors,
+        state_errors=state_errors,
+        order=int(problem.scheme.order),
+        unit=run.drift_unit,
+        seconds=float(run.wall_seconds),
+    )
+
+
+def adapted_mesh(knots, errors, tolerance: float, order: int, max_split: int = 4) -> np.ndarray:
+    """The mesh ``knots`` (J+1,) with every interval whose local error ``errors`` (J,) exceeds ``tolerance`` cut
+    into ``s = ceil((error / tolerance)^(1 / (order + 1)))`` equal parts (at most ``max_split``; the module
+    docstring derives ``s``); the other intervals, and every knot, kept.
+
+    >>> adapted_mesh([0.0, 1.0, 2.0, 3.0], [1e-6, 3e-5, 5e-4], tolerance=1e-5, order=4).tolist()
+    [0.0, 1.0, 1.5, 2.0, 2.3333333333333335, 2.6666666666666665, 3.0]
+    """
+    knots = np.asarray(knots, float).reshape(-1)
+    errors = np.asarray(errors, float).reshape(-1)
+    if knots.size < 2 or np.any(np.diff(knots) <= 0):
+        raise InputError(f"adapted_mesh: knots must be >= 2 strictly increasing times, got {knots.size}")
+    if errors.shape != (knots.size - 1,):
+        raise DimensionError(f"adapted_mesh: {errors.size} errors for {knots.size - 1} intervals")
+    if not np.all(np.isfinite(errors)) or np.any(errors < 0):
+        raise InputError("adapted_mesh: the local errors must be finite and >= 0")
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        raise InputError(f"adapted_mesh: tolerance must be > 0, got {tolerance}")
+    if int(order) < 1 or int(max_split) < 1:
+        raise InputError(f"adapted_mesh: order and max_split must be >= 1, got {order} and {max_split}")
+    ratio = np.maximum(errors / tolerance, 1.0)
+    # the small allowance keeps an interval whose error is a rounding above a power of the split from a part more
+    splits = np.minimum(np.ceil(ratio ** (1.0 / (int(order) + 1)) - 1e-9), int(max_split)).astype(int)
+    splits = np.maximum(splits, 1)
+    pieces = [knots[:1]]
+    for a, b, s in zip(knots[:-1], knots[1:], splits):
+        pieces.append(np.linspace(a, b, s + 1)[1:])
+    return np.concatenate(pieces)

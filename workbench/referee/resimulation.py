@@ -56,6 +56,7 @@ __all__ = [
     "Resimulation",
     "resimulate_open_loop",
     "resimulate_windowed",
+    "resimulate_intervals",
     "resimulate_closed_loop",
     "growth_rate",
     "tvlqr_gains",
@@ -82,7 +83,7 @@ class Resimulation:
     """One re-simulation of an answer.
 
     Fields (``M`` fine-grid points, ``N`` knots; knot ``k`` is fine point ``k * subdivisions``):
-        kind: ``"open_loop"``, ``"windowed"`` or ``"closed_loop"``.
+        kind: ``"open_loop"``, ``"windowed"``, ``"intervals"`` (restarted at every interval) or ``"closed_loop"``.
         tau: (M,) reference time [s]; t: (M,) system time ``W(tau)`` [s].
         x: (M, n) simulated states; y: (M, p) their outputs; u: (M, m) inputs applied;
             u_nominal: (M, m) the answer's inputs; target: (M, p) the warped reference ``s_c(r_bar)``.
@@ -663,16 +664,60 @@ def resimulate_windowed(
     window = float(window)
     if not (np.isfinite(window) and window > 0):
         raise InputError(f"window must be > 0 seconds, got {window}")
-    traj = answer_trajectory(solution, problem, subdivisions)
-    engine, plant = _engine(problem, traj, None, referee, rtol, atol, method, accuracy)
-    starts = [(k, traj.x[k]) for k in _window_starts(traj, window)]
+    engine_options = dict(subdivisions=subdivisions, rtol=rtol, atol=atol, method=method, accuracy=accuracy)
+    return _restarted(
+        "windowed",
+        solution,
+        problem,
+        lambda traj: _window_starts(traj, window),
+        referee,
+        engine_options,
+        settings={"window_seconds": window},
+    )
+
+
+def _restarted(kind, solution, problem, restart_knots, referee, engine_options, settings=None) -> Resimulation:
+    """The answer's inputs open loop, restarted from the answer's state at the knots ``restart_knots(traj)``."""
+    traj = answer_trajectory(solution, problem, engine_options["subdivisions"])
+    options = {key: engine_options[key] for key in ("rtol", "atol", "method", "accuracy")}
+    engine, plant = _engine(problem, traj, None, referee, **options)
+    starts = [(k, traj.x[k]) for k in restart_knots(traj)]
 
     def controller(s, x):
         return traj.u_at(s)
 
-    return _run(
-        "windowed", solution, problem, traj, engine, plant, starts, controller, settings={"window_seconds": window}
-    )
+    return _run(kind, solution, problem, traj, engine, plant, starts, controller, settings=settings)
+
+
+def _interval_starts(problem: TrackingProblem) -> list[int]:
+    """The first point of every interval of the problem's scheme: the points its stages start from."""
+    ends = [int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)]
+    return [0] + ends[:-1]
+
+
+@_single_threaded
+def resimulate_intervals(
+    solution: TrackingSolution,
+    problem: TrackingProblem,
+    *,
+    subdivisions: int = DEFAULT_SUBDIVISIONS,
+    rtol: float = SCIPY_RTOL,
+    atol: float = SCIPY_ATOL,
+    method: str = SCIPY_METHOD,
+    accuracy: float | None = None,
+    referee=None,
+) -> Resimulation:
+    """The answer's inputs open loop, restarted from the answer's own state at the start of every interval of
+    its scheme (every knot for the trapezoid, every interval end for Hermite-Simpson): the windowed run with
+    one interval per window.
+
+    At an interval's points ``knot_drift`` is then the scheme's *local* error there: what one interval of
+    the continuous motion, started on the answer, leaves between it and the answer (``O(h^3)`` for the
+    trapezoid, ``O(H^5)`` for Hermite-Simpson).  The windowed drift is these errors grown along the motion
+    and summed over a window; :func:`~workbench.referee.refinement.local_errors` reads them per interval.
+    """
+    engine_options = dict(subdivisions=subdivisions, rtol=rtol, atol=atol, method=method, accuracy=accuracy)
+    return _restarted("intervals", solution, problem, lambda traj: _interval_starts(problem), referee, engine_options)
 
 
 @_single_threaded
