@@ -133,6 +133,29 @@ class PuppetConfig:
             minimum=0.0,
         ),
     )
+    # The mesh adapted to the answer (workbench.referee.refinement): after --adapt-after of the time, every interval is
+    # re-simulated by the referee from the answer's state at its start, those whose error is above the tolerance are
+    # split as the scheme's local order says, and the solve goes on there, warm-started.  Off by default (measured
+    # in docs/schemes.md): the default answers' local errors are 1e-7-2e-7 m over the first 0.7 s and up to
+    # 1.1e-5-1.9e-5 m on the 30 ms steps after it.
+    adapt_tolerance: float = field(
+        default=0.0,
+        metadata=option(
+            "split the mesh's intervals whose local error (one interval re-simulated by the referee from the "
+            "answer's state at its start; the largest point's drift at its end) is above this, once, after "
+            "--adapt-after of each start's time, and go on solving there (0: off)",
+            unit="m",
+            minimum=0.0,
+        ),
+    )
+    adapt_after: float = field(
+        default=0.6,
+        metadata=option(
+            "the fraction of each start's time solved on the first mesh when --adapt-tolerance is set",
+            above=0.0,
+            below=1.0,
+        ),
+    )
     tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
     # Issue 16 asks that every start end within 120 s (warm-up included): on the default graded mesh a
     # convexified Gauss-Newton step takes 1-2 s in a worker beside another, so the time limit ends the starts.
@@ -211,6 +234,8 @@ class PuppetConfig:
         self.weights.check()
         if self.mesh is not None:
             mesh_segments(self.mesh)
+        if self.adapt_tolerance > 0 and self.descent_steps > 0:
+            raise InputError("--adapt-tolerance with --descent-steps: the warm-up's answer would be on the first mesh")
 
     @property
     def mesh_segments(self) -> list[tuple[float, float]] | None:
@@ -247,14 +272,16 @@ def load_dancer(config: PuppetConfig):
     return load_clip(config.reference, asf=config.asf, fps=config.fps)
 
 
-def build_setup(config: PuppetConfig, refined: bool = False):
+def build_setup(config: PuppetConfig, refined: bool = False, mesh: np.ndarray | None = None):
     """The puppet problem of ``config`` (clip, span, weights and bounds validated here, before any solve);
-    ``refined``: on its mesh with every knot interval halved (:func:`~workbench.referee.refinement.halved_mesh`)."""
+    ``mesh``: on these knots (K,) instead of the config's (an answer's adapted mesh, :func:`answer_mesh`);
+    ``refined``: with every knot interval halved (:func:`~workbench.referee.refinement.halved_mesh`)."""
     from workbench.optim.schemes import graded_knots, scheme_named
     from workbench.puppet.problem import build_puppet_problem
 
     segments = config.mesh_segments
-    mesh = None if segments is None else graded_knots(config.seconds, segments)
+    if mesh is None:
+        mesh = None if segments is None else graded_knots(config.seconds, segments)
     if refined:
         from workbench.referee.refinement import halved_mesh
 
@@ -271,6 +298,116 @@ def build_setup(config: PuppetConfig, refined: bool = False):
         mesh=mesh,
         handle_acceleration=config.handle_acceleration,
     )
+
+
+def answer_mesh(config: PuppetConfig, solution) -> np.ndarray:
+    """The knots (K,) of the mesh ``solution`` lives on: its points, less Hermite-Simpson's midpoints (the mesh
+    may be the config's or one adapted to the answer, ``--adapt-tolerance``)."""
+    tau = np.asarray(solution.tau, float)
+    return tau[::2].copy() if config.scheme == "hermite_simpson" else tau.copy()
+
+
+def answer_setup(config: PuppetConfig, solution):
+    """The problem ``solution`` is an answer of: the config's on the answer's own mesh (:func:`answer_mesh`)."""
+    return build_setup(config, mesh=answer_mesh(config, solution))
+
+
+#: the referee's target accuracy when it estimates the local errors: 7 s a start instead of 16 s at the
+#: referee's own 1e-10, the errors (1e-7-2e-5 m) within 1.4e-8 m of its (measured on a default answer)
+ADAPT_ACCURACY = 1e-8
+#: an adapted re-solve's answer replaces the first mesh's only as near the dynamics as this (or as the first's)
+ADAPT_FEASIBLE = 1e-6
+
+
+def adapt_and_resolve(config: PuppetConfig, setup, solution, seconds: float, progress=None):
+    """``(solution, setup, transcription, record)``: ``solution`` (of ``setup``) re-solved, warm-started, for
+    ``seconds`` on its mesh adapted to its local errors (:func:`~workbench.referee.refinement.local_errors` on
+    the referee at :data:`ADAPT_ACCURACY`, :func:`~workbench.referee.refinement.adapted_mesh` at
+    ``config.adapt_tolerance``), or the same answer when no interval is above the tolerance, or when the
+    re-solve ends farther off the dynamics than :data:`ADAPT_FEASIBLE` and the first answer.  ``record``: the
+    tolerance, the largest local error, the intervals above, the knots before and after, the seconds, and
+    whether the re-solve's answer was kept.  The histories are both solves' end to end."""
+    import dataclasses
+
+    from workbench.optim.transcription import Transcription
+    from workbench.referee.marionette_referee import MarionetteReferee
+    from workbench.referee.refinement import adapted_mesh, local_errors, warm_start
+
+    started = time.perf_counter()
+    referee = MarionetteReferee(parameters=setup.system.parameters, accuracy=ADAPT_ACCURACY)
+    errors = local_errors(solution, setup.problem, referee=referee, subdivisions=2)
+    tolerance = config.adapt_tolerance
+    mesh = adapted_mesh(errors.knots, errors.errors, tolerance, errors.order)
+    record = {
+        "tau_before": np.asarray(setup.problem.tau, float),
+        "tolerance": tolerance,
+        "largest_local_error": errors.largest,
+        "intervals_above": errors.above(tolerance),
+        "num_knots_before": int(errors.knots.size),
+        "num_knots_after": int(mesh.size),
+        "estimate_seconds": time.perf_counter() - started,
+        "kept": False,
+    }
+    if mesh.size == errors.knots.size:
+        return solution, setup, None, record
+    finer = build_setup(config, mesh=mesh)
+    transcription = Transcription(finer.problem, rollout="discrete")
+    guess = warm_start(solution, setup.problem, finer.problem)
+    remaining = max(1.0, seconds - (time.perf_counter() - started))
+    iterations = max(1, config.max_iterations - solution.iterations)
+    resolved, _ = solve_program(
+        dataclasses.replace(config, max_iterations=iterations), transcription, guess, remaining, progress
+    )
+    record["seconds"] = time.perf_counter() - started
+    record["resolved_cost"] = float(resolved.cost)
+    record["resolved_status"] = str(resolved.status)
+    record["resolved_violation"] = float(resolved.max_constraint_violation)
+    if resolved.max_constraint_violation > max(ADAPT_FEASIBLE, solution.max_constraint_violation):
+        return solution, setup, None, record
+    record["kept"] = True
+    offset = solution.solve_seconds + record["estimate_seconds"]
+    merged = dataclasses.replace(
+        resolved,
+        initial_cost=solution.initial_cost,
+        iterations=solution.iterations + resolved.iterations,
+        solve_seconds=solution.solve_seconds + record["seconds"],
+        cost_history=list(solution.cost_history) + list(resolved.cost_history),
+        cost_history_seconds=list(solution.cost_history_seconds)
+        + [offset + stamp for stamp in resolved.cost_history_seconds],
+        violation_history=list(solution.violation_history) + list(resolved.violation_history),
+        message=f"{solution.message}; then on the adapted mesh ({finer.problem.num_points} points): {resolved.message}",
+    )
+    return merged, finer, transcription, record
+
+
+def adaptation_line(adaptation: dict) -> str:
+    """What :func:`adapt_and_resolve` did, in one line."""
+    line = (
+        f"mesh adapted to its local errors (largest {_mm(adaptation['largest_local_error'])}, "
+        f"{adaptation['intervals_above']} intervals above {_mm(adaptation['tolerance'])}): "
+        f"{adaptation['num_knots_before']} -> {adaptation['num_knots_after']} knots"
+    )
+    if "resolved_cost" not in adaptation:
+        return line + ", none split: not re-solved"
+    line += f", re-solved {adaptation['resolved_cost']:.4f} ({adaptation['resolved_status']}"
+    if not adaptation["kept"]:
+        line += f"; off the dynamics by {adaptation['resolved_violation']:.1e}: the first mesh's answer kept"
+    return line + ")"
+
+
+def _resampled_guess(guess, tau_before: np.ndarray, tau_after: np.ndarray):
+    """``guess`` with its per-point arrays interpolated linearly from the points ``tau_before`` to ``tau_after``
+    (the first-order residual's reference point on an adapted mesh); ``c`` and parametric warps' ``theta`` kept."""
+    from workbench.optim.solution import InitialGuess
+
+    def moved(array):
+        if array is None or np.shape(array)[:1] != tau_before.shape:
+            return array
+        values = np.asarray(array, float).reshape(tau_before.size, -1)
+        columns = [np.interp(tau_after, tau_before, column) for column in values.T]
+        return np.stack(columns, axis=1).reshape((tau_after.size,) + np.shape(array)[1:])
+
+    return InitialGuess(x=moved(guess.x), u=moved(guess.u), v=moved(guess.v), theta=moved(guess.theta), c=guess.c)
 
 
 def solver_options(solver: str, curvature: str = "convexified", feasible_path: bool = True) -> dict:
@@ -420,7 +557,10 @@ def compile_kernels() -> float:
 
 
 def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
-    """One start, in a worker process: build, guess, solve; returns plain data."""
+    """One start, in a worker process: build, guess, solve (with ``--adapt-tolerance``: then on the mesh adapted
+    to the answer, :func:`adapt_and_resolve`); returns plain data."""
+    import dataclasses
+
     from workbench.optim.solution import InitialGuess
     from workbench.optim.transcription import Transcription
     from workbench.puppet.problem import dtw_start, random_start
@@ -467,7 +607,23 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
             )
             guess = InitialGuess(x=warm.x, u=warm.u, theta=warm.theta, c=warm.c)
     remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
-    solution, stages = solve_program(config, transcription, guess, remaining, progress)
+    adapt = config.adapt_tolerance > 0
+    first_limit = config.adapt_after * remaining if adapt else remaining
+    # The first mesh's share of the iterations too: an iteration cap ends the quick runs, not the time.
+    first_config = (
+        dataclasses.replace(config, max_iterations=max(1, int(np.ceil(config.adapt_after * config.max_iterations))))
+        if adapt
+        else config
+    )
+    solution, stages = solve_program(first_config, transcription, guess, first_limit, progress)
+    adaptation = None
+    if adapt:
+        solution, setup, finer, adaptation = adapt_and_resolve(
+            config, setup, solution, config.time_limit - (time.perf_counter() - started), progress
+        )
+        transcription = finer or transcription
+        print(f"  {label}: {adaptation_line(adaptation)}", flush=True)
+        guess = _resampled_guess(guess, adaptation["tau_before"], setup.problem.tau)
     seconds = time.perf_counter() - started
     print(
         f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
@@ -512,6 +668,10 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     )
     record["M"], record["z"] = setup.problem.output_warp.split(record["c"])
     record["tau"] = setup.problem.tau
+    record["num_points"] = setup.problem.num_points
+    if adaptation is not None:
+        adaptation.pop("tau_before")
+        record["mesh_adaptation"] = adaptation
     record["fonc_residual"] = first_order_residual(transcription, final, guess, label)
     record["kkt_residual"] = kkt_residual(transcription, final)
     return record
@@ -596,7 +756,8 @@ def refine_start(config: PuppetConfig, solution) -> dict:
     from workbench.referee.refinement import warm_start
 
     compile_kernels()
-    coarse, fine = build_setup(config), build_setup(config, refined=True)
+    mesh = answer_mesh(config, solution)
+    coarse, fine = build_setup(config, mesh=mesh), build_setup(config, refined=True, mesh=mesh)
     started = time.perf_counter()
     transcription = Transcription(fine.problem, rollout="discrete")
     guess = warm_start(solution, coarse.problem, fine.problem)
@@ -667,7 +828,7 @@ def referee_start(config: PuppetConfig, index: int, kind: str, solution, part: s
     from workbench.referee.report import faithfulness_warning, referee_report
 
     compile_kernels()  # the linearisation along the answer uses the marionette's kernels: from numba's cache
-    setup = build_setup(config)
+    setup = answer_setup(config, solution)
     started = time.perf_counter()
     plant = part == "plant"
     try:
@@ -828,8 +989,8 @@ def run(config: PuppetConfig, out) -> dict:
                 refinement = {"error": f"{type(error).__name__}: {error}"}
             refinement = {
                 "coarse": {
-                    "num_knots": setup.problem.num_knots,
-                    "num_points": setup.problem.num_points,
+                    "num_knots": answer_mesh(config, best["solution"]).size,
+                    "num_points": best["num_points"],
                     "cost": best["final_cost"],
                     "status": str(best["status"]),
                 },
@@ -878,6 +1039,8 @@ def run(config: PuppetConfig, out) -> dict:
         "fonc_residual",
         "kkt_residual",
         "stages",
+        "num_points",
+        "mesh_adaptation",
     )
     referee_keys = (*REFEREE_KEYS, *REFEREE_EXTRAS) if config.referee else ()
     summary = {

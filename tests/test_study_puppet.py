@@ -200,6 +200,9 @@ def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, 
         (["--mesh", "0.3"], "--mesh: '0.3' is not UNTIL:STEP"),
         (["--mesh", "0.3:0.01,0.2:0.05"], "--mesh: the segments' ends must increase"),
         (["--mesh", "0.3:-1"], "--mesh: '0.3:-1' needs a positive end and step"),
+        (["--adapt-tolerance", "-1"], "--adapt-tolerance must be >= 0 m"),
+        (["--adapt-after", "1"], "--adapt-after must be < 1"),
+        (["--adapt-tolerance", "1e-3", "--descent-steps", "3"], "the warm-up's answer would be on the first mesh"),
     ],
 )
 def test_bad_settings_fail_with_one_line_and_write_nothing(tmp_path, capsys, argv, message):
