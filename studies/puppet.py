@@ -26,17 +26,16 @@ from workbench.study.cli import option, study_main, validate_config
 from workbench.study.output import check_output_folder, study_output_dir, write_json
 from workbench.study.workers import process_pool
 
-#: the default graded mesh: the puppet starts hanging at rest and is yanked; its first 0.3 s need 2.5 ms steps
-#: and the settling to 0.7 s 10 ms ones for the referee to reproduce the answer (docs/schemes.md); then 30 ms,
-#: and 10 ms over the last 0.3 s, where the motion ends free (no terminal condition) and the answers move most.
-#: The infeasible-path answers (the default since 2026-12-18) on the previous "0.3:0.0025,0.7:0.01,6:0.06" drifted
-#: up to 27-41 mm in their last 0.5 s window and 6-10 mm at 3-3.5 s on three of five starts; on this mesh (715
-#: points) every start stayed within 2.84 mm (measured, five starts, the referee's 0.5 s windows).  The exact
-#: curvature's answers (``--curvature exact``) are livelier there: on this mesh one of five drifted 5.57 mm at the
-#: end of the first window (bar 5 mm); on 7.5 ms steps over [0.3, 0.7] s (743 points) at most 3.01 mm in one run
-#: and 5.70 mm in the next (start 2 again, two iterations further); with 2 ms steps to 0.3 s as well (803 points)
-#: at most 1.67 mm, but every start ended higher (2.307-2.745 against 1.919-2.369; docs/gauss_newton.md).
-DEFAULT_MESH = "0.3:0.0025,0.7:0.01,5.7:0.03,6:0.01"
+#: the default graded mesh, laid out by the answers' local errors (each interval re-simulated by the referee from the
+#: answer's state at its start; workbench.referee.refinement.local_errors, docs/schemes.md): the puppet starts
+#: hanging at rest and is yanked, and its first 50 ms need 2.5 ms steps (local errors up to 2.5e-7 m); after them
+#: the previous mesh's 2.5 ms steps to 0.3 s were 5e-10 m, so 5 ms there; 10 ms to 0.7 s, where it settles; 30 ms;
+#: and 10 ms over the last 0.5 s, the referee's last window, where the motion ends free (no terminal condition):
+#: on the previous mesh (10 ms only from 5.7 s, 715 points) every start's largest windowed drift was there, at
+#: tau = 6 s, grown from the 30 ms steps of [5.5, 5.7] s.  641 points, and faster iterations: with the exact
+#: curvature 80 in 108 s where 54 were on 715 points, and every start's answer faithful (windowed drift at most
+#: 2.64 mm, bar 5 mm; measured 2026-12-23, docs/schemes.md).
+DEFAULT_MESH = "0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.03,6:0.01"
 
 
 @dataclass
@@ -65,8 +64,9 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2.5 ms steps to 0.3 s, "
-            "10 ms to 0.7 s, 30 ms to 5.7 s, then 10 ms), steps cut to fit; segments past --seconds are dropped"
+            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2.5 ms steps to 0.05 s, "
+            "5 ms to 0.3 s, 10 ms to 0.7 s, 30 ms to 5.5 s, then 10 ms), steps cut to fit; segments past --seconds "
+            "are dropped"
         ),
     )
     # A servo's: a 20 kg cm servo turning a 30 cm lever whose tip carries a quarter of the 0.8 kg puppet,
@@ -92,16 +92,18 @@ class PuppetConfig:
             choices=("gauss_newton", "casadi_ipopt", "snopt", "ipopt"),
         ),
     )
-    # The Lagrangian's curvature, convexified per point (GaussNewtonOptions.curvature, docs/gauss_newton.md):
-    # measured on the default program at 120 s, 3.47 and 3.49 from starts 0 and 1 against plain Gauss-Newton's
+    # The Lagrangian's curvature in the model (GaussNewtonOptions.curvature, docs/gauss_newton.md).  Convexified per
+    # point (the default until 2026-12-23): measured on the then default program at 120 s, 3.47 and 3.49 from starts 0 and 1 against plain Gauss-Newton's
     # 4.18 and 5.08, whose model overpredicted every step.  The exact curvature (inertia-corrected) converges
     # further since its shift keeps IPOPT's memory (five starts on 743 points, 106 s: 1.919-2.369, scaled KKT
-    # 1.3e-3-5.1e-3, against the convexified 2.004-2.533, KKT 0.046-0.399), but its livelier answers outgrow the
-    # default mesh: one start of five drifted 5.57-5.70 mm in a 0.5 s window on 715 and 743 points (bar 5 mm),
-    # and on 803 points, faithful, every start ended higher (docs/gauss_newton.md).  So it is opt-in.  The quick
-    # run keeps plain Gauss-Newton (30 s instead of 51 s, measured; the tests run it many times).
+    # 1.3e-3-5.1e-3, against the convexified 2.004-2.533, KKT 0.046-0.399), but its livelier answers outgrew the
+    # previous 715- and 743-point meshes: one start of five drifted 5.57-5.70 mm in a 0.5 s window (bar 5 mm).
+    # On the default mesh laid out by the local errors (641 points) it is the default since 2026-12-23: five starts
+    # 2.044-2.375 (scaled KKT 1.0e-3-9.6e-3), all faithful (<= 2.64 mm), against the convexified curvature's
+    # 2.340-2.778 (KKT 0.037-0.32) on the same mesh and 2.322-2.736 on 715 points, the same day (docs/gauss_newton.md).
+    # The quick run keeps plain Gauss-Newton (30 s instead of 51 s, measured; the tests run it many times).
     curvature: str = field(
-        default="convexified",
+        default="exact",
         metadata=option(
             "the Gauss-Newton model's curvature: the cost's only, with the constraints' convexified, or exact (inertia-corrected)",
             choices=("gauss_newton", "convexified", "exact"),
