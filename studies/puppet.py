@@ -33,8 +33,8 @@ from workbench.study.workers import process_pool
 #: and 10 ms over the last 0.5 s, the referee's last window, where the motion ends free (no terminal condition):
 #: on the previous mesh (10 ms only from 5.7 s, 715 points) every start's largest windowed drift was there, at
 #: tau = 6 s, grown from the 30 ms steps of [5.5, 5.7] s.  641 points, and faster iterations: with the exact
-#: curvature 80 in 108 s where 54 were on 715 points, and every start's answer faithful (windowed drift at most
-#: 2.64 mm, bar 5 mm; measured 2026-12-23, docs/schemes.md).
+#: curvature 70-80 per start where 48-56 were on 715 points, and every start's answer faithful (windowed drift at
+#: most 2.64 mm, bar 5 mm; measured 2026-12-23, docs/schemes.md).
 DEFAULT_MESH = "0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.03,6:0.01"
 
 
