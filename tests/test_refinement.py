@@ -15,7 +15,7 @@ from workbench.optim.schemes import HERMITE_SIMPSON, TRAPEZOID
 from workbench.optim.solution import InitialGuess
 from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription
-from workbench.referee.refinement import adapted_mesh, halved_mesh, local_errors, warm_start
+from workbench.referee.refinement import adapted_mesh, halved_mesh, local_errors, warm_start, window_drift
 from workbench.warps.time import LinearWarp
 
 
@@ -171,3 +171,27 @@ def test_the_adapted_mesh_refuses_what_it_cannot_refine_with_the_argument_named(
     with pytest.raises(InputError, match="strictly increasing"):
         adapted_mesh([0.0, 0.0, 1.0], [1.0, 2.0], 1.0, 4)
     np.testing.assert_array_equal(adapted_mesh(knots, [0.5, 1.0], 1.0, 4), knots)  # at the tolerance: kept
+
+
+@pytest.mark.parametrize("scheme", [TRAPEZOID, HERMITE_SIMPSON], ids=["trapezoid", "hermite_simpson"])
+def test_the_local_errors_carried_by_the_transition_matrix_are_the_windowed_drift_of_a_linear_system(scheme):
+    # For a linear system the motion restarted on the answer errs at a window's end by exactly the sum of its
+    # intervals' local errors carried there by the transition matrix (superposition); the prediction and the
+    # windowed re-simulation (DOP853 at rtol 1e-10) then agree to the integrator's accuracy, 1e-10 on drifts of
+    # 1e-6-1e-5 (41 knots over 4 s, windows of 0.5 s starting on knots).
+    from workbench.referee.resimulation import resimulate_windowed
+
+    problem, answer = sampled_answer(scheme, 41)
+    local = local_errors(answer, problem)
+    drift = window_drift(answer, problem, local)
+    run = resimulate_windowed(answer, problem)
+    window_ends = [int(k) for k in run.restarts[1:]] + [problem.num_points - 1]
+    np.testing.assert_allclose(drift.window_ends, answer.tau[window_ends])
+    measured = run.knot_drift[window_ends]
+    assert measured.min() > 1e-8  # not two zeros
+    np.testing.assert_allclose(drift.predicted, measured, rtol=0, atol=1e-10)
+    # each interval's term is its own error as the window's end sees it: the one ending there is seen as it is
+    last = int(np.searchsorted(local.knots, answer.tau[window_ends[-1]])) - 1
+    assert drift.contributions[last] == pytest.approx(local.errors[last], rel=1e-12)
+    with pytest.raises(DimensionError, match="not this answer's"):
+        window_drift(answer, problem, local_errors(*reversed(sampled_answer(scheme, 21))))

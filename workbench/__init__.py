@@ -188,6 +188,8 @@ _LOCATION = {
     "LocalErrors": "workbench.referee.refinement",
     "local_errors": "workbench.referee.refinement",
     "adapted_mesh": "workbench.referee.refinement",
+    "WindowDrift": "workbench.referee.refinement",
+    "window_drift": "workbench.referee.refinement",
     "referee_report": "workbench.referee.report",
     "faithfulness_warning": "workbench.referee.report",
     "save_answers": "workbench.referee.report",

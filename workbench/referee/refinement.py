@@ -31,7 +31,7 @@ from workbench.optim.problem import TrackingProblem
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.referee.trajectory import AnswerTrajectory
 
-__all__ = ["halved_mesh", "warm_start", "LocalErrors", "local_errors", "adapted_mesh"]
+__all__ = ["halved_mesh", "warm_start", "LocalErrors", "local_errors", "adapted_mesh", "WindowDrift", "window_drift"]
 
 
 def halved_mesh(knots: np.ndarray) -> np.ndarray:
@@ -83,7 +83,7 @@ class LocalErrors:
     ``knots`` (J+1,): the intervals' ends [s of reference time]; ``errors`` (J,): at each interval's end the
     drift of the motion restarted on the answer at its start (the referee's drift: the largest of the
     marionette's points', metres, else of the output coordinates; ``unit``); ``state_errors`` (J,): the
-    largest state component's drift there.  The end, not a Hermite-Simpson midpoint: the end's error is what
+    largest state component's drift there, and ``deltas`` (J, n) the drift itself.  The end, not a Hermite-Simpson midpoint: the end's error is what
     the next interval starts from and the motion grows (``O(H^(order+1))``), the midpoint's is the cubic's
     reading of the interval (``O(H^4)``, measured on the oscillator) and is not carried on.  ``order``: the
     scheme's; ``seconds``: the re-simulation's wall time.
@@ -92,6 +92,7 @@ class LocalErrors:
     knots: np.ndarray
     errors: np.ndarray
     state_errors: np.ndarray
+    deltas: np.ndarray
     order: int
     unit: str
     seconds: float
@@ -122,12 +123,14 @@ def local_errors(solution: TrackingSolution, problem: TrackingProblem, **resimul
     ends = np.array([int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)])
     errors = np.asarray(run.knot_drift, float)[ends]
     S = int(run.settings["subdivisions"])
-    state_errors = np.max(np.abs(run.x[ends * S] - np.asarray(solution.x, float)[ends]), axis=1)
+    deltas = run.x[ends * S] - np.asarray(solution.x, float)[ends]
+    state_errors = np.max(np.abs(deltas), axis=1)
     tau = np.asarray(solution.tau, float)
     return LocalErrors(
         knots=tau[np.concatenate([[0], ends])],
         errors=errors,
         state_errors=state_errors,
+        deltas=deltas,
         order=int(problem.scheme.order),
         unit=run.drift_unit,
         seconds=float(run.wall_seconds),
@@ -162,3 +165,75 @@ def adapted_mesh(knots, errors, tolerance: float, order: int, max_split: int = 4
     for a, b, s in zip(knots[:-1], knots[1:], splits):
         pieces.append(np.linspace(a, b, s + 1)[1:])
     return np.concatenate(pieces)
+
+
+@dataclass(frozen=True)
+class WindowDrift:
+    """The windowed drift predicted from the local errors (:func:`window_drift`).
+
+    ``window_ends`` (W,): the reference time [s] at which each window of the windowed re-simulation ends;
+    ``predicted`` (W,): the drift there to first order, ``sum_j C_K Phi(tau_K, tau_j) delta_j`` over the window's
+    intervals, read as the referee reads a drift (the largest point's distance, or output coordinate);
+    ``contributions`` (J,): each interval's own term, read the same way: its local error as the window's end
+    sees it, the quantity to equidistribute.
+    """
+
+    window_ends: np.ndarray
+    predicted: np.ndarray
+    contributions: np.ndarray
+
+
+def window_drift(
+    solution: TrackingSolution, problem: TrackingProblem, local: LocalErrors, window: float | None = None
+) -> WindowDrift:
+    """The windowed re-simulation's drift at each window's end, predicted from the answer's local errors.
+
+    Restarted on the answer at a window's first point, the motion's error at the end of interval ``j`` is
+    the error it arrived with, carried through the interval, plus the interval's own local error
+    ``delta_j``; to first order the carrying is the linearisation's transition matrix, so at the window's
+    last point ``K``, ``e_K = sum_j Phi(tau_K, tau_j) delta_j`` (exact for a linear system), and the drift in
+    the outputs ``C_K e_K`` (``C_K`` the output Jacobian there).  ``Phi`` is the product of the steps'
+    ``expm(h (A_i + A_{i+1}) / 2)`` of ``A = v f_x`` along the answer, on the fine grid of two steps per
+    point interval (as :func:`~workbench.referee.resimulation.growth_rate`), accumulated backwards from each
+    window's end.  ``window``: the windowed re-simulation's (default its 0.5 s).
+    """
+    from scipy.linalg import expm
+
+    from workbench.referee.resimulation import (
+        DEFAULT_WINDOW,
+        _distances,
+        _drift_groups,
+        _linearise,
+        _window_starts,
+        answer_trajectory,
+    )
+
+    traj = answer_trajectory(solution, problem, 2)
+    tau = np.asarray(solution.tau, float)
+    ends = np.array([int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)])
+    same = local.knots.shape == (ends.size + 1,) and np.allclose(tau[ends], local.knots[1:], rtol=0, atol=1e-12)
+    if not same or local.deltas.shape != (ends.size, problem.system.num_states):
+        raise DimensionError("window_drift: the local errors are not this answer's (other knots or states)")
+    A, _ = _linearise(traj, problem.system)
+    starts = _window_starts(traj, DEFAULT_WINDOW if window is None else float(window))
+    bounds = list(starts) + [tau.size - 1]
+    group, _ = _drift_groups(problem.system)
+    S = traj.subdivisions
+    _, H = problem.system.outputs(np.asarray(solution.x, float)[[b for b in bounds[1:]]], jacobian=True)
+    contributions = np.zeros(ends.size)
+    window_ends, predicted = [], []
+    for w, (first, last) in enumerate(zip(bounds[:-1], bounds[1:])):
+        P = np.asarray(H[w], float)  # C_K Phi(tau_K, tau_i), from i = K backwards
+        total = np.zeros(P.shape[0])
+        inside = {int(e): j for j, e in enumerate(ends) if first < e <= last}
+        for i in range(last * S, first * S, -1):
+            if i % S == 0 and i // S in inside:
+                j = inside[i // S]
+                term = P @ local.deltas[j]
+                total += term
+                contributions[j] = float(_distances(term[None], np.zeros((1, term.size)), group).max())
+            step = traj.fine_tau[i] - traj.fine_tau[i - 1]
+            P = P @ expm(0.5 * step * (A[i - 1] + A[i]))
+        window_ends.append(float(tau[last]))
+        predicted.append(float(_distances(total[None], np.zeros((1, total.size)), group).max()))
+    return WindowDrift(np.array(window_ends), np.array(predicted), contributions)
