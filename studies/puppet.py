@@ -137,9 +137,10 @@ class PuppetConfig:
     )
     # The mesh adapted to the answer (workbench.referee.refinement): after --adapt-after of the time, every interval is
     # re-simulated by the referee from the answer's state at its start, those whose error is above the tolerance are
-    # split as the scheme's local order says, and the solve goes on there, warm-started.  Off by default (measured
-    # in docs/schemes.md): the default answers' local errors are 1e-7-2e-7 m over the first 0.7 s and up to
-    # 1.1e-5-1.9e-5 m on the 30 ms steps after it.
+    # split as the scheme's local order says, and the solve goes on there, warm-started.  Off by default (measured,
+    # docs/schemes.md): within a start's 106 s the finer program had time for 2 iterations, and one tolerance on the
+    # local error splits the 30 ms steps (errors up to 7e-5 m, damped afterwards) before the first interval whose
+    # 2e-7 m make most of the first window's drift (refinement.window_drift).
     adapt_tolerance: float = field(
         default=0.0,
         metadata=option(
