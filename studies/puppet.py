@@ -306,8 +306,10 @@ def build_setup(config: PuppetConfig, refined: bool = False, mesh: np.ndarray | 
 def answer_mesh(config: PuppetConfig, solution) -> np.ndarray:
     """The knots (K,) of the mesh ``solution`` lives on: its points, less Hermite-Simpson's midpoints (the mesh
     may be the config's or one adapted to the answer, ``--adapt-tolerance``)."""
+    from workbench.optim.schemes import interval_ends, scheme_named
+
     tau = np.asarray(solution.tau, float)
-    return tau[::2].copy() if config.scheme == "hermite_simpson" else tau.copy()
+    return tau[np.concatenate([[0], interval_ends(scheme_named(config.scheme), tau.size)])]
 
 
 def answer_setup(config: PuppetConfig, solution):
@@ -342,7 +344,6 @@ def adapt_and_resolve(config: PuppetConfig, setup, solution, seconds: float, pro
     tolerance = config.adapt_tolerance
     mesh = adapted_mesh(errors.knots, errors.errors, tolerance, errors.order)
     record = {
-        "tau_before": np.asarray(setup.problem.tau, float),
         "tolerance": tolerance,
         "largest_local_error": errors.largest,
         "intervals_above": errors.above(tolerance),
@@ -368,16 +369,13 @@ def adapt_and_resolve(config: PuppetConfig, setup, solution, seconds: float, pro
     if resolved.max_constraint_violation > max(ADAPT_FEASIBLE, solution.max_constraint_violation):
         return solution, setup, None, record
     record["kept"] = True
-    offset = solution.solve_seconds + record["estimate_seconds"]
     merged = dataclasses.replace(
         resolved,
         initial_cost=solution.initial_cost,
         iterations=solution.iterations + resolved.iterations,
         solve_seconds=solution.solve_seconds + record["seconds"],
-        cost_history=list(solution.cost_history) + list(resolved.cost_history),
-        cost_history_seconds=list(solution.cost_history_seconds)
-        + [offset + stamp for stamp in resolved.cost_history_seconds],
-        violation_history=list(solution.violation_history) + list(resolved.violation_history),
+        # the finer program's own start kept: its cost is another program's than the first mesh's last
+        **_histories_end_to_end(solution, resolved, solution.solve_seconds + record["estimate_seconds"], skip=0),
         message=f"{solution.message}; then on the adapted mesh ({finer.problem.num_points} points): {resolved.message}",
     )
     return merged, finer, transcription, record
@@ -522,10 +520,7 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
             initial_cost=first.initial_cost,
             iterations=first.iterations + second.iterations,
             solve_seconds=time.perf_counter() - started,
-            cost_history=list(first.cost_history) + list(second.cost_history[1:]),
-            cost_history_seconds=list(first.cost_history_seconds)
-            + [first_seconds + stamp for stamp in second.cost_history_seconds[1:]],
-            violation_history=list(first.violation_history) + list(second.violation_history[1:]),
+            **_histories_end_to_end(first, second, first_seconds, skip=1),
             message=(
                 f"{first.solver}: {first.message}; then {second.message}"
                 + (
@@ -537,6 +532,18 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
         ),
         stages,
     )
+
+
+def _histories_end_to_end(first, second, offset: float, skip: int) -> dict:
+    """``cost_history``, ``cost_history_seconds`` and ``violation_history`` of two solves one after the other,
+    ``second``'s times shifted by ``offset`` [s] and its first ``skip`` entries left out (1 when its start is
+    ``first``'s end on the same program)."""
+    return {
+        "cost_history": list(first.cost_history) + list(second.cost_history[skip:]),
+        "cost_history_seconds": list(first.cost_history_seconds)
+        + [offset + stamp for stamp in second.cost_history_seconds[skip:]],
+        "violation_history": list(first.violation_history) + list(second.violation_history[skip:]),
+    }
 
 
 def compile_kernels() -> float:
@@ -621,12 +628,13 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     solution, stages = solve_program(first_config, transcription, guess, first_limit, progress)
     adaptation = None
     if adapt:
+        first_tau = setup.problem.tau
         solution, setup, finer, adaptation = adapt_and_resolve(
             config, setup, solution, config.time_limit - (time.perf_counter() - started), progress
         )
         transcription = finer or transcription
         print(f"  {label}: {adaptation_line(adaptation)}", flush=True)
-        guess = _resampled_guess(guess, adaptation["tau_before"], setup.problem.tau)
+        guess = _resampled_guess(guess, first_tau, setup.problem.tau)
     seconds = time.perf_counter() - started
     print(
         f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
@@ -673,7 +681,6 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     record["tau"] = setup.problem.tau
     record["num_points"] = setup.problem.num_points
     if adaptation is not None:
-        adaptation.pop("tau_before")
         record["mesh_adaptation"] = adaptation
     record["fonc_residual"] = first_order_residual(transcription, final, guess, label)
     record["kkt_residual"] = kkt_residual(transcription, final)

@@ -157,6 +157,7 @@ _LOCATION = {
     "SCHEMES": "workbench.optim.schemes",
     "scheme_named": "workbench.optim.schemes",
     "graded_knots": "workbench.optim.schemes",
+    "interval_ends": "workbench.optim.schemes",
     "TrackingSolution": "workbench.optim.solution",
     "InitialGuess": "workbench.optim.solution",
     "SolveStatus": "workbench.optim.status",

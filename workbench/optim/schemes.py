@@ -72,6 +72,7 @@ __all__ = [
     "SCHEMES",
     "scheme_named",
     "graded_knots",
+    "interval_ends",
 ]
 
 
@@ -354,3 +355,13 @@ def graded_knots(duration: float, segments) -> np.ndarray:
         pieces.append(np.linspace(start, until, count + 1)[1:])
         start = until
     return np.concatenate(pieces)
+
+
+def interval_ends(scheme: CollocationScheme, num_points: int) -> np.ndarray:
+    """(J,) the last point of each of the scheme's intervals on ``num_points`` points: the points its stages fix
+    last (every point after the first for the trapezoid, every other one for Hermite-Simpson).
+
+    >>> interval_ends(HERMITE_SIMPSON, 7).tolist(), interval_ends(TRAPEZOID, 4).tolist()
+    ([2, 4, 6], [1, 2, 3])
+    """
+    return np.array([int(np.max(points)) for _, points in scheme.stages(num_points)], dtype=int)

@@ -28,6 +28,7 @@ import numpy as np
 from workbench.errors import DimensionError, InputError
 from workbench.optim.linear_rows import clip_to_rate
 from workbench.optim.problem import TrackingProblem
+from workbench.optim.schemes import interval_ends
 from workbench.optim.solution import InitialGuess, TrackingSolution
 from workbench.referee.trajectory import AnswerTrajectory
 
@@ -120,7 +121,7 @@ def local_errors(solution: TrackingSolution, problem: TrackingProblem, **resimul
     run = resimulate_intervals(solution, problem, **resimulation)
     if not run.completed:
         raise SolverError(f"local errors: the re-simulation of an interval failed: {run.message}")
-    ends = np.array([int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)])
+    ends = interval_ends(problem.scheme, problem.num_points)
     errors = np.asarray(run.knot_drift, float)[ends]
     S = int(run.settings["subdivisions"])
     deltas = run.x[ends * S] - np.asarray(solution.x, float)[ends]
@@ -210,7 +211,7 @@ def window_drift(
 
     traj = answer_trajectory(solution, problem, 2)
     tau = np.asarray(solution.tau, float)
-    ends = np.array([int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)])
+    ends = interval_ends(problem.scheme, problem.num_points)
     same = local.knots.shape == (ends.size + 1,) and np.allclose(tau[ends], local.knots[1:], rtol=0, atol=1e-12)
     if not same or local.deltas.shape != (ends.size, problem.system.num_states):
         raise DimensionError("window_drift: the local errors are not this answer's (other knots or states)")
@@ -218,8 +219,12 @@ def window_drift(
     starts = _window_starts(traj, DEFAULT_WINDOW if window is None else float(window))
     bounds = list(starts) + [tau.size - 1]
     group, _ = _drift_groups(problem.system)
+
+    def drift(error):  # an output error (p,) read as the referee reads a drift
+        return float(_distances(error[None], np.zeros((1, error.size)), group).max())
+
     S = traj.subdivisions
-    _, H = problem.system.outputs(np.asarray(solution.x, float)[[b for b in bounds[1:]]], jacobian=True)
+    _, H = problem.system.outputs(np.asarray(solution.x, float)[bounds[1:]], jacobian=True)
     contributions = np.zeros(ends.size)
     window_ends, predicted = [], []
     for w, (first, last) in enumerate(zip(bounds[:-1], bounds[1:])):
@@ -231,9 +236,9 @@ def window_drift(
                 j = inside[i // S]
                 term = P @ local.deltas[j]
                 total += term
-                contributions[j] = float(_distances(term[None], np.zeros((1, term.size)), group).max())
+                contributions[j] = drift(term)
             step = traj.fine_tau[i] - traj.fine_tau[i - 1]
             P = P @ expm(0.5 * step * (A[i - 1] + A[i]))
         window_ends.append(float(tau[last]))
-        predicted.append(float(_distances(total[None], np.zeros((1, total.size)), group).max()))
+        predicted.append(drift(total))
     return WindowDrift(np.array(window_ends), np.array(predicted), contributions)

@@ -48,6 +48,7 @@ from scipy.linalg import expm
 
 from workbench.errors import DimensionError, InputError, SolverError
 from workbench.optim.problem import TrackingProblem, as_weight_matrix
+from workbench.optim.schemes import interval_ends
 from workbench.optim.solution import TrackingSolution
 from workbench.referee.trajectory import AnswerTrajectory
 from workbench.systems.base import ControlSystem, check_finite, format_vector
@@ -664,35 +665,20 @@ def resimulate_windowed(
     window = float(window)
     if not (np.isfinite(window) and window > 0):
         raise InputError(f"window must be > 0 seconds, got {window}")
-    engine_options = dict(subdivisions=subdivisions, rtol=rtol, atol=atol, method=method, accuracy=accuracy)
-    return _restarted(
-        "windowed",
-        solution,
-        problem,
-        lambda traj: _window_starts(traj, window),
-        referee,
-        engine_options,
-        settings={"window_seconds": window},
-    )
+    traj = answer_trajectory(solution, problem, subdivisions)
+    engine, plant = _engine(problem, traj, None, referee, rtol, atol, method, accuracy)
+    return _restarted("windowed", solution, problem, traj, engine, plant, _window_starts(traj, window), window)
 
 
-def _restarted(kind, solution, problem, restart_knots, referee, engine_options, settings=None) -> Resimulation:
-    """The answer's inputs open loop, restarted from the answer's state at the knots ``restart_knots(traj)``."""
-    traj = answer_trajectory(solution, problem, engine_options["subdivisions"])
-    options = {key: engine_options[key] for key in ("rtol", "atol", "method", "accuracy")}
-    engine, plant = _engine(problem, traj, None, referee, **options)
-    starts = [(k, traj.x[k]) for k in restart_knots(traj)]
+def _restarted(kind, solution, problem, traj, engine, plant, restart_knots, window=None) -> Resimulation:
+    """The answer's inputs open loop, restarted from the answer's state at the knots ``restart_knots``."""
+    starts = [(k, traj.x[k]) for k in restart_knots]
+    settings = None if window is None else {"window_seconds": window}
 
     def controller(s, x):
         return traj.u_at(s)
 
     return _run(kind, solution, problem, traj, engine, plant, starts, controller, settings=settings)
-
-
-def _interval_starts(problem: TrackingProblem) -> list[int]:
-    """The first point of every interval of the problem's scheme: the points its stages start from."""
-    ends = [int(np.max(points)) for _, points in problem.scheme.stages(problem.num_points)]
-    return [0] + ends[:-1]
 
 
 @_single_threaded
@@ -716,8 +702,10 @@ def resimulate_intervals(
     trapezoid, ``O(H^5)`` for Hermite-Simpson).  The windowed drift is these errors grown along the motion
     and summed over a window; :func:`~workbench.referee.refinement.local_errors` reads them per interval.
     """
-    engine_options = dict(subdivisions=subdivisions, rtol=rtol, atol=atol, method=method, accuracy=accuracy)
-    return _restarted("intervals", solution, problem, lambda traj: _interval_starts(problem), referee, engine_options)
+    traj = answer_trajectory(solution, problem, subdivisions)
+    engine, plant = _engine(problem, traj, None, referee, rtol, atol, method, accuracy)
+    starts = [0] + interval_ends(problem.scheme, problem.num_points)[:-1].tolist()
+    return _restarted("intervals", solution, problem, traj, engine, plant, starts)
 
 
 @_single_threaded
