@@ -4,6 +4,7 @@ import base64
 import os
 import re
 import shutil
+import signal
 import subprocess
 import tempfile
 
@@ -32,40 +33,57 @@ def _chromium():
     pytest.skip(message)
 
 
-def _screenshot(html_path, png_path):
-    # Headless chromium now and then writes its screenshot and then fails to exit (seen once under load,
-    # 120 s): a written screenshot counts, and a hung run is retried once.
-    for attempt in range(2):
-        with tempfile.TemporaryDirectory() as profile:
+def _kill_group(process):
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:  # the group has already gone
+        pass
+    process.wait()
+
+
+def _screenshot(html_path, png_path, attempts=3, seconds=60):
+    # Headless chromium with --virtual-time-budget now and then hangs: before its screenshot (seen in a clean-clone
+    # run: 90 s twice, no file; about one render in ten by others' reports, html2image#97) or after writing it (seen
+    # once under load).  A render takes 2-4 s here (40 in a row, the machine's two cores otherwise busy: at most
+    # 4.2 s), so a run is given 60 s; a written screenshot counts, and a hung run's whole process group (the
+    # browser's zygote, GPU and renderer children) is killed before the next attempt.
+    command = [
+        _chromium(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
+        "--window-size=800,600",
+        "--virtual-time-budget=5000",
+        f"--screenshot={png_path}",
+    ]
+    failures = []
+    for _ in range(attempts):
+        with tempfile.TemporaryDirectory() as profile, tempfile.TemporaryFile() as log:
+            process = subprocess.Popen(
+                [*command, f"--user-data-dir={profile}", f"file://{html_path}"],
+                stdout=log,
+                stderr=log,
+                start_new_session=True,
+            )
             try:
-                subprocess.run(
-                    [
-                        _chromium(),
-                        "--headless",
-                        "--no-sandbox",
-                        "--disable-gpu",
-                        "--no-first-run",
-                        "--disable-background-networking",
-                        "--disable-component-update",
-                        "--disable-sync",
-                        f"--user-data-dir={profile}",
-                        "--enable-unsafe-swiftshader",
-                        "--use-angle=swiftshader",
-                        "--window-size=800,600",
-                        "--virtual-time-budget=5000",
-                        f"--screenshot={png_path}",
-                        f"file://{html_path}",
-                    ],
-                    check=True,
-                    capture_output=True,
-                    timeout=90,
-                )
-                break
+                code = process.wait(timeout=seconds)
             except subprocess.TimeoutExpired:
-                if os.path.exists(png_path) and os.path.getsize(png_path) > 0:
-                    break
-                if attempt == 1:
-                    raise
+                code = None
+            finally:
+                _kill_group(process)
+            if os.path.exists(png_path) and os.path.getsize(png_path) > 0:
+                break
+            log.seek(0)
+            tail = log.read().decode(errors="replace").strip().splitlines()[-3:]
+            failures.append(f"{'hung ' + str(seconds) + ' s' if code is None else 'exit ' + str(code)}: {tail}")
+    else:
+        pytest.fail(f"headless chromium wrote no screenshot of {html_path} in {attempts} attempts: {failures}")
     import matplotlib.image as mpimg
 
     return mpimg.imread(png_path)[..., :3]
