@@ -260,7 +260,9 @@ def test_exact_curvature_active_set_does_not_cycle_at_one_iterate(R_v, seed, sca
     gn = GaussNewtonSQP(transcription)
     rng = np.random.default_rng(seed)
     z0 = np.clip(transcription.initial_vector(None) + scale * rng.standard_normal(gn.num_vars), gn.lb, gn.ub)
-    options = GaussNewtonOptions(curvature="exact", tolerance=1e-10, max_iterations=300, rollout=False, verbose=True)
+    # tolerance 1e-12: the predicted-decrease test at 1e-10 stopped one path 2e-11 above the optimum with a scaled
+    # KKT residual of 1.01e-6 (after the damping's ratio became the merit's off the constraints; 2.5e-7 at 1e-12)
+    options = GaussNewtonOptions(curvature="exact", tolerance=1e-12, max_iterations=300, rollout=False, verbose=True)
     run = gn.solve(z0, options)
     assert run.status is SolveStatus.CONVERGED, run.message
     reference = transcription.solve(solver="snopt", tolerance=1e-10)

@@ -5,6 +5,7 @@ DTW start (default mesh, no rollout, iteration 21): LAPACK's MRRR eigensolver (`
 with "Internal Error" (scipy#17880), which used to end that start at its initial guess.
 """
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -86,6 +87,34 @@ def test_the_infeasible_path_keeps_the_rows_while_it_corrects_the_dynamics():
     assert transcription.constraint_violation(run.z) < 1e-8
     assert transcription.linear_rows.violation(run.z) == 0.0
     assert engine.cost(run.z) == pytest.approx(snopt.cost, rel=1e-7)
+
+
+def test_restoring_the_dynamics_does_not_raise_the_damping():
+    # Off the constraints a step trades cost for feasibility; judged by the cost alone its ratio is negative and the
+    # Levenberg-Marquardt damping doubled at every such step (the puppet's refinement: 0.05 -> 6.6e3 in 18 steps,
+    # whose steps then left the defects at 3e-6).  Judged by the l1 merit the step is as good as its model says.
+    problem = oscillator_problem(R_v=0.2, u_rate_max=1.0, u_initial=0.0)
+    transcription = Transcription(problem)
+    engine = GaussNewtonSQP.from_transcription(transcription)
+    z_star = engine.solve(transcription.initial_vector(), GaussNewtonOptions(tolerance=1e-10, max_iterations=500)).z
+    rows = transcription.layout.x[1:]
+    options = GaussNewtonOptions(rollout=False, tolerance=1e-10, curvature="exact")
+    damping = options.damping
+    restored = 0
+    for seed in range(6):
+        z0 = z_star.copy()
+        z0[rows] += 0.05 * np.random.default_rng(seed).normal(size=rows.shape)
+        if seed == 5:  # this start's first step raises the cost (1.62 -> 1.77) as it lowers the violation
+            one = engine.solve(z0, dataclasses.replace(options, max_iterations=1))
+            assert one.cost_history[-1] > engine.cost(z0)
+            assert one.violation_history[-1] < transcription.constraint_violation(z0)
+            assert one.damping < damping  # the merit's ratio > 0.75; the cost's was negative
+        run = engine.solve(z0, dataclasses.replace(options, max_iterations=3))
+        if run.violation_history[-1] <= 1e-8:
+            restored += 1
+            # By the cost's ratio the three restoring steps had raised it to 4x (seeds 0, 3 and 5, measured)
+            assert run.damping <= damping, f"seed {seed}: damping {run.damping:g}"
+    assert restored >= 4  # five of the six seeds reach the dynamics in three steps (measured)
 
 
 def test_the_kkt_solves_slow_fallbacks_do_not_start_past_the_time_limit(monkeypatch):

@@ -1479,7 +1479,19 @@ class GaussNewtonSQP:
                     self._hold_rows(row_side, blocking_rows, blocking_sides)
                 curvature = float(d @ kkt.hessian_times(d))
                 model_at_alpha = alpha * predicted - 0.5 * alpha**2 * curvature  # the QP model's decrease at alpha
-                rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
+                if violation > options.feasibility_tolerance:
+                    # Off the constraints the ratio is the merit's: the model's decrease plus mu times the share
+                    # alpha of the violation the linearised step removes, against the merit's actual decrease.  The
+                    # cost's is negative wherever a step trades cost for feasibility: from a refinement's
+                    # interpolated states (defects 1.2e-2) it doubled the damping every step to 6.6e3, whose steps
+                    # then left the violation at 3e-6 after 21 iterations (measured).  On the constraints the cost's
+                    # (the merit's would weigh the corrections' roundoff, mu times 1e-9 per row, against the tail's
+                    # 1e-8 decreases: on the oscillator with binding rows 46 -> 71 iterations, measured).
+                    model_merit = model_at_alpha + mu * alpha * float(np.sum(np.abs(c)))
+                    actual_merit = phi0 - merit(trial_cost, trial_c)
+                    rho = actual_merit / model_merit if model_merit > 0 else float("nan")
+                else:
+                    rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
                 if alpha < step_limit or rho < 0.25:
                     delta = min(2 * delta, 1e8)
                 elif rho > 0.75:
