@@ -31,11 +31,14 @@ from workbench.study.workers import process_pool
 #: hanging at rest and is yanked, and its first 50 ms need 2.5 ms steps (local errors up to 2.5e-7 m); after them
 #: the previous mesh's 2.5 ms steps to 0.3 s were 5e-10 m, so 5 ms there; 10 ms to 0.7 s, where it settles; 30 ms;
 #: and 10 ms over the last 0.5 s, the referee's last window, where the motion ends free (no terminal condition):
-#: on the previous mesh (10 ms only from 5.7 s, 715 points) every start's largest windowed drift was there, at
-#: tau = 6 s, grown from the 30 ms steps of [5.5, 5.7] s.  641 points, and faster iterations: with the exact
-#: curvature 70-80 per start where 48-56 were on 715 points, and every start's answer faithful (windowed drift at
-#: most 2.64 mm, bar 5 mm; measured 2026-12-23, docs/schemes.md).
-DEFAULT_MESH = "0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.03,6:0.01"
+#: on an earlier mesh (10 ms only from 5.7 s, 715 points) every start's largest windowed drift was there, at
+#: tau = 6 s, grown from the 30 ms steps of [5.5, 5.7] s.  And 1.25 ms over the first 10 ms: the first window's drift
+#: is made by the first interval, the yank from rest (its local error ~2e-7 m grown ~1e4-fold by 0.5 s;
+#: refinement.window_drift), and the livelier answers of longer solves outgrew 2.5 ms there: with 2.5 ms from the
+#: start (641 points) two studies of 2026-12-23 (fifth session, 86-99 iterations a start) each had one start of
+#: five past the 5 mm bar, 5.38 and 11.33 mm in the first window; with these 649 points the same day every start
+#: stayed within 2.64 mm, costs 2.271 / 1.899 / 1.865 / 2.083 / 2.019 against 1.959 / 1.976 / 1.853 / 2.171 / 2.062.
+DEFAULT_MESH = "0.01:0.00125,0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.03,6:0.01"
 
 
 @dataclass
@@ -64,7 +67,7 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 2.5 ms steps to 0.05 s, "
+            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 1.25 ms steps to 0.01 s, 2.5 ms to 0.05 s, "
             "5 ms to 0.3 s, 10 ms to 0.7 s, 30 ms to 5.5 s, then 10 ms), steps cut to fit; segments past --seconds "
             "are dropped"
         ),
@@ -101,6 +104,7 @@ class PuppetConfig:
     # On the default mesh laid out by the local errors (641 points) it is the default since 2026-12-23: five starts
     # 2.044-2.375 (scaled KKT 1.0e-3-9.6e-3), all faithful (<= 2.64 mm), against the convexified curvature's
     # 2.340-2.778 (KKT 0.037-0.32) on the same mesh and 2.322-2.736 on 715 points, the same day (docs/gauss_newton.md).
+    # (On the 641 points longer solves later outgrew the first window: the mesh's comment, DEFAULT_MESH.)
     # The quick run keeps plain Gauss-Newton (30 s instead of 51 s, measured; the tests run it many times).
     curvature: str = field(
         default="exact",
