@@ -32,10 +32,11 @@ Globalisation: every trial point is first made feasible by :meth:`GaussNewtonSQP
 constraints are causal, so ``(u, theta)`` determine ``(x, F, t)``), else by chord corrections;
 backtracking on the l1 merit ``phi = J + mu ||c||_1`` with ``mu >= 1.1 ||lambda||_inf`` (the QP
 step is then a descent direction of ``phi``); a Levenberg-Marquardt damping ``delta`` driven by
-the ratio of actual to predicted decrease.  Bounds are kept by a primal active set: a step is
-cut at the first bound it meets, the bound is then held, and it is released when its multiplier
-says the bound no longer holds it (or when the rollout has moved a held state off it); a bound released
-at an iterate and met again there by a zero step stays held until the next step (anti-cycling).  Simple
+the ratio of actual to predicted decrease (the cost's on the constraints, ``phi``'s off them).
+Bounds are kept by a primal active set: a step is cut at the first bound it meets, the bound is
+then held, and it is released when its multiplier says the bound no longer holds it (or when the
+rollout has moved a held state off it); a bound released at an iterate and met again there by a
+zero step stays held until the next step (anti-cycling).  Simple
 bounds (``x_0``, ``t_0``, input, state, ``F`` and output-warp bounds, and the rate bounds
 ``v_min <= v <= v_max`` when the time warp states them as a box on ``theta``) are held as
 ``d_i = 0``.  When the warp's rate bounds are general rows ``lower <= A theta <= upper`` (a
