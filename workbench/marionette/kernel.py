@@ -289,18 +289,23 @@ def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, 
     """``(N, 41, 41)``: per point ``p`` the Hessian of ``Lam[p]^T R(x, F)`` over ``(x (30), F (11))``.
 
     ``R`` is affine in ``F`` with ``R_F = M(q)``, so the ``F``-``F`` block is zero and the ``x``-``F``
-    block is ``d(Lam^T M)/dx``; the ``x``-``x`` block is ``d(Lam^T R_x)/dx``.  Both come from central
-    differences of the exact Jacobians ``R_x`` and ``M`` (``step = 1e-5 (1 + |x_j|)``, error
-    ``O(step^2)``), 60 evaluations of the inverse dynamics per point; the ``x``-``x`` block is symmetrised.
-    ``X`` (N, 30), ``Fs`` (N, 11) and ``Lam`` (N, 11); points with ``Lam[p] = 0`` are left zero.
+    block is ``d(Lam^T M)/dx``; the ``x``-``x`` block is ``d(Lam^T R_x)/dx``.  Both come from forward
+    differences of the exact Jacobians ``R_x`` and ``M``, 31 evaluations of the inverse dynamics per point
+    (central ones took 60: the kernel was a third of an iteration of the puppet's exact-curvature solve,
+    0.36 s against 0.19 s per 640 points, measured).  Steps ``1e-5 (1 + |x_j|)`` in ``nu``, where ``R`` is
+    quadratic up to the strings' damping, and ``3e-7 (1 + |x_j|)`` in ``q`` and the handles, near the
+    balance of the truncation ``O(step)`` and the roundoff ``eps |R_x| / step``: against CasADi's exact
+    Hessian at most 7.2e-5 of a row's largest entry (central: 2.7e-6; ``tests/test_casadi_program.py``).
+    The ``x``-``x`` block is symmetrised.  ``X`` (N, 30), ``Fs`` (N, 11) and ``Lam`` (N, 11); points with
+    ``Lam[p] = 0`` are left zero.
     """
     N = X.shape[0]
     out = np.zeros((N, 41, 41))
     R = np.empty(11)
     R_x = np.empty((11, 30))
     M = np.empty((11, 11))
-    plus_x = np.empty(30)
-    plus_F = np.empty(11)
+    base_x = np.empty(30)
+    base_F = np.empty(11)
     now_x = np.empty(30)
     now_F = np.empty(11)
     for p in range(N):
@@ -311,19 +316,18 @@ def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, 
         if not nonzero:
             continue
         xp = X[p].copy()
+        _core(xp[:11], xp[11:22], xp[22:], Fs[p], A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
+        _contract(Lam[p], R_x, base_x)
+        _contract(Lam[p], M, base_F)
         for j in range(30):
-            step = 1e-5 * (1.0 + abs(X[p, j]))
-            for sign in (1.0, -1.0):
-                xp[j] = X[p, j] + sign * step
-                _core(xp[:11], xp[11:22], xp[22:], Fs[p], A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
-                _contract(Lam[p], R_x, now_x)
-                _contract(Lam[p], M, now_F)
-                if sign > 0.0:
-                    plus_x[:] = now_x
-                    plus_F[:] = now_F
-                else:
-                    out[p, :30, j] = (plus_x - now_x) / (2.0 * step)
-                    out[p, 30:, j] = (plus_F - now_F) / (2.0 * step)
+            step = (1e-5 if 11 <= j < 22 else 3e-7) * (1.0 + abs(X[p, j]))
+            xp[j] = X[p, j] + step
+            step = xp[j] - X[p, j]  # the step as represented, so the quotient has no representation error
+            _core(xp[:11], xp[11:22], xp[22:], Fs[p], A, T, W, m, d, g, mu, ks, js, k1, k2, l2, True, R, R_x, M)
+            _contract(Lam[p], R_x, now_x)
+            _contract(Lam[p], M, now_F)
+            out[p, :30, j] = (now_x - base_x) / step
+            out[p, 30:, j] = (now_F - base_F) / step
             xp[j] = X[p, j]
         for a_ in range(30):
             for b_ in range(a_ + 1, 30):

@@ -605,7 +605,7 @@ class GaussNewtonSQP:
         Hessian drops:
 
         * the residuals' ``sum_i lam_res[p, i] nabla^2 R_i``: the form's batched ``residual_curvature`` when
-          it gives one (the marionette's: one compiled loop over the points, 0.34 s per call on the puppet
+          it gives one (the marionette's: one compiled loop of forward differences, 0.19 s per 640 points of the puppet
           where the loop below took 2.4 s, measured), else central differences of their Jacobian
           over ``x[idx]`` (and ``u`` if the residual reads it; over ``F`` too if ``R`` is not affine in
           ``F``), one Python call per point and column; its curvature in ``t`` is not modelled (the
