@@ -292,10 +292,10 @@ def residual_curvature_kernel(X, Fs, Lam, A, T, W, m, d, g, mu, ks, js, k1, k2, 
     block is ``d(Lam^T M)/dx``; the ``x``-``x`` block is ``d(Lam^T R_x)/dx``.  Both come from forward
     differences of the exact Jacobians ``R_x`` and ``M``, 31 evaluations of the inverse dynamics per point
     (central ones took 60: the kernel was a third of an iteration of the puppet's exact-curvature solve,
-    0.36 s against 0.19 s per 640 points, measured).  Steps ``1e-5 (1 + |x_j|)`` in ``nu``, where ``R`` is
-    quadratic up to the strings' damping, and ``3e-7 (1 + |x_j|)`` in ``q`` and the handles, near the
-    balance of the truncation ``O(step)`` and the roundoff ``eps |R_x| / step``: against CasADi's exact
-    Hessian at most 7.2e-5 of a row's largest entry (central: 2.7e-6; ``tests/test_casadi_program.py``).
+    0.36 s against 0.19 s per 640 points, measured).  Steps ``1e-5 (1 + |x_j|)`` in ``nu`` and
+    ``3e-7 (1 + |x_j|)`` in ``q`` and the handles, chosen by a scan against CasADi's exact Hessian (the
+    truncation ``O(step)`` against the roundoff ``eps |R_x| / step``; 1e-7 and 1e-6 in ``q`` were worse):
+    at most 7.2e-5 of a row's largest entry (central: 2.7e-6; ``tests/test_casadi_program.py``).
     The ``x``-``x`` block is symmetrised.  ``X`` (N, 30), ``Fs`` (N, 11) and ``Lam`` (N, 11); points with
     ``Lam[p] = 0`` are left zero.
     """

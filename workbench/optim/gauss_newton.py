@@ -1432,8 +1432,9 @@ class GaussNewtonSQP:
                     pinned_rows[blocking_rows] |= released_rows_here[blocking_rows]
                     say(f"holding {0 if blocking is None else blocking.size} bounds, {blocking_rows.size} warp rows")
                     continue
-                phi0 = merit(cost, c)
-                slope = -predicted - mu * float(np.sum(np.abs(c)))
+                violation_l1 = float(np.sum(np.abs(c)))
+                phi0 = cost + mu * violation_l1
+                slope = -predicted - mu * violation_l1
                 alpha, accepted = step_limit, False
                 for _ in range(options.max_backtracks):
                     if options.time_limit is not None and elapsed() > options.time_limit:
@@ -1453,9 +1454,8 @@ class GaussNewtonSQP:
                     else:
                         trial, trial_c = self._restore(trial, kkt, held, row_side, options.feasibility_tolerance)
                     trial_cost = objective(trial) if trial_c is not None else np.inf
-                    if np.isfinite(trial_cost) and merit(trial_cost, trial_c) <= phi0 + options.armijo * alpha * min(
-                        slope, 0.0
-                    ):
+                    trial_merit = merit(trial_cost, trial_c) if np.isfinite(trial_cost) else np.inf
+                    if trial_merit <= phi0 + options.armijo * alpha * min(slope, 0.0):
                         accepted = True
                         break
                     if options.verbose:  # the violation the corrections left: why most trials are rejected
@@ -1488,9 +1488,8 @@ class GaussNewtonSQP:
                     # then left the violation at 3e-6 after 21 iterations (measured).  On the constraints the cost's
                     # (the merit's would weigh the corrections' roundoff, mu times 1e-9 per row, against the tail's
                     # 1e-8 decreases: on the oscillator with binding rows 46 -> 71 iterations, measured).
-                    model_merit = model_at_alpha + mu * alpha * float(np.sum(np.abs(c)))
-                    actual_merit = phi0 - merit(trial_cost, trial_c)
-                    rho = actual_merit / model_merit if model_merit > 0 else float("nan")
+                    model_merit = model_at_alpha + mu * alpha * violation_l1
+                    rho = (phi0 - trial_merit) / model_merit if model_merit > 0 else float("nan")
                 else:
                     rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
                 if alpha < step_limit or rho < 0.25:
