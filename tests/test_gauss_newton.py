@@ -149,6 +149,27 @@ def test_gauss_newton_hessian_is_exact_for_a_quadratic_cost():
     np.testing.assert_allclose(H @ direction, fd, atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", [8, 9])
+def test_gauss_newton_hessian_is_exact_along_the_output_warp(puppet, seed, monkeypatch):
+    # The warped target is affine in c, so the tracking cost is quadratic in c and its x-gradient linear in c:
+    # along a direction in c alone the Gauss-Newton Hessian's columns (H_xc, H_cc) are the cost gradient's exact
+    # derivative, on every row.  The regulariser (37) is left out on both sides (its Hessian is clipped PSD);
+    # the bar is the central difference's roundoff (gradients ~1e3, eps 1e-4).
+    setup, transcription, gn = puppet
+    L = gn.layout
+    assert L.c is not None and L.c.size > 1
+    monkeypatch.setattr(gn, "_regularizer", lambda c: (0.0, np.zeros(c.size), np.zeros((c.size, c.size))))
+    z = perturbed(transcription, setup, seed, scale=1e-2)
+    _, _, H = gn.cost_derivatives(z)
+    direction = np.zeros(z.size)
+    direction[L.c] = np.random.default_rng(seed).standard_normal(L.c.size)
+    eps = 1e-4
+    fd = (gn.cost_derivatives(z + eps * direction)[1] - gn.cost_derivatives(z - eps * direction)[1]) / (2 * eps)
+    scale = np.max(np.abs(fd))
+    assert scale > 0 and np.max(np.abs(fd[L.c])) > 1e-3 * scale  # both blocks carry the direction
+    np.testing.assert_allclose(H @ direction, fd, rtol=0, atol=1e-8 * scale)
+
+
 def test_rollout_is_feasible_and_is_the_costate_forward_pass(puppet):
     setup, transcription, gn = puppet
     z = perturbed(transcription, setup, seed=8, scale=1e-4)

@@ -501,8 +501,8 @@ class GaussNewtonSQP:
         Qe = e @ Q  # Q symmetric
         grad_x_out = 2 * omega[:, None] * np.einsum("kpj,kp->kj", h_x, Qe)
         np.add.at(grad, L.x[:, out_idx], grad_x_out)
-        QH = np.einsum("pq,kqj->kpj", Q, h_x)
-        Hxx = 2 * omega[:, None, None] * np.einsum("kpi,kpj->kij", h_x, QH)
+        QH = np.matmul(Q, h_x)  # (N, P, no): Q h_x at each point
+        Hxx = 2 * omega[:, None, None] * np.matmul(h_x.transpose(0, 2, 1), QH)
         xo = L.x[:, out_idx]
         no = out_idx.size
         rows.append(np.repeat(xo, no, axis=1).ravel())
@@ -511,13 +511,16 @@ class GaussNewtonSQP:
         if L.c is not None:
             nc = L.c.size
             grad[L.c] += -2 * np.einsum("k,kpc,kp->c", omega, A_out, Qe)
-            Hxc = -2 * omega[:, None, None] * np.einsum("kpi,kpc->kic", QH, A_out)  # (N, no, nc)
+            Hxc = -2 * omega[:, None, None] * np.matmul(QH.transpose(0, 2, 1), A_out)  # (N, no, nc)
             r_xc = np.repeat(xo, nc, axis=1).ravel()
             c_xc = np.tile(L.c, N * no)
             rows += [r_xc, c_xc]
             cols += [c_xc, r_xc]
             data += [Hxc.ravel(), Hxc.ravel()]
-            Hcc = 2 * np.einsum("k,kpc,pq,kqd->cd", omega, A_out, Q, A_out)
+            # sum_k omega_k A_k^T Q A_k as one (N P, nc) product: the four-operand einsum looped over k, p, q, c, d
+            # at once (68 ms of the 90 ms these derivatives took at 649 points, measured; this: under 1 ms).
+            weighted = (omega[:, None, None] * A_out).reshape(-1, nc)
+            Hcc = 2 * weighted.T @ np.matmul(Q, A_out).reshape(-1, nc)
             value, reg_grad, reg_hess = self._regularizer(c)
             Hcc = Hcc + reg_hess
             rows.append(np.repeat(L.c, nc))
