@@ -124,6 +124,22 @@ class PuppetConfig:
             "Gauss-Newton: make every trial point feasible by the scheme's rollout (else chord corrections)"
         ),
     )
+    # Late in a solve the linear rows' fraction to the boundary cuts nearly every step (start 2 continued to 660 s:
+    # 250 of the 260 steps after iteration 100, mean a = 0.16, the barrier at 3.2e-5): the QP's quadratised barrier
+    # is blind to the rows it crosses.  Once the barrier is at most 1e-4, Newton steps on the model with the rows'
+    # exact barrier (GaussNewtonOptions.barrier_model_steps) take a cut step to that model's minimiser instead:
+    # three starts' 106 s answers continued 106 s with the barrier at 3.2e-5, 1.342 / 1.346 / 1.629 against
+    # 1.424 / 1.487 / 1.693 without (2 steps: 1.389 / 1.566; 6: 1.291 / 1.414).  Earlier in a solve they do not pay
+    # (every cut step, five starts from scratch: a tie, mean 1.918 against 1.904), so within the study's 106 s they
+    # act only on its last iterations (2026-12-23, sixth session; docs/gauss_newton.md).
+    barrier_model_steps: int = field(
+        default=4,
+        metadata=option(
+            "Gauss-Newton: Newton steps on the barrier model when the input-rate rows cut a step once the barrier "
+            "is at most 1e-4 (0: never)",
+            minimum=0,
+        ),
+    )
     # The second stage (workbench.optim.casadi_ipopt), off by default.  Gauss-Newton's feasible path falls fast at
     # first and then crawls, where IPOPT with the exact Hessian from its answer keeps going: on start 0, one
     # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 3.449.
@@ -231,6 +247,7 @@ class PuppetConfig:
             max_iterations=60,
             plant_checks=False,
             feasible_path=True,  # as before the default changed: the quick runs and their tests were measured so
+            barrier_model_steps=0,  # the same
         )
 
     def check(self) -> None:
@@ -415,13 +432,15 @@ def _resampled_guess(guess, tau_before: np.ndarray, tau_after: np.ndarray):
     return InitialGuess(x=moved(guess.x), u=moved(guess.u), v=moved(guess.v), theta=moved(guess.theta), c=guess.c)
 
 
-def solver_options(solver: str, curvature: str = "convexified", feasible_path: bool = True) -> dict:
+def solver_options(
+    solver: str, curvature: str = "convexified", feasible_path: bool = True, barrier_model_steps: int = 0
+) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
     infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
     measured, a monotone descent 12.6 -> 6.3 in 55 s at 201 knots, where the default had not come back."""
     if solver == "gauss_newton":
-        return {"curvature": curvature, "rollout": feasible_path}
+        return {"curvature": curvature, "rollout": feasible_path, "barrier_model_steps": int(barrier_model_steps)}
     if solver != "ipopt":
         return {}
     # From a warm (descent) start, a small initial barrier parameter and bound push keep IPOPT where it
@@ -481,7 +500,7 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
         time_limit=max(1.0, time_limit - second_stage),
         progress=progress,
         progress_seconds=10.0,
-        solver_options=solver_options(config.solver, config.curvature, feasible),
+        solver_options=solver_options(config.solver, config.curvature, feasible, config.barrier_model_steps),
     )
 
     def stage(solution, seconds):

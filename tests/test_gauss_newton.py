@@ -418,3 +418,10 @@ def test_bad_options_are_refused():
         GaussNewtonOptions(time_limit=0.0).check()
     with pytest.raises(InputError, match="armijo must lie in"):
         GaussNewtonOptions(armijo=1.5).check()
+    with pytest.raises(InputError, match="barrier_model_steps must be >= 0, got -1"):
+        GaussNewtonOptions(barrier_model_steps=-1).check()
+    with pytest.raises(InputError, match="barrier_model_mu must be finite and > 0, got 0"):
+        GaussNewtonOptions(barrier_model_mu=0.0).check()
+    for cut in (0.0, 1.5, float("nan")):
+        with pytest.raises(InputError, match="barrier_model_cut must lie in"):
+            GaussNewtonOptions(barrier_model_cut=cut).check()

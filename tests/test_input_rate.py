@@ -104,6 +104,38 @@ def test_gauss_newton_agrees_with_snopt_and_ipopt_and_the_bound_binds(scheme, kn
     assert np.abs(chord_rates(unbounded)).max() > 2.0 and unbounded.cost < ours.cost - 0.1
 
 
+@pytest.mark.parametrize(
+    "scheme, knots", [(TRAPEZOID, 41), (HERMITE_SIMPSON, 21)], ids=["trapezoid", "hermite_simpson"]
+)
+@pytest.mark.parametrize("at_rest", [False, True], ids=["free-start", "at-rest"])
+def test_barrier_model_steps_reach_the_same_optimum_in_fewer_iterations(scheme, knots, at_rest, capsys):
+    # With the exact curvature the QP's quadratised barrier is blind to the binding rows far from their bound:
+    # the step crosses them and the fraction to the boundary cuts it, a row or two per iteration (17-30
+    # iterations here, measured).  Newton steps on the model with the rows' exact barrier, whenever a step is
+    # cut (barrier_model_mu 1 and cut 1: from the first iteration), take it to that model's minimiser inside
+    # the rows: 12 iterations on each (measured).  Both converge to 1e-10, so the costs agree as the solvers'
+    # above do (1e-8 relative; measured 1e-10).
+    extra = {"u_rate_max": 1.0, "scheme": scheme, "num_knots": knots}
+    if at_rest:
+        extra["u_initial"] = 0.0
+    transcription = Transcription(oscillator_problem(R_v=0.2, **extra))
+    common = dict(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
+    plain = transcription.solve(**common, solver_options=dict(curvature="exact"))
+    capsys.readouterr()
+    stepped = transcription.solve(
+        **common,
+        solver_options=dict(
+            curvature="exact", barrier_model_steps=4, barrier_model_mu=1.0, barrier_model_cut=1.0, verbose=True
+        ),
+    )
+    assert "barrier model, " in capsys.readouterr().out  # the steps were taken, not skipped
+    assert plain.status is SolveStatus.CONVERGED and stepped.status is SolveStatus.CONVERGED, stepped.message
+    assert stepped.max_constraint_violation < 1e-8
+    assert stepped.cost == pytest.approx(plain.cost, rel=1e-8)
+    assert np.abs(chord_rates(stepped)).max() <= 1.0 + 1e-9  # inside the rows: the barrier's slacks positive
+    assert stepped.iterations < plain.iterations
+
+
 def test_descent_keeps_the_rows_and_descends():
     problem = oscillator_problem(R_v=0.2, u_rate_max=1.0, u_initial=0.0)
     result = descend(problem, max_iterations=40)

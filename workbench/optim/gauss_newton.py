@@ -113,6 +113,11 @@ class GaussNewtonOptions:
             falls to ``max(barrier_final, min(mu / 5, mu^1.5))``; convergence is declared at ``barrier_final``
             only (the barrier then moves the cost by at most ``barrier_final`` times the dance's length
             per row side, ~1e-5 on the puppet).
+        barrier_model_steps, barrier_model_mu, barrier_model_cut: when the linear rows' fraction to the boundary
+            cuts the QP step to ``a < barrier_model_cut`` and the barrier's weight is at most ``barrier_model_mu``,
+            up to ``barrier_model_steps`` Newton steps
+            on the iteration's model with the rows' exact log barrier (:meth:`GaussNewtonSQP._barrier_model_step`,
+            one factorisation each) take the step to that model's minimiser inside the rows instead; 0: never.
     """
 
     max_iterations: int = 200
@@ -127,6 +132,9 @@ class GaussNewtonOptions:
     curvature: str = "gauss_newton"
     barrier: float = 1e-2
     barrier_final: float = 1e-9
+    barrier_model_steps: int = 0
+    barrier_model_mu: float = 1e-4
+    barrier_model_cut: float = 1.0
 
     def check(self) -> None:
         if int(self.max_iterations) < 0:
@@ -137,6 +145,12 @@ class GaussNewtonOptions:
                 raise InputError(f"{name} must be finite and > 0, got {value}")
         if self.time_limit is not None and not (self.time_limit > 0):
             raise InputError(f"time_limit must be > 0, got {self.time_limit}")
+        if int(self.barrier_model_steps) < 0:
+            raise InputError(f"barrier_model_steps must be >= 0, got {self.barrier_model_steps}")
+        if not (np.isfinite(self.barrier_model_mu) and self.barrier_model_mu > 0):
+            raise InputError(f"barrier_model_mu must be finite and > 0, got {self.barrier_model_mu}")
+        if not (0 < self.barrier_model_cut <= 1):
+            raise InputError(f"barrier_model_cut must lie in (0, 1], got {self.barrier_model_cut}")
         if int(self.max_backtracks) < 1:
             raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
         if self.barrier_final > self.barrier:
@@ -350,6 +364,110 @@ class GaussNewtonSQP:
         if not np.any(falling):
             return 1.0
         return float(min(1.0, np.min(fraction * s[falling] / -Gd[falling])))
+
+    def _barrier_model_step(
+        self,
+        z,
+        d,
+        grad,
+        H_entries,
+        barrier_slice,
+        duals,
+        kkt,
+        J_all,
+        active,
+        shift,
+        rows_on,
+        row_side,
+        mu,
+        c,
+        steps,
+        exact,
+    ):
+        """``(D, model decrease, factorisations)``: the step to the minimiser of the iteration's model with the
+        linear rows' exact log barrier, from ``D = a d / 2`` (``a`` the rows' fraction to the boundary that cut
+        ``d``), or ``(None, 0, factorisations)`` when no Newton step could be taken.
+
+        The model is the QP's: ``m(D) = g_f^T D + 1/2 D^T H_f D - mu sum omega log(s + G D)`` on
+        ``c + J D = 0`` (and the held warp rows), where ``g_f = g + mu G^T (omega / s)`` and ``H_f`` are the
+        objective's gradient and Hessian without the barrier's (the QP had the barrier quadratised at ``D = 0``,
+        which is blind to rows far from their bound: the step crosses them and the fraction to the boundary cuts
+        it).  Each Newton step solves ``[H_f + G^T diag(mu omega / s_D^2) G, J^T; J, 0]`` at ``s_D = s + G D``
+        (one factorisation on the same pattern, the barrier's entries ``barrier_slice`` of ``H_entries``
+        replaced), goes by the fraction to the boundary, stops at a variable bound or warp row it meets, and
+        backtracks until ``m`` falls.  The KKT factors are left with the last model's matrix (the line search's
+        chord corrections use them: any positive definite ``H`` gives a least-norm correction)."""
+        nz = self.num_vars
+        free = ~active
+        G, omega = self._slack_G, self._slack_weights
+        s = self.slacks(z)
+        rows, cols, values = H_entries
+        _, _, coefficient, slack_of_entry = self._barrier_pattern
+        H_main = kkt.H  # H_f + G^T diag(duals / s) G, damped, held variables masked
+        sigma_rows = duals / s  # the QP's barrier curvature (the primal-dual one)
+        g_f = grad + mu * (G.T @ (omega / s))
+        theta_index = self.layout.theta
+        J_eq = None
+
+        def H_f_times(D):
+            return H_main @ D - G.T @ (sigma_rows * (G @ D))
+
+        def model(D):
+            sD = s + G @ D
+            if np.any(sD <= 0):
+                return np.inf
+            return float(g_f @ D + 0.5 * D @ H_f_times(D) - mu * np.sum(omega * np.log(sD / s)))
+
+        D = 0.5 * self._barrier_step_limit(z, d) * d
+        factorisations = 0
+        took = False
+        for _ in range(steps):
+            kkt.check_deadline()
+            sD = s + G @ D
+            grad_m = (g_f + H_f_times(D) - mu * (G.T @ (omega / sD))) * free
+            entries = values.copy()
+            entries[barrier_slice] = (mu * omega / sD**2)[slack_of_entry] * coefficient
+            kkt.factor((rows, cols, entries), J_all, active, shift, rows_on)
+            factorisations += 1
+            if exact and not kkt.has_descent_inertia():
+                break
+            if J_eq is None:
+                J_eq = kkt.J[: self.num_constraints]
+            theta = z[theta_index] + D[theta_index]
+            rhs = np.concatenate([-grad_m, -c - J_eq @ D, self._row_rhs(theta, row_side)])
+            try:
+                step = kkt.solve(rhs, rtol=1e-9, fallbacks=False)[:nz]
+            except ValueError:
+                break
+            step[active] = 0.0
+            decrement = -float(grad_m @ step)
+            if not decrement > 0:
+                break
+            beta = self._barrier_step_limit(z + D, step)
+            at = z + D
+            with np.errstate(divide="ignore", invalid="ignore"):
+                to_lower = np.where(free & (step < 0), (self.lb - at) / step, np.inf)
+                to_upper = np.where(free & (step > 0), (self.ub - at) / step, np.inf)
+            bound_limit = float(np.min(np.minimum(to_lower, to_upper), initial=np.inf))
+            row_limit = self._row_step_limit(theta, step[theta_index], row_side)[0]
+            blocked = min(bound_limit, row_limit) < beta
+            beta = min(beta, bound_limit, row_limit)
+            if not beta > 0:
+                break
+            m0 = model(D)
+            for _ in range(4):
+                if model(D + beta * step) <= m0 - 1e-4 * beta * decrement:
+                    break
+                beta *= 0.5
+            else:
+                break
+            D = D + beta * step
+            took = True
+            if blocked or decrement <= 1e-12 * (1.0 + abs(m0)):
+                break
+        if not took:
+            return None, 0.0, factorisations
+        return D, -model(D), factorisations
 
     def variable_label(self, i: int) -> str:
         """The name of decision variable ``i`` in the layout's terms, e.g. ``u[12, 3]`` (point 12, input 3)."""
@@ -1264,11 +1382,14 @@ class GaussNewtonSQP:
         # The rows' multipliers (primal-dual barrier): lambda s = mu omega at the barrier problem's solution.
         duals = barrier_mu * self._slack_weights / self.slacks(z) if self.num_slacks else np.zeros(0)
 
+        barrier_slice = [slice(0, 0)]  # where the barrier's curvature sits in the Hessian entries
+
         def objective_derivatives(z):  # (objective, gradient, Hessian entries, the cost alone)
             value, gradient, entries = self._cost_derivatives(z)
             if not self.num_slacks:
                 return value, gradient, entries, value
             b, gb, Hb = self._barrier_derivatives(z, barrier_mu, duals)
+            barrier_slice[0] = slice(entries[0].size, entries[0].size + Hb[0].size)
             return value + b, gradient + gb, tuple(np.concatenate([a, e]) for a, e in zip(entries, Hb)), value
 
         cost, grad, H_entries, true_cost = objective_derivatives(z)
@@ -1425,6 +1546,42 @@ class GaussNewtonSQP:
                         blocking_sides[:0],
                     )
                     limited_by = "linear rows' fraction to the boundary"
+                model_decrease = None  # the barrier model's decrease at the step, when it replaced the QP's
+                if (
+                    limited_by == "linear rows' fraction to the boundary"
+                    and options.barrier_model_steps > 0
+                    and step_limit < options.barrier_model_cut
+                    and barrier_mu <= options.barrier_model_mu
+                ):
+                    D, decrease, tries = self._barrier_model_step(
+                        z,
+                        d,
+                        grad,
+                        H_entries,
+                        barrier_slice[0],
+                        duals,
+                        kkt,
+                        J_all,
+                        active,
+                        delta + shift_floor,
+                        rows_on,
+                        row_side,
+                        barrier_mu,
+                        c,
+                        int(options.barrier_model_steps),
+                        exact,
+                    )
+                    factorisations += tries
+                    if D is not None and -float(grad @ D) > 0:
+                        d, model_decrease = D, decrease
+                        step_limit, blocking, blocking_rows, blocking_sides = (
+                            1.0,
+                            None,
+                            blocking_rows[:0],
+                            blocking_sides[:0],
+                        )
+                        predicted = -float(grad @ d)
+                        limited_by = f"barrier model, {tries} Newton steps"
                 if step_limit <= 1e-12 and (blocking is not None or blocking_rows.size):
                     # Already on the bound it would cross: hold it there and solve the QP again.
                     if blocking is not None:
@@ -1483,6 +1640,8 @@ class GaussNewtonSQP:
                     self._hold_rows(row_side, blocking_rows, blocking_sides)
                 curvature = float(d @ kkt.hessian_times(d))
                 model_at_alpha = alpha * predicted - 0.5 * alpha**2 * curvature  # the QP model's decrease at alpha
+                if model_decrease is not None and alpha == step_limit:
+                    model_at_alpha = model_decrease  # the barrier model's, exact log and all
                 if violation > options.feasibility_tolerance:
                     # Off the constraints the ratio is the merit's: the model's decrease plus mu times the share
                     # alpha of the violation the linearised step removes, against the merit's actual decrease.  The
@@ -1690,6 +1849,11 @@ class _KKT:
         self._inverse = inverse
         self._indices = (unique % size).astype(np.int32)
         self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
+        # H (with its diagonal) and J in CSR on the same fixed pattern, for the refinement's products: summed by
+        # bincount each factorisation, where building them from triplets sorted ~1M entries every time (1.7 s of a
+        # 40 s puppet solve, measured).
+        self._H_csr = _CsrPattern(np.concatenate([hr, diagonal[:nz]]), np.concatenate([hc, diagonal[:nz]]), nz, nz)
+        self._J_csr = _CsrPattern(jr, jc, self.nc, nz)
 
     def factor(self, H_entries, J_entries, active, delta, rows_on=None):
         """Factorise with the variables ``active`` held and only the constraint rows ``rows_on`` (default all)."""
@@ -1707,7 +1871,7 @@ class _KKT:
             self._pattern(H_entries, J_entries)
             self._hr, self._hc, self._jr, self._jc = hr.copy(), hc.copy(), jr.copy(), jc.copy()
             self._factor = None
-        nz, nc = self.nz, self.nc
+        nc = self.nc
         hd = np.where(active[hr] | active[hc], 0.0, hd)
         if rows_on is None or np.all(rows_on):
             jd = np.where(active[jc], 0.0, jd)
@@ -1724,8 +1888,8 @@ class _KKT:
         values = np.bincount(self._inverse, weights=data, minlength=self._indices.size)
         regularised = sp.csc_matrix((values, self._indices, self._indptr), shape=(self.size, self.size))
         # H and J again, unregularised, for the refinement.
-        self.H = sp.csr_matrix((hd, (hr, hc)), shape=(nz, nz)) + sp.diags(np.where(active, 1.0, delta))
-        self.J = sp.csr_matrix((jd, (jr, jc)), shape=(nc, nz))
+        self.H = self._H_csr.matrix(np.concatenate([hd, np.where(active, 1.0, delta)]))
+        self.J = self._J_csr.matrix(jd)
         self._lu = None  # the pivoted fallback's factors belong to the previous matrix
         started = time.perf_counter()
         if self._factor is None:
@@ -1887,6 +2051,28 @@ class _KKT:
                 raise ValueError(f"singular KKT matrix: {error}") from error
             self._lu_seconds = time.perf_counter() - started
         return self._lu.solve(rhs)
+
+
+class _CsrPattern:
+    """A CSR sparsity pattern fixed by triplet indices ``(rows, cols)`` (duplicates summed): :meth:`matrix` turns
+    the triplets' values, in the same order, into the matrix without sorting them again, its zeros dropped (the
+    curvature's pattern reserves dense blocks per point: on the puppet 1.75 M places of which 0.36 M are nonzero,
+    measured, and the refinement's products would run over all of them)."""
+
+    def __init__(self, rows: np.ndarray, cols: np.ndarray, num_rows: int, num_cols: int):
+        keys = rows.astype(np.int64) * num_cols + cols
+        unique, self._inverse = np.unique(keys, return_inverse=True)
+        self._indices = (unique % num_cols).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // num_cols, minlength=num_rows))]).astype(
+            np.int32
+        )
+        self.shape = (num_rows, num_cols)
+
+    def matrix(self, values: np.ndarray) -> sp.csr_matrix:
+        summed = np.bincount(self._inverse, weights=values, minlength=self._indices.size)
+        matrix = sp.csr_matrix((summed, self._indices.copy(), self._indptr.copy()), shape=self.shape)
+        matrix.eliminate_zeros()  # in place, in the index arrays too: hence the copies
+        return matrix
 
 
 @dataclass
