@@ -93,6 +93,9 @@ def test_restoring_the_dynamics_does_not_raise_the_damping():
     # Off the constraints a step trades cost for feasibility; judged by the cost alone its ratio is negative and the
     # Levenberg-Marquardt damping doubled at every such step (the puppet's refinement: 0.05 -> 6.6e3 in 18 steps,
     # whose steps then left the defects at 3e-6).  Judged by the l1 merit the step is as good as its model says.
+    # The starts are the optimum (its binding rows 1.6e-10 inside) with the states pushed off the dynamics; the
+    # restart's barrier curvature there is ~1e17, whose first QP had an exactly zero pivot on every seed (the
+    # inertia correction's shift handles it, measured: without it the damping went up tenfold at the first QP).
     problem = oscillator_problem(R_v=0.2, u_rate_max=1.0, u_initial=0.0)
     transcription = Transcription(problem)
     engine = GaussNewtonSQP.from_transcription(transcription)
@@ -101,20 +104,23 @@ def test_restoring_the_dynamics_does_not_raise_the_damping():
     options = GaussNewtonOptions(rollout=False, tolerance=1e-10, curvature="exact")
     damping = options.damping
     restored = 0
-    for seed in range(6):
+    for seed in range(10):
         z0 = z_star.copy()
         z0[rows] += 0.05 * np.random.default_rng(seed).normal(size=rows.shape)
-        if seed == 5:  # this start's first step raises the cost (1.62 -> 1.77) as it lowers the violation
+        if seed == 9:  # this start's first step raises the cost (1.666 -> 1.691) as it lowers the violation
             one = engine.solve(z0, dataclasses.replace(options, max_iterations=1))
             assert one.cost_history[-1] > engine.cost(z0)
             assert one.violation_history[-1] < transcription.constraint_violation(z0)
             assert one.damping < damping  # the merit's ratio > 0.75; the cost's was negative
-        run = engine.solve(z0, dataclasses.replace(options, max_iterations=3))
-        if run.violation_history[-1] <= 1e-8:
-            restored += 1
-            # By the cost's ratio the three restoring steps had raised it to 4x (seeds 0, 3 and 5, measured)
-            assert run.damping <= damping, f"seed {seed}: damping {run.damping:g}"
-    assert restored >= 4  # five of the six seeds reach the dynamics in three steps (measured)
+        # The damping once the dynamics are restored (within three steps): a step taken on them is judged by the
+        # cost's ratio, which at this optimum is roundoff (rho 0.05), so it is not counted.
+        for steps in (1, 2, 3):
+            run = engine.solve(z0, dataclasses.replace(options, max_iterations=steps))
+            if run.violation_history[-1] <= 1e-8:
+                restored += 1
+                assert run.damping <= damping, f"seed {seed}: damping {run.damping:g} after {steps} steps"
+                break
+    assert restored >= 8  # nine of the ten seeds reach the dynamics in two steps (measured)
 
 
 def test_the_kkt_solves_slow_fallbacks_do_not_start_past_the_time_limit(monkeypatch):

@@ -1448,6 +1448,15 @@ class GaussNewtonSQP:
                             inertia_shift = shift_floor
                     solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
+                    if exact and isinstance(error, RuntimeError) and shift_floor < 1e10:
+                        # A zero pivot: the exact model is singular here, which is the inertia correction's to shift
+                        # (IPOPT's delta_w, from 1e-4 growing 8-fold), not the damping's: raised tenfold, the damping
+                        # outlives the iterate.  Measured on an oscillator restarted from its optimum 1.6e-10 inside
+                        # its rows, the barrier's curvature ~1e17 there: every one of eight starts' first QP had an
+                        # exactly zero pivot at delta = 0.05, and their restoring steps ended at 0.17 instead of 0.017.
+                        shift_floor = max(1e-4, 8 * shift_floor)
+                        inertia_shift = shift_floor
+                        continue
                     delta *= 10
                     if delta > 1e8:
                         status, message = (
