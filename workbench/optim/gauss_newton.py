@@ -444,11 +444,7 @@ class GaussNewtonSQP:
             if not decrement > 0:
                 break
             beta = self._barrier_step_limit(z + D, step)
-            at = z + D
-            with np.errstate(divide="ignore", invalid="ignore"):
-                to_lower = np.where(free & (step < 0), (self.lb - at) / step, np.inf)
-                to_upper = np.where(free & (step > 0), (self.ub - at) / step, np.inf)
-            bound_limit = float(np.min(np.minimum(to_lower, to_upper), initial=np.inf))
+            bound_limit = float(np.min(self._bound_limits(z + D, step, free), initial=np.inf))
             row_limit = self._row_step_limit(theta, step[theta_index], row_side)[0]
             blocked = min(bound_limit, row_limit) < beta
             beta = min(beta, bound_limit, row_limit)
@@ -468,6 +464,14 @@ class GaussNewtonSQP:
         if not took:
             return None, 0.0, factorisations
         return D, -model(D), factorisations
+
+    def _bound_limits(self, z: np.ndarray, d: np.ndarray, free: np.ndarray) -> np.ndarray:
+        """(num_vars,) per free variable the step ``a`` along ``d`` from ``z`` at which it meets its bound (inf if
+        never, or held)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            to_lower = np.where(free & (d < 0), (self.lb - z) / d, np.inf)
+            to_upper = np.where(free & (d > 0), (self.ub - z) / d, np.inf)
+        return np.minimum(to_lower, to_upper)
 
     def variable_label(self, i: int) -> str:
         """The name of decision variable ``i`` in the layout's terms, e.g. ``u[12, 3]`` (point 12, input 3)."""
@@ -1528,10 +1532,7 @@ class GaussNewtonSQP:
                     break
                 mu = max(mu, 1.1 * float(np.max(np.abs(lam[:num_eq]), initial=0.0)) + 1e-8)
                 # The step goes at most to the first bound it meets; that variable is then held there.
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    to_lower = np.where(free & (d < 0), (self.lb - z) / d, np.inf)
-                    to_upper = np.where(free & (d > 0), (self.ub - z) / d, np.inf)
-                limits = np.minimum(to_lower, to_upper)
+                limits = self._bound_limits(z, d, free)
                 step_limit, blocking, limited_by = 1.0, None, ""
                 if limits.size and float(np.min(limits)) < 1.0:
                     step_limit = max(0.0, float(np.min(limits)))
@@ -1547,7 +1548,8 @@ class GaussNewtonSQP:
                     step_limit = min(step_limit, row_limit)
                 # Fraction to the boundary of the linear rows (the barrier keeps them strictly inside).
                 barrier_limit = self._barrier_step_limit(z, d)
-                if barrier_limit < step_limit:
+                cut_by_rows = barrier_limit < step_limit
+                if cut_by_rows:
                     step_limit, blocking, blocking_rows, blocking_sides = (
                         barrier_limit,
                         None,
@@ -1557,7 +1559,7 @@ class GaussNewtonSQP:
                     limited_by = "linear rows' fraction to the boundary"
                 model_decrease = None  # the barrier model's decrease at the step, when it replaced the QP's
                 if (
-                    limited_by == "linear rows' fraction to the boundary"
+                    cut_by_rows
                     and options.barrier_model_steps > 0
                     and step_limit < options.barrier_model_cut
                     and barrier_mu <= options.barrier_model_mu
@@ -1852,12 +1854,10 @@ class _KKT:
         rows = np.concatenate([hr, jc, diagonal])  # J enters above the diagonal as J^T: (var, nz + row)
         cols = np.concatenate([hc, nz + jr, diagonal])
         upper = rows <= cols
-        keys = cols[upper].astype(np.int64) * size + rows[upper]
-        unique, inverse = np.unique(keys, return_inverse=True)
         self._upper = upper
-        self._inverse = inverse
-        self._indices = (unique % size).astype(np.int32)
-        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
+        # The upper triangle in CSC, i.e. its transpose's CSR: every place kept, zeros too (QDLDL's update needs
+        # the pattern it analysed).
+        self._K_csc = _CsrPattern(cols[upper], rows[upper], size, size)
         # H (with its diagonal) and J in CSR on the same fixed pattern, for the refinement's products: summed by
         # bincount each factorisation, where building them from triplets sorted ~1M entries every time (1.7 s of a
         # 40 s puppet solve, measured).
@@ -1894,8 +1894,8 @@ class _KKT:
         # drop entries that happen to be zero and change the pattern QDLDL's update relies on.
         diagonal = np.concatenate([np.where(active, 1.0, delta), constraint_diagonal])
         data = np.concatenate([hd, jd, diagonal])[self._upper]
-        values = np.bincount(self._inverse, weights=data, minlength=self._indices.size)
-        regularised = sp.csc_matrix((values, self._indices, self._indptr), shape=(self.size, self.size))
+        K = self._K_csc
+        regularised = sp.csc_matrix((K.summed(data), K.indices, K.indptr), shape=(self.size, self.size))
         # H and J again, unregularised, for the refinement.
         self.H = self._H_csr.matrix(np.concatenate([hd, np.where(active, 1.0, delta)]))
         self.J = self._J_csr.matrix(jd)
@@ -2071,15 +2071,18 @@ class _CsrPattern:
     def __init__(self, rows: np.ndarray, cols: np.ndarray, num_rows: int, num_cols: int):
         keys = rows.astype(np.int64) * num_cols + cols
         unique, self._inverse = np.unique(keys, return_inverse=True)
-        self._indices = (unique % num_cols).astype(np.int32)
-        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // num_cols, minlength=num_rows))]).astype(
+        self.indices = (unique % num_cols).astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // num_cols, minlength=num_rows))]).astype(
             np.int32
         )
         self.shape = (num_rows, num_cols)
 
+    def summed(self, values: np.ndarray) -> np.ndarray:
+        """The values on the pattern's places (``indices``, ``indptr``), every place kept, zeros too."""
+        return np.bincount(self._inverse, weights=values, minlength=self.indices.size)
+
     def matrix(self, values: np.ndarray) -> sp.csr_matrix:
-        summed = np.bincount(self._inverse, weights=values, minlength=self._indices.size)
-        matrix = sp.csr_matrix((summed, self._indices.copy(), self._indptr.copy()), shape=self.shape)
+        matrix = sp.csr_matrix((self.summed(values), self.indices.copy(), self.indptr.copy()), shape=self.shape)
         matrix.eliminate_zeros()  # in place, in the index arrays too: hence the copies
         return matrix
 
