@@ -18,7 +18,12 @@
      ``Transcription(problem, rollout="discrete").initial_vector(guess)``; the graph's build time is
      reported apart, ``build_seconds``, outside the budget);
    * ``descent``: the paper's steepest descent (:func:`workbench.optim.descent.descend`, on the
-     program's own scheme).
+     program's own scheme);
+
+   and, beside them (not one of the three: it solves another program first), ``pipeline``: the study's own
+   path from the same guess in the same budget, its coarse-mesh stage (:func:`studies.puppet.solve_coarse`)
+   and then the default solver on this program from that answer, its costs on this program at their times
+   from the start of the whole (absent with ``--coarse-mesh none``).
 
    Each reports ``final_cost``, ``status``, ``seconds``, ``iterations`` and
    ``seconds_to_within_1pct_of_best``: the first time an iterate has cost ``<= best (1 + 0.01)`` and
@@ -156,6 +161,44 @@ def _casadi_ipopt(transcription, guess, budget: float):
     return solve_casadi_ipopt(transcription, z0, time_limit=budget, max_iterations=100000, program=program)
 
 
+def _pipeline(config, setup, transcription, guess, budget: float) -> dict | None:
+    """The study's own path to an answer of this program from ``guess`` in ``budget`` seconds: its coarse-mesh
+    stage (:func:`studies.puppet.solve_coarse`), then the default solver on this program from that answer; None
+    without a coarse stage.  ``run``: this program's costs only (the coarse mesh's are another program's), at
+    their times from the start of the whole; ``row``: the table's entries."""
+    if config.coarse_mesh == "none":
+        return None
+    default = dataclasses.replace(config, max_iterations=100000, time_limit=budget)
+    started = time.perf_counter()
+    coarse, fine_guess = study.solve_coarse(default, setup, guess, "random", 0, started, None, "head to head")
+    if coarse is None:
+        return None
+    coarse_seconds = time.perf_counter() - started
+    solution, _ = study.solve_program(
+        default, transcription, fine_guess, max(1.0, budget - coarse_seconds), feasible_path=False
+    )
+    run = {
+        "costs": list(solution.cost_history),
+        "seconds": [coarse_seconds + stamp for stamp in solution.cost_history_seconds],
+        "violations": list(solution.violation_history),
+    }
+    row = {
+        "solver": f"{solution.solver}, after {coarse['points']} points",
+        "final_cost": solution.cost,
+        "status": str(solution.status),
+        "seconds": coarse_seconds + solution.solve_seconds,
+        "iterations": solution.iterations + coarse["solution"].iterations,
+        "max_constraint_violation": solution.max_constraint_violation,
+        "coarse_mesh": {
+            "points": coarse["points"],
+            "iterations": coarse["solution"].iterations,
+            "seconds": coarse_seconds,
+            "final_cost": coarse["solution"].cost,
+        },
+    }
+    return {"run": run, "row": row}
+
+
 def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> dict:
     """From start 0's guess: the study's solver, CasADi + IPOPT and the paper's descent, ``budget`` seconds each."""
     from workbench.optim.descent import descend
@@ -169,6 +212,7 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
     # (Gauss-Newton, then IPOPT from its answer: studies.puppet.solve_program).
     solution, _ = study.solve_program(dataclasses.replace(config, max_iterations=100000), transcription, guess, budget)
     ipopt = _casadi_ipopt(transcription, guess, budget)
+    pipeline = _pipeline(config, setup, transcription, guess, budget)
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)
 
     runs = {
@@ -203,6 +247,8 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
         return first_time_at_or_below(run["costs"], run["seconds"], best + 0.01 * abs(best), run["violations"])
 
     descent_final = float(descent.cost)
+    if pipeline is not None:
+        runs["pipeline"] = pipeline["run"]
     reach = first_time_at_or_below(
         solution.cost_history, solution.cost_history_seconds, descent_final, solution.violation_history
     )
@@ -243,6 +289,15 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
             "fonc_residual": descent.fonc_residual,
         },
     }
+    if pipeline is not None:
+        run = pipeline["run"]
+        head["pipeline"] = {
+            **pipeline["row"],
+            "seconds_to_within_1pct_of_best": within("pipeline"),
+            "seconds_to_descent_final_cost": first_time_at_or_below(
+                run["costs"], run["seconds"], descent_final, run["violations"]
+            ),
+        }
     speedups = {
         "descent": speedup(runs["transcription"], runs["descent"], best),
         "casadi_ipopt": speedup(runs["transcription"], runs["casadi_ipopt"], best),
@@ -318,8 +373,11 @@ def head_to_head_table(head: dict) -> str:
         "transcription": f"default ({head['transcription']['solver']})",
         "casadi_ipopt": "CasADi + IPOPT (exact)",
         "descent": "steepest descent",
+        "pipeline": "the study's (coarse first)",
     }
     for key, name in names.items():
+        if key not in head:
+            continue
         row = head[key]
         lines.append(
             f"{name:24s}{row['final_cost']:12.4f}{row['status']:>20s}{row['seconds']:10.1f}"

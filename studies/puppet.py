@@ -38,7 +38,14 @@ from workbench.study.workers import process_pool
 #: start (641 points) two studies of 2026-12-23 (fifth session, 86-99 iterations a start) each had one start of
 #: five past the 5 mm bar, 5.38 and 11.33 mm in the first window; with these 649 points the same day every start
 #: stayed within 2.64 mm, costs 2.271 / 1.899 / 1.865 / 2.083 / 2.019 against 1.959 / 1.976 / 1.853 / 2.171 / 2.062.
-DEFAULT_MESH = "0.01:0.00125,0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.03,6:0.01"
+#: Then 25 ms over [0.7, 5.5] s instead of 30 (2026-12-24, seventh session): the answers of the coarse-mesh stage
+#: are livelier (open-loop growth e^(10.9 t) against e^(9.4 t)), and on 30 ms the DTW start's drifted 8.72 mm in
+#: the window [3.0, 3.5] s (its local errors no larger than the others', 1.4e-5 m, but grown faster there); the
+#: local error falls as h^5, so 25 ms cuts it to 0.40 times; the same start solved on 25 ms drifted 0.37 mm (713 points).
+DEFAULT_MESH = "0.01:0.00125,0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.025,6:0.01"
+#: The coarser mesh each start first descends on (mesh continuation): 295 points against the default's 713, an
+#: iteration ~0.5 s against ~1 s.  Not faithful itself; its answer, read on the default mesh, starts the solve there.
+DEFAULT_COARSE_MESH = "0.05:0.005,0.3:0.01,5.5:0.06,6:0.02"
 
 
 @dataclass
@@ -192,6 +199,23 @@ class PuppetConfig:
     time_limit: float = field(
         default=106.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
+    # Mesh continuation (the mesh-independence principle of discretised optimal control: Newton-type iterations
+    # follow nearly the same path on a coarse mesh and a fine one): each start descends first on a coarser mesh,
+    # where an iteration costs about half, and its answer, read on the default mesh (the refinement's warm start),
+    # starts the solve there.  Measured, 2026-12-24, starts 0-2 two at a time as the study runs them, 70 s on
+    # the coarse mesh then 36 s on the default: 1.378 / 1.316 / 1.329 against the default mesh alone's 1.588 /
+    # 1.624 / 1.658 (bench of 84da7f8), the KKT residual 2.5e-4-3.4e-4 against 8.4e-4-5.0e-3.
+    coarse_mesh: str = field(
+        default=DEFAULT_COARSE_MESH,
+        metadata=option(
+            "a graded mesh UNTIL:STEP,... on which each start first descends before the default mesh "
+            "(mesh continuation; 'none': solve on the default mesh only)"
+        ),
+    )
+    coarse_share: float = field(
+        default=0.65,
+        metadata=option("the fraction of each start's time spent on --coarse-mesh", above=0.0, below=1.0),
+    )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
     # of SNOPT/IPOPT (measured: 150 steps took the cost 12.6 -> 4.1 in 18 s); Gauss-Newton needs none.
     descent_steps: int = field(
@@ -248,6 +272,7 @@ class PuppetConfig:
             plant_checks=False,
             feasible_path=True,  # as before the default changed: the quick runs and their tests were measured so
             barrier_model_steps=0,  # the same
+            coarse_mesh="none",  # the same
         )
 
     def check(self) -> None:
@@ -258,6 +283,8 @@ class PuppetConfig:
         self.weights.check()
         if self.mesh is not None:
             mesh_segments(self.mesh)
+        if self.coarse_mesh != "none":
+            mesh_segments(self.coarse_mesh, "--coarse-mesh")
         if self.adapt_tolerance > 0 and self.descent_steps > 0:
             raise InputError("--adapt-tolerance with --descent-steps: the warm-up's answer would be on the first mesh")
 
@@ -270,19 +297,19 @@ class PuppetConfig:
         return None if self.knots is not None else mesh_segments(DEFAULT_MESH)
 
 
-def mesh_segments(text: str) -> list[tuple[float, float]]:
-    """``"0.3:0.0025,6:0.06"`` -> ``[(0.3, 0.0025), (6.0, 0.06)]``, or an :class:`InputError` naming --mesh."""
+def mesh_segments(text: str, name: str = "--mesh") -> list[tuple[float, float]]:
+    """``"0.3:0.0025,6:0.06"`` -> ``[(0.3, 0.0025), (6.0, 0.06)]``, or an :class:`InputError` naming the option ``name``."""
     segments = []
     for piece in text.split(","):
         try:
             until, step = (float(value) for value in piece.split(":"))
         except ValueError:
-            raise InputError(f"--mesh: {piece!r} is not UNTIL:STEP (seconds), e.g. 0.3:0.0025,6:0.06") from None
+            raise InputError(f"{name}: {piece!r} is not UNTIL:STEP (seconds), e.g. 0.3:0.0025,6:0.06") from None
         if not (np.isfinite(until) and np.isfinite(step) and until > 0 and step > 0):
-            raise InputError(f"--mesh: {piece!r} needs a positive end and step")
+            raise InputError(f"{name}: {piece!r} needs a positive end and step")
         segments.append((until, step))
     if any(b[0] <= a[0] for a, b in zip(segments, segments[1:])):
-        raise InputError(f"--mesh: the segments' ends must increase, got {text!r}")
+        raise InputError(f"{name}: the segments' ends must increase, got {text!r}")
     return segments
 
 
@@ -589,6 +616,59 @@ def compile_kernels() -> float:
     return time.perf_counter() - started
 
 
+#: The coarse stage's answer, read on the start's own mesh, is solved there from its states (the infeasible path)
+#: when they are at most this off that mesh's dynamics, else from its inputs' rollout (the feasible path): the
+#: default meshes' 0.09-0.10 closed in the first iterations (measured, 2026-12-24); a 21-point quick mesh's answer
+#: read on 37 points was 12 off and still 3.5 off after 8 iterations, the quick trapezoid's refinement 3.2 and 0.84
+#: after 60 (REFINE_CHORD_REACH).
+COARSE_CHORD_REACH = 1.0
+
+
+def solve_coarse(config: PuppetConfig, setup, guess, kind: str, index: int, started: float, progress, label: str):
+    """``(coarse, guess)``: the start descended first on ``config.coarse_mesh`` for ``coarse_share`` of its time
+    (mesh continuation, see :class:`PuppetConfig`), and that answer read on ``setup``'s mesh as the solve's guess
+    there (:func:`~workbench.referee.refinement.warm_start`: the states included, so the default mesh's solve
+    starts near its dynamics and takes the infeasible path from there, as the refinement's re-solve does).
+    ``coarse``: ``solution``, ``stages`` (each solver named with the mesh), ``points``; ``(None, guess)`` when the
+    coarse mesh is not coarser than ``setup``'s (then there is nothing to gain)."""
+    import dataclasses
+
+    from workbench.optim.transcription import Transcription
+    from workbench.puppet.problem import dtw_start, random_start
+    from workbench.referee.refinement import warm_start
+
+    coarse_setup = build_setup(dataclasses.replace(config, mesh=config.coarse_mesh, knots=None, adapt_tolerance=0.0))
+    points = coarse_setup.problem.num_points
+    if points >= setup.problem.num_points:
+        print(f"  {label}: --coarse-mesh has {points} points, not fewer than {setup.problem.num_points}: skipped")
+        return None, guess
+    transcription = Transcription(coarse_setup.problem, rollout="discrete")
+    if config.descent_steps > 0:  # the warm-up's answer, on the coarse points
+        coarse_guess = _resampled_guess(guess, setup.problem.tau, coarse_setup.problem.tau)
+    else:
+        coarse_guess = (
+            dtw_start(coarse_setup) if kind == "dtw" else random_start(coarse_setup, config.seed * 1000 + index)
+        )
+
+    def coarse_progress(count, cost, elapsed, stage=None):
+        progress(count, cost, elapsed, f"coarse mesh {stage}" if stage else "coarse mesh")
+
+    limit = config.coarse_share * max(1.0, config.time_limit - (time.perf_counter() - started))
+    solution, stages = solve_program(
+        config, transcription, coarse_guess, limit, None if progress is None else coarse_progress
+    )
+    for entry in stages:
+        entry["solver"] = f"{entry['solver']} (coarse mesh, {points} points)"
+    print(
+        f"  {label}: coarse mesh ({points} points), {solution.status}, cost {solution.initial_cost:.3f} -> "
+        f"{solution.cost:.4f} in {solution.iterations} iterations",
+        flush=True,
+    )
+    return {"solution": solution, "stages": stages, "points": points}, warm_start(
+        solution, coarse_setup.problem, setup.problem
+    )
+
+
 def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     """One start, in a worker process: build, guess, solve (with ``--adapt-tolerance``: then on the mesh adapted
     to the answer, :func:`adapt_and_resolve`); returns plain data."""
@@ -639,6 +719,9 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
                 flush=True,
             )
             guess = InitialGuess(x=warm.x, u=warm.u, theta=warm.theta, c=warm.c)
+    coarse, original_guess = None, guess
+    if config.coarse_mesh != "none":
+        coarse, guess = solve_coarse(config, setup, guess, kind, index, started, progress, label)
     remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
     adapt = config.adapt_tolerance > 0
     first_limit = config.adapt_after * remaining if adapt else remaining
@@ -648,7 +731,15 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         if adapt
         else config
     )
-    solution, stages = solve_program(first_config, transcription, guess, first_limit, progress)
+    feasible_path = None
+    if coarse is not None:
+        # From the coarse answer's states the infeasible path (its rollout would be another motion: unstable open
+        # loop), unless they are too far off this mesh's dynamics for the chord corrections to pull in.
+        z_warm = transcription.initial_vector(guess)
+        coarse["warm_start_cost"] = float(transcription.cost(z_warm))
+        coarse["warm_start_violation"] = float(transcription.constraint_violation(z_warm))
+        feasible_path = coarse["warm_start_violation"] > COARSE_CHORD_REACH
+    solution, stages = solve_program(first_config, transcription, guess, first_limit, progress, feasible_path)
     adaptation = None
     if adapt:
         first_tau = setup.problem.tau
@@ -681,7 +772,14 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "max_constraint_violation": solution.max_constraint_violation,
         "cost_history": solution.cost_history,
         "stages": stages,
+        "coarse_cost_history": [] if coarse is None else list(coarse["solution"].cost_history),
+        "coarse_points": None if coarse is None else coarse["points"],
+        "coarse_warm_start_cost": None if coarse is None else coarse["warm_start_cost"],
+        "coarse_warm_start_violation": None if coarse is None else coarse["warm_start_violation"],
     }
+    if coarse is not None:
+        record["stages"] = coarse["stages"] + stages
+        record["iterations"] = solution.iterations + coarse["solution"].iterations
     # The start's answer is the better of the two stages (both TrackingSolutions), and the summary says
     # which: a time-limited interior-point solve can end above the feasible point it started from.
     final, source = (
@@ -705,7 +803,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     record["num_points"] = setup.problem.num_points
     if adaptation is not None:
         record["mesh_adaptation"] = adaptation
-    record["fonc_residual"] = first_order_residual(transcription, final, guess, label)
+    record["fonc_residual"] = first_order_residual(transcription, final, original_guess, label)
     record["kkt_residual"] = kkt_residual(transcription, final)
     return record
 

@@ -202,6 +202,9 @@ def test_quick_run_on_the_shared_bvh_clip_carries_the_acknowledgement(tmp_path, 
         (["--mesh", "0.3:-1"], "--mesh: '0.3:-1' needs a positive end and step"),
         (["--adapt-tolerance", "-1"], "--adapt-tolerance must be >= 0 m"),
         (["--adapt-after", "1"], "--adapt-after must be < 1"),
+        (["--coarse-mesh", "0.3"], "--coarse-mesh: '0.3' is not UNTIL:STEP"),
+        (["--coarse-mesh", "0.3:0.01,0.2:0.05"], "--coarse-mesh: the segments' ends must increase"),
+        (["--coarse-share", "1"], "--coarse-share must be < 1"),
         (["--adapt-tolerance", "1e-3", "--descent-steps", "3"], "the warm-up's answer would be on the first mesh"),
     ],
 )
@@ -313,3 +316,39 @@ def test_the_refinement_keeps_the_answer_nearer_the_finer_dynamics_and_labels_on
     assert (row["cost"], row["max_constraint_violation"]) == answers[False]
     assert row["path"].startswith("infeasible") and "1.5e-02" in row["path"]
     assert "off the dynamics by 4.1e-06: not a result" in capsys.readouterr().out
+
+
+def quick_hermite_simpson(mesh: str, coarse_mesh: str, **changes):
+    """The quick study on a Hermite-Simpson ``mesh`` with the coarse stage on ``coarse_mesh``."""
+    return dataclasses.replace(
+        puppet.PuppetConfig.quick(), scheme="hermite_simpson", knots=None, mesh=mesh, coarse_mesh=coarse_mesh, **changes
+    )
+
+
+def test_a_start_descends_on_the_coarse_mesh_first_and_finishes_on_its_own_mesh(capsys):
+    # Mesh continuation: the quick Hermite-Simpson program on 37 points, its coarse stage on 21 (0.15 s steps).
+    # The coarse answer read on the 37 points is the same motion, so about the coarse answer's cost (0.4 % apart
+    # here, measured; 0.05 % on the study's meshes), but a 0.15 s step reads the motion so coarsely that it is 12
+    # off the finer dynamics (the study's meshes: 0.09-0.10), past the chord corrections' reach: the second
+    # stage then starts from its inputs' rollout (the feasible path), and its answer is on the finer dynamics.
+    config = quick_hermite_simpson("0.3:0.05,1.5:0.1", "1.5:0.15", coarse_share=0.5, max_iterations=8, starts=1)
+    record = puppet.solve_start(config, 0, "random")
+    coarse_stage, fine_stage = record["stages"]
+    assert coarse_stage["solver"] == "gauss_newton (coarse mesh, 21 points)" and record["coarse_points"] == 21
+    assert fine_stage["solver"] == "gauss_newton"
+    history = record["coarse_cost_history"]
+    assert len(history) == coarse_stage["iterations"] + 1 and history[-1] < 0.5 * history[0]
+    assert record["coarse_warm_start_cost"] == pytest.approx(coarse_stage["cost"], rel=0.02)
+    assert record["coarse_warm_start_violation"] > puppet.COARSE_CHORD_REACH
+    assert record["max_constraint_violation"] <= 1e-6 and record["final_cost"] < 0.6 * record["initial_cost"]
+    assert record["tau"].shape == (37,) and record["x"].shape[0] == 37
+    assert record["iterations"] == coarse_stage["iterations"] + fine_stage["iterations"]
+    assert "coarse mesh (21 points)" in capsys.readouterr().out
+
+
+def test_a_coarse_mesh_no_coarser_than_the_program_is_skipped(capsys):
+    config = quick_hermite_simpson("1.5:0.15", "0.3:0.05,1.5:0.1")
+    setup = puppet.build_setup(config)
+    coarse, guess = puppet.solve_coarse(config, setup, "the guess", "random", 0, 0.0, None, "start 0 (random)")
+    assert coarse is None and guess == "the guess"
+    assert "--coarse-mesh has 37 points, not fewer than 21: skipped" in capsys.readouterr().out

@@ -20,18 +20,23 @@ def _pyplot():
 
 def plot_cost_histories(path, results):
     """Fig. 6: the cost per iteration, one curve per start, log scale: the descent warm-up steps (dashed,
-    when the study ran any) then the transcription's major iterations (solid)."""
+    when the study ran any), the iterations on the coarse mesh (dotted, when the study ran that stage) and then the
+    transcription's major iterations on its own mesh (solid)."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for i, r in enumerate(results):
         warm = list(r.get("descent_cost_history") or [])
+        coarse = list(r.get("coarse_cost_history") or [])
         history = list(r.get("cost_history") or [])
-        if len(warm) + len(history) < 2:
+        if len(warm) + len(coarse) + len(history) < 2:
             continue
         colour = f"C{i % 10}"
         if warm:
             ax.semilogy(np.arange(len(warm)), np.maximum(warm, 1e-12), "--", color=colour, lw=1.0)
         offset = max(len(warm) - 1, 0)
+        if coarse:
+            ax.semilogy(offset + np.arange(len(coarse)), np.maximum(coarse, 1e-12), ":", color=colour, lw=1.4)
+            offset += len(coarse) - 1
         ax.semilogy(
             offset + np.arange(len(history)),
             np.maximum(history, 1e-12),
@@ -39,8 +44,13 @@ def plot_cost_histories(path, results):
             lw=1.4,
             label=f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}",
         )
+    parts = []
     if any(r.get("descent_cost_history") for r in results):
-        ax.set_xlabel("iteration (dashed: descent warm-up steps; solid: transcription major iterations)")
+        parts.append("dashed: descent warm-up steps")
+    if any(r.get("coarse_cost_history") for r in results):
+        parts.append("dotted: on the coarse mesh")
+    if parts:
+        ax.set_xlabel(f"iteration ({'; '.join(parts)}; solid: transcription major iterations)")
     else:
         ax.set_xlabel("transcription iteration")
     ax.set_ylabel("cost J (eq. 34)")
