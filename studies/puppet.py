@@ -202,9 +202,10 @@ class PuppetConfig:
     # Mesh continuation (the mesh-independence principle of discretised optimal control: Newton-type iterations
     # follow nearly the same path on a coarse mesh and a fine one): each start descends first on a coarser mesh,
     # where an iteration costs about half, and its answer, read on the default mesh (the refinement's warm start),
-    # starts the solve there.  Measured, 2026-12-24, starts 0-2 two at a time as the study runs them, 70 s on
-    # the coarse mesh then 36 s on the default: 1.378 / 1.316 / 1.329 against the default mesh alone's 1.588 /
-    # 1.624 / 1.658 (bench of 84da7f8), the KKT residual 2.5e-4-3.4e-4 against 8.4e-4-5.0e-3.
+    # starts the solve there.  Measured, 2026-12-24 (seventh session): starts 0-2 (0 alone, 1 and 2 side by side),
+    # 70 s on the coarse mesh then 36 s on the 649-point mesh of then: 1.378 / 1.316 / 1.329 against that mesh
+    # alone's 1.588 / 1.624 / 1.658 (bench of 84da7f8), the KKT residual 2.5e-4-3.4e-4 against 8.4e-4-5.0e-3; the
+    # bench of the change (713 points): 1.329 / 1.362 / 1.329 / 1.286 / 1.568, KKT 9.9e-5-6.1e-4 (README).
     coarse_mesh: str = field(
         default=DEFAULT_COARSE_MESH,
         metadata=option(
@@ -748,7 +749,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         )
         transcription = finer or transcription
         print(f"  {label}: {adaptation_line(adaptation)}", flush=True)
-        guess = _resampled_guess(guess, first_tau, setup.problem.tau)
+        original_guess = _resampled_guess(original_guess, first_tau, setup.problem.tau)
     seconds = time.perf_counter() - started
     print(
         f"  {label}: done, {solution.status}, cost {solution.initial_cost:.3f} -> {solution.cost:.4f} "
