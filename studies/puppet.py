@@ -213,8 +213,13 @@ class PuppetConfig:
             "(mesh continuation; 'none': solve on the default mesh only)"
         ),
     )
+    # How long on the coarse mesh (2026-12-24, the 713-point default, two starts side by side each): 0.65 (the bench
+    # of db8d8f0) 1.329 / 1.362 / 1.329 / 1.568 for starts 0 / 1 / 2 / 4; 0.8: 1.201 / 1.313 / 1.195 / 1.274, 14-21
+    # iterations left for the default mesh, every answer within 1.02 mm in every window; 0.9: starts 0 and 2 had 5
+    # and 9 iterations there, KKT 0.085 and 0.069, and drifted 128 and 5.1 mm.  0.75 keeps a quarter more time than
+    # 0.8 for the default mesh, short of that cliff.
     coarse_share: float = field(
-        default=0.65,
+        default=0.75,
         metadata=option("the fraction of each start's time spent on --coarse-mesh", above=0.0, below=1.0),
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
@@ -1173,6 +1178,9 @@ def run(config: PuppetConfig, out) -> dict:
         "stages",
         "num_points",
         "mesh_adaptation",
+        "coarse_points",
+        "coarse_warm_start_cost",
+        "coarse_warm_start_violation",
     )
     referee_keys = (*REFEREE_KEYS, *REFEREE_EXTRAS) if config.referee else ()
     summary = {

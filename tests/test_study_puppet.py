@@ -252,6 +252,7 @@ def test_quick_hermite_simpson_run_on_a_graded_mesh_reports_its_points_and_first
     best = summary["starts"][summary["best_start"]]
     assert best["final_cost"] < COST_REDUCTION * best["initial_cost"]
     assert all(s["fonc_residual"] is None or s["fonc_residual"] >= 0 for s in summary["starts"])
+    assert all(s["coarse_points"] is None for s in summary["starts"])  # --quick has no coarse stage
     assert summary["fonc_residual"] == best["fonc_residual"]
     # The handles' speeds are inputs bounded by the servo limit |u| <= 3 m/s (build_puppet_problem's u_max).
     assert 0 < summary["peak_handle_speed"] <= 3.0 + 1e-9
