@@ -634,7 +634,10 @@ def solve_coarse(config: PuppetConfig, setup, guess, kind: str, index: int, star
     """``(coarse, guess)``: the start descended first on ``config.coarse_mesh`` for ``coarse_share`` of its time
     (mesh continuation, see :class:`PuppetConfig`), and that answer read on ``setup``'s mesh as the solve's guess
     there (:func:`~workbench.referee.refinement.warm_start`: the states included, so the default mesh's solve
-    starts near its dynamics and takes the infeasible path from there, as the refinement's re-solve does).
+    starts near its dynamics; :func:`solve_start` takes the infeasible path from there, as the refinement's re-solve
+    does, when they are within :data:`COARSE_CHORD_REACH` of it).  The coarse program is solved as the study solves
+    any (:func:`solve_program`, with ``--ipopt-seconds`` its IPOPT stage too), from the start's own guess on the
+    coarse points (the descent warm-up's answer, if any, resampled onto them).
     ``coarse``: ``solution``, ``stages`` (each solver named with the mesh), ``points``; ``(None, guess)`` when the
     coarse mesh is not coarser than ``setup``'s (then there is nothing to gain)."""
     import dataclasses
