@@ -161,7 +161,7 @@ def _casadi_ipopt(transcription, guess, budget: float):
     return solve_casadi_ipopt(transcription, z0, time_limit=budget, max_iterations=100000, program=program)
 
 
-def _pipeline(config, setup, transcription, guess, budget: float) -> dict | None:
+def _pipeline(config, transcription, guess, budget: float) -> dict | None:
     """The study's own path to an answer of this program from ``guess`` in ``budget`` seconds: its coarse-mesh
     stage (:func:`studies.puppet.solve_coarse`), then the default solver on this program from that answer; None
     without a coarse stage.  ``run``: this program's costs only (the coarse mesh's are another program's), at
@@ -170,12 +170,12 @@ def _pipeline(config, setup, transcription, guess, budget: float) -> dict | None
         return None
     default = dataclasses.replace(config, max_iterations=100000, time_limit=budget)
     started = time.perf_counter()
-    coarse, fine_guess = study.solve_coarse(default, setup, guess, "random", 0, started, None, "head to head")
+    coarse, fine_guess = study.solve_coarse(default, transcription, guess, "random", 0, started, None, "head to head")
     if coarse is None:
         return None
     coarse_seconds = time.perf_counter() - started
     solution, _ = study.solve_program(
-        default, transcription, fine_guess, max(1.0, budget - coarse_seconds), feasible_path=False
+        default, transcription, fine_guess, max(1.0, budget - coarse_seconds), feasible_path=coarse["feasible_path"]
     )
     run = {
         "costs": list(solution.cost_history),
@@ -203,16 +203,15 @@ def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> 
     """From start 0's guess: the study's solver, CasADi + IPOPT and the paper's descent, ``budget`` seconds each."""
     from workbench.optim.descent import descend
     from workbench.optim.transcription import Transcription
-    from workbench.puppet.problem import random_start
 
     setup = study.build_setup(config)
-    guess = random_start(setup, config.seed * 1000 + 0)
+    guess = study.start_guess(config, setup, "random", 0)
     transcription = Transcription(setup.problem, rollout="discrete")
     # Every solver gets the same budget, not the study's iteration count; the default is the study's own solve
     # (Gauss-Newton, then IPOPT from its answer: studies.puppet.solve_program).
     solution, _ = study.solve_program(dataclasses.replace(config, max_iterations=100000), transcription, guess, budget)
     ipopt = _casadi_ipopt(transcription, guess, budget)
-    pipeline = _pipeline(config, setup, transcription, guess, budget)
+    pipeline = _pipeline(config, transcription, guess, budget)
     descent = descend(setup.problem, guess, max_iterations=100000, tolerance=1e-8, time_limit=budget)
 
     runs = {

@@ -630,41 +630,50 @@ def compile_kernels() -> float:
 COARSE_CHORD_REACH = 1.0
 
 
-def solve_coarse(config: PuppetConfig, setup, guess, kind: str, index: int, started: float, progress, label: str):
+def start_guess(config: PuppetConfig, setup, kind: str, index: int):
+    """Start ``index``'s initial guess on ``setup``'s points: the DTW start, or the seeded random sinusoids."""
+    from workbench.puppet.problem import dtw_start, random_start
+
+    return dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
+
+
+def solve_coarse(
+    config: PuppetConfig, transcription, guess, kind: str, index: int, started: float, progress, label: str
+):
     """``(coarse, guess)``: the start descended first on ``config.coarse_mesh`` for ``coarse_share`` of its time
-    (mesh continuation, see :class:`PuppetConfig`), and that answer read on ``setup``'s mesh as the solve's guess
-    there (:func:`~workbench.referee.refinement.warm_start`: the states included, so the default mesh's solve
-    starts near its dynamics; :func:`solve_start` takes the infeasible path from there, as the refinement's re-solve
-    does, when they are within :data:`COARSE_CHORD_REACH` of it).  The coarse program is solved as the study solves
-    any (:func:`solve_program`, with ``--ipopt-seconds`` its IPOPT stage too), from the start's own guess on the
-    coarse points (the descent warm-up's answer, if any, resampled onto them).
-    ``coarse``: ``solution``, ``stages`` (each solver named with the mesh), ``points``; ``(None, guess)`` when the
-    coarse mesh is not coarser than ``setup``'s (then there is nothing to gain)."""
+    (mesh continuation, see :class:`PuppetConfig`), and that answer read on ``transcription``'s mesh as the solve's
+    guess there (:func:`~workbench.referee.refinement.warm_start`: the states included, so the solve there starts
+    near its dynamics).  The coarse program is solved as the study solves any (:func:`solve_program`, with
+    ``--ipopt-seconds`` its IPOPT stage too), from the start's own guess on the coarse points (the descent
+    warm-up's answer ``guess``, if any, resampled onto them).
+    ``coarse``: ``solution``, ``stages`` (each solver named with the mesh), ``points``, the warm start's
+    ``warm_start_cost`` and ``warm_start_violation`` on ``transcription``'s program, and ``feasible_path``, the
+    path its solve takes from there: the infeasible one (as the refinement's re-solve) when the warm start is within
+    :data:`COARSE_CHORD_REACH` of its dynamics, else the inputs' rollout.  ``(None, guess)`` when the coarse mesh
+    is not coarser than ``transcription``'s (then there is nothing to gain)."""
     import dataclasses
 
     from workbench.optim.transcription import Transcription
-    from workbench.puppet.problem import dtw_start, random_start
     from workbench.referee.refinement import warm_start
 
+    problem = transcription.problem
     coarse_setup = build_setup(dataclasses.replace(config, mesh=config.coarse_mesh, knots=None, adapt_tolerance=0.0))
     points = coarse_setup.problem.num_points
-    if points >= setup.problem.num_points:
-        print(f"  {label}: --coarse-mesh has {points} points, not fewer than {setup.problem.num_points}: skipped")
+    if points >= problem.num_points:
+        print(f"  {label}: --coarse-mesh has {points} points, not fewer than {problem.num_points}: skipped")
         return None, guess
-    transcription = Transcription(coarse_setup.problem, rollout="discrete")
+    coarse_transcription = Transcription(coarse_setup.problem, rollout="discrete")
     if config.descent_steps > 0:  # the warm-up's answer, on the coarse points
-        coarse_guess = _resampled_guess(guess, setup.problem.tau, coarse_setup.problem.tau)
+        coarse_guess = _resampled_guess(guess, problem.tau, coarse_setup.problem.tau)
     else:
-        coarse_guess = (
-            dtw_start(coarse_setup) if kind == "dtw" else random_start(coarse_setup, config.seed * 1000 + index)
-        )
+        coarse_guess = start_guess(config, coarse_setup, kind, index)
 
     def coarse_progress(count, cost, elapsed, stage=None):
         progress(count, cost, elapsed, f"coarse mesh {stage}" if stage else "coarse mesh")
 
     limit = config.coarse_share * max(1.0, config.time_limit - (time.perf_counter() - started))
     solution, stages = solve_program(
-        config, transcription, coarse_guess, limit, None if progress is None else coarse_progress
+        config, coarse_transcription, coarse_guess, limit, None if progress is None else coarse_progress
     )
     for entry in stages:
         entry["solver"] = f"{entry['solver']} (coarse mesh, {points} points)"
@@ -673,9 +682,20 @@ def solve_coarse(config: PuppetConfig, setup, guess, kind: str, index: int, star
         f"{solution.cost:.4f} in {solution.iterations} iterations",
         flush=True,
     )
-    return {"solution": solution, "stages": stages, "points": points}, warm_start(
-        solution, coarse_setup.problem, setup.problem
-    )
+    warm = warm_start(solution, coarse_setup.problem, problem)
+    # From the coarse answer's states the infeasible path (its rollout would be another motion: unstable open
+    # loop), unless they are too far off this mesh's dynamics for the chord corrections to pull in.
+    z_warm = transcription.initial_vector(warm)
+    violation = float(transcription.constraint_violation(z_warm))
+    coarse = {
+        "solution": solution,
+        "stages": stages,
+        "points": points,
+        "warm_start_cost": float(transcription.cost(z_warm)),
+        "warm_start_violation": violation,
+        "feasible_path": violation > COARSE_CHORD_REACH,
+    }
+    return coarse, warm
 
 
 def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
@@ -685,12 +705,11 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
 
     from workbench.optim.solution import InitialGuess
     from workbench.optim.transcription import Transcription
-    from workbench.puppet.problem import dtw_start, random_start
 
     compile_kernels()  # loads numba's on-disk cache: kept out of the start's time
     setup = build_setup(config)
     transcription = Transcription(setup.problem, rollout="discrete")
-    guess = dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
+    guess = start_guess(config, setup, kind, index)
     label = f"start {index} ({kind})"
 
     unit = "evaluations" if config.solver in ("snopt", "ipopt") else "iterations"
@@ -730,7 +749,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
             guess = InitialGuess(x=warm.x, u=warm.u, theta=warm.theta, c=warm.c)
     coarse, original_guess = None, guess
     if config.coarse_mesh != "none":
-        coarse, guess = solve_coarse(config, setup, guess, kind, index, started, progress, label)
+        coarse, guess = solve_coarse(config, transcription, guess, kind, index, started, progress, label)
     remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
     adapt = config.adapt_tolerance > 0
     first_limit = config.adapt_after * remaining if adapt else remaining
@@ -740,15 +759,12 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         if adapt
         else config
     )
-    feasible_path = None
-    if coarse is not None:
-        # From the coarse answer's states the infeasible path (its rollout would be another motion: unstable open
-        # loop), unless they are too far off this mesh's dynamics for the chord corrections to pull in.
-        z_warm = transcription.initial_vector(guess)
-        coarse["warm_start_cost"] = float(transcription.cost(z_warm))
-        coarse["warm_start_violation"] = float(transcription.constraint_violation(z_warm))
-        feasible_path = coarse["warm_start_violation"] > COARSE_CHORD_REACH
+    feasible_path = None if coarse is None else coarse["feasible_path"]
     solution, stages = solve_program(first_config, transcription, guess, first_limit, progress, feasible_path)
+    iterations = solution.iterations
+    if coarse is not None:
+        stages = coarse["stages"] + stages
+        iterations += coarse["solution"].iterations
     adaptation = None
     if adapt:
         first_tau = setup.problem.tau
@@ -772,7 +788,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "descent_seconds": descent_times[-1] if descent_times else 0.0,
         "transcription_initial_cost": solution.initial_cost,
         "transcription_final_cost": solution.cost,
-        "iterations": solution.iterations,
+        "iterations": iterations,
         "seconds": seconds,
         "solve_seconds": solution.solve_seconds,
         "status": solution.status,
@@ -786,9 +802,6 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "coarse_warm_start_cost": None if coarse is None else coarse["warm_start_cost"],
         "coarse_warm_start_violation": None if coarse is None else coarse["warm_start_violation"],
     }
-    if coarse is not None:
-        record["stages"] = coarse["stages"] + stages
-        record["iterations"] = solution.iterations + coarse["solution"].iterations
     # The start's answer is the better of the two stages (both TrackingSolutions), and the summary says
     # which: a time-limited interior-point solve can end above the feasible point it started from.
     final, source = (

@@ -349,7 +349,9 @@ def test_a_start_descends_on_the_coarse_mesh_first_and_finishes_on_its_own_mesh(
 
 def test_a_coarse_mesh_no_coarser_than_the_program_is_skipped(capsys):
     config = quick_hermite_simpson("1.5:0.15", "0.3:0.05,1.5:0.1")
-    setup = puppet.build_setup(config)
-    coarse, guess = puppet.solve_coarse(config, setup, "the guess", "random", 0, 0.0, None, "start 0 (random)")
+    from workbench.optim.transcription import Transcription
+
+    transcription = Transcription(puppet.build_setup(config).problem, rollout="discrete")
+    coarse, guess = puppet.solve_coarse(config, transcription, "the guess", "random", 0, 0.0, None, "start 0 (random)")
     assert coarse is None and guess == "the guess"
     assert "--coarse-mesh has 37 points, not fewer than 21: skipped" in capsys.readouterr().out
