@@ -42,6 +42,9 @@ from workbench.study.workers import process_pool
 #: are livelier (open-loop growth e^(10.9 t) against e^(9.4 t)), and on 30 ms the DTW start's drifted 8.72 mm in
 #: the window [3.0, 3.5] s (its local errors no larger than the others', 1.4e-5 m, but grown faster there); the
 #: local error falls as h^5, so 25 ms cuts it to 0.40 times; the same start solved on 25 ms drifted 0.37 mm (713 points).
+#: (With the handles' weight R_u = 0.1, whose answers converge given time, a converged answer drifted 6.97 mm in the
+#: first window on these 5 ms steps over [0.05, 0.3] s and 2.96 mm on 2.5 ms: such answers want
+#: 0.01:0.00125,0.3:0.0025,0.7:0.01,5.5:0.025,6:0.01, 813 points; docs/schemes.md, 2026-12-24, eighth session.)
 DEFAULT_MESH = "0.01:0.00125,0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.025,6:0.01"
 #: The coarser mesh each start first descends on (mesh continuation): 295 points against the default's 713, an
 #: iteration ~0.5 s against ~1 s.  Not faithful itself; its answer, read on the default mesh, starts the solve there.
@@ -75,7 +78,7 @@ class PuppetConfig:
         default=None,
         metadata=option(
             f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 1.25 ms steps to 0.01 s, 2.5 ms to 0.05 s, "
-            "5 ms to 0.3 s, 10 ms to 0.7 s, 30 ms to 5.5 s, then 10 ms), steps cut to fit; segments past --seconds "
+            "5 ms to 0.3 s, 10 ms to 0.7 s, 25 ms to 5.5 s, then 10 ms), steps cut to fit; segments past --seconds "
             "are dropped"
         ),
     )
@@ -186,7 +189,12 @@ class PuppetConfig:
             below=1.0,
         ),
     )
-    tolerance: float = field(default=1e-6, metadata=option("optimality tolerance of the solver", above=0.0))
+    # Gauss-Newton declares convergence when a step's predicted decrease, about the KKT residual squared over the
+    # curvature, is below this times (1 + cost).  1e-10 since 2026-12-24 (1e-6 before), measured: start 0 on the coarse
+    # mesh "converged" at 1e-6 with a scaled KKT residual of 1.4e-4 (issue 16's bar is 1e-6); the 37-point program of
+    # tests/test_study_puppet.py 2.3e-4 at 1e-6 and 1.3e-9 at 1e-10, five iterations later; with R_u = 0.1
+    # on the default mesh 1e-9 ended at 1.5e-6 and 1e-10 at 4.8e-7.  (The time limit ends the default's starts first.)
+    tolerance: float = field(default=1e-10, metadata=option("optimality tolerance of the solver", above=0.0))
     # Issue 16 asks that every start end within 120 s (warm-up included): on the default graded mesh a
     # convexified Gauss-Newton step takes 1-2 s in a worker beside another, so the time limit ends the starts.
     # The solve overruns its limit by the guess's rollout (~3 s) and by the last iteration's part that runs
@@ -279,6 +287,7 @@ class PuppetConfig:
             feasible_path=True,  # as before the default changed: the quick runs and their tests were measured so
             barrier_model_steps=0,  # the same
             coarse_mesh="none",  # the same
+            tolerance=1e-6,  # the same
         )
 
     def check(self) -> None:
@@ -626,8 +635,11 @@ def compile_kernels() -> float:
 #: when they are at most this off that mesh's dynamics, else from its inputs' rollout (the feasible path): the
 #: default meshes' 0.09-0.10 closed in the first iterations (measured, 2026-12-24); a 21-point quick mesh's answer
 #: read on 37 points was 12 off and still 3.5 off after 8 iterations, the quick trapezoid's refinement 3.2 and 0.84
-#: after 60 (REFINE_CHORD_REACH).
-COARSE_CHORD_REACH = 1.0
+#: after 60 (REFINE_CHORD_REACH).  2.0 since a converged coarse answer (R_u = 0.1) read on the default mesh was 1.5
+#: off (its handles at their acceleration bound, the violent start on 5-10 ms steps): from its states the solve
+#: was on the dynamics in 9 iterations and converged in 30; from its rollout (the reach 1.0) it ended at 6.04
+#: against 1.42 (the rollout of a motion unstable open loop is another motion; measured, 2026-12-24).
+COARSE_CHORD_REACH = 2.0
 
 
 def start_guess(config: PuppetConfig, setup, kind: str, index: int):

@@ -355,3 +355,23 @@ def test_a_coarse_mesh_no_coarser_than_the_program_is_skipped(capsys):
     coarse, guess = puppet.solve_coarse(config, transcription, "the guess", "random", 0, 0.0, None, "start 0 (random)")
     assert coarse is None and guess == "the guess"
     assert "--coarse-mesh has 37 points, not fewer than 21: skipped" in capsys.readouterr().out
+
+
+def test_a_start_converged_at_the_study_tolerance_is_a_first_order_point_of_its_program():
+    # The solver's test is its step's predicted decrease, about the KKT residual squared over the curvature, so a
+    # loose tolerance declares convergence far from a first-order point: on this 37-point program (1.5 s, the
+    # study's solver settings) tolerance 1e-6 "converged" at a scaled KKT residual of 2.3e-4, the study's 1e-10 five
+    # iterations later at 1.3e-9 (156 iterations, 13 s; measured).  The bar is 1e-6.
+    config = quick_hermite_simpson(
+        "0.3:0.05,1.5:0.1",
+        "none",
+        curvature="exact",
+        feasible_path=False,
+        barrier_model_steps=4,
+        tolerance=puppet.PuppetConfig().tolerance,
+        max_iterations=400,
+        starts=1,
+    )
+    record = puppet.solve_start(config, 0, "random")
+    assert record["status"] == "converged", record["message"]
+    assert record["kkt_residual"]["scaled"] <= 1e-6 and record["max_constraint_violation"] <= 1e-8
