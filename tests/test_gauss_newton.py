@@ -425,3 +425,32 @@ def test_bad_options_are_refused():
     for cut in (0.0, 1.5, float("nan")):
         with pytest.raises(InputError, match="barrier_model_cut must lie in"):
             GaussNewtonOptions(barrier_model_cut=cut).check()
+
+
+@pytest.mark.parametrize(
+    "bounds",
+    [{}, {"u_rate_max": 1.0}, {"F_max": 1.0}, {"x_min": [-0.6, -np.inf]}, {"u_min": -0.3, "u_max": 0.3}],
+    ids=["free", "rate-rows", "F-bound", "x-bound", "u-bounds"],
+)
+def test_the_tail_rule_reaches_the_same_optimum_without_trading_violation_for_cost(bounds):
+    # Late in a solve, on the constraints, a trial corrected to the iterate's own violation is judged by the
+    # objective alone (GaussNewtonOptions.tail_barrier).  Letting it end anywhere within the feasibility tolerance
+    # instead made the x-bound oscillator trade violation for cost inside that band and cycle for 500 iterations
+    # (measured); corrected to the iterate's own violation it converges, here in 18-84 iterations, at the same
+    # optimum as without the rule (19-84 iterations; on the puppet's coarse mesh, 15k rows, its tail took 10
+    # iterations instead of 99, docs/gauss_newton.md).
+    transcription = Transcription(oscillator_problem(R_v=0.2, **bounds))
+    runs = [
+        transcription.solve(
+            solver="gauss_newton",
+            tolerance=1e-10,
+            max_iterations=500,
+            solver_options={"rollout": False, "tail_barrier": tail},
+        )
+        for tail in (-1.0, GaussNewtonOptions.tail_barrier)
+    ]
+    for run in runs:
+        assert run.status is SolveStatus.CONVERGED, run.message
+        assert run.max_constraint_violation <= 1e-8
+    without, with_rule = runs
+    assert with_rule.cost == pytest.approx(without.cost, rel=1e-8, abs=1e-9)

@@ -78,6 +78,11 @@ __all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun", "CURVATURES
 CURVATURES = ("gauss_newton", "convexified", "exact")
 
 
+#: Late in a solve (``GaussNewtonOptions.tail_barrier``), on the constraints, a trial is corrected down to the
+#: iterate's own violation but not below this (the constraints' roundoff, in their own units), and then judged by the
+#: objective alone if it ends within twice that (see the line search).
+TAIL_VIOLATION_FLOOR = 1e-11
+
 @dataclass
 class GaussNewtonOptions:
     """Settings of :class:`GaussNewtonSQP`.
@@ -118,6 +123,13 @@ class GaussNewtonOptions:
             up to ``barrier_model_steps`` Newton steps
             on the iteration's model with the rows' exact log barrier (:meth:`GaussNewtonSQP._barrier_model_step`,
             one factorisation each) take the step to that model's minimiser inside the rows instead; 0: never.
+        tail_barrier: once the linear rows' barrier is at most this (on a program without them, throughout), a
+            trial from an iterate on the constraints is corrected down to that iterate's violation (not below
+            ``TAIL_VIOLATION_FLOOR``) and, if it ends within twice that, judged by the objective's Armijo test
+            instead of the merit's: the merit's ``mu ||c||_1`` sums the corrections' roundoff over every row and
+            outweighs the last steps' decreases (measured on the puppet's coarse mesh, start 3 with ``R_u`` 0.1:
+            from the barrier's last fall to convergence 99 iterations, 80 with a trial rejected so; with the rule
+            10).  1e-6 takes the puppet's last two barrier levels (1.8e-7, 1e-9); negative: never.
     """
 
     max_iterations: int = 200
@@ -135,6 +147,7 @@ class GaussNewtonOptions:
     barrier_model_steps: int = 0
     barrier_model_mu: float = 1e-4
     barrier_model_cut: float = 1.0
+    tail_barrier: float = 1e-6
 
     def check(self) -> None:
         if int(self.max_iterations) < 0:
@@ -1604,6 +1617,13 @@ class GaussNewtonSQP:
                     say(f"holding {0 if blocking is None else blocking.size} bounds, {blocking_rows.size} warp rows")
                     continue
                 violation_l1 = float(np.sum(np.abs(c)))
+                tail_floor = (
+                    max(violation, TAIL_VIOLATION_FLOOR)
+                    if violation <= options.feasibility_tolerance
+                    and options.tail_barrier >= 0
+                    and (not self.num_slacks or barrier_mu <= options.tail_barrier)
+                    else None
+                )
                 phi0 = cost + mu * violation_l1
                 slope = -predicted - mu * violation_l1
                 alpha, accepted = step_limit, False
@@ -1623,10 +1643,26 @@ class GaussNewtonSQP:
                     if rolled is not None:
                         trial, trial_c = rolled, self.constraints(rolled)
                     else:
-                        trial, trial_c = self._restore(trial, kkt, held, row_side, options.feasibility_tolerance)
+                        target = options.feasibility_tolerance if tail_floor is None else tail_floor
+                        trial, trial_c = self._restore(trial, kkt, held, row_side, target)
                     trial_cost = objective(trial) if trial_c is not None else np.inf
                     trial_merit = merit(trial_cost, trial_c) if np.isfinite(trial_cost) else np.inf
                     if trial_merit <= phi0 + options.armijo * alpha * min(slope, 0.0):
+                        accepted = True
+                        break
+                    if (
+                        tail_floor is not None
+                        and np.isfinite(trial_cost)
+                        and float(np.max(np.abs(trial_c), initial=0.0)) <= 2.0 * tail_floor
+                        and trial_cost <= cost - options.armijo * alpha * max(predicted, 0.0)
+                    ):
+                        # Late in the solve, on the constraints: a trial corrected to the iterate's own
+                        # violation (tail_floor) is judged by the objective alone, as rho below is.  The merit's
+                        # mu ||c||_1 sums the corrections' roundoff over every row (1e-10 left against the iterate's
+                        # 5e-12) and outweighed the last steps' 1e-9 decreases: on the puppet's coarse mesh (start 3,
+                        # R_u 0.1) 80 of the 99 iterations after the barrier's last fall had a trial rejected so.
+                        # Not letting the violation grow keeps the iterates from trading it for cost in the
+                        # tolerance's band (allowed up to 1e-8, an oscillator cycled 500 iterations).
                         accepted = True
                         break
                     if options.verbose:  # the violation the corrections left: why most trials are rejected
