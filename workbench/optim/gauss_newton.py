@@ -83,6 +83,7 @@ CURVATURES = ("gauss_newton", "convexified", "exact")
 #: objective alone if it ends within twice that (see the line search).
 TAIL_VIOLATION_FLOOR = 1e-11
 
+
 @dataclass
 class GaussNewtonOptions:
     """Settings of :class:`GaussNewtonSQP`.
