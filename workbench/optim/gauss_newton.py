@@ -124,7 +124,8 @@ class GaussNewtonOptions:
             up to ``barrier_model_steps`` Newton steps
             on the iteration's model with the rows' exact log barrier (:meth:`GaussNewtonSQP._barrier_model_step`,
             one factorisation each) take the step to that model's minimiser inside the rows instead; 0: never.
-        tail_barrier: once the linear rows' barrier is at most this (on a program without them, throughout), a
+        tail_barrier: on the infeasible path (``rollout`` False, whose trials the chord corrections bring back),
+            once the linear rows' barrier is at most this (on a program without them, throughout), a
             trial from an iterate on the constraints is corrected down to that iterate's violation (not below
             ``TAIL_VIOLATION_FLOOR``) and, if it ends within twice that, judged by the objective's Armijo test
             instead of the merit's: the merit's ``mu ||c||_1`` sums the corrections' roundoff over every row and
@@ -1622,6 +1623,7 @@ class GaussNewtonSQP:
                     max(violation, TAIL_VIOLATION_FLOOR)
                     if violation <= options.feasibility_tolerance
                     and options.tail_barrier >= 0
+                    and not options.rollout
                     and (not self.num_slacks or barrier_mu <= options.tail_barrier)
                     else None
                 )
