@@ -151,10 +151,15 @@ def test_quick_run_on_the_builtin_dancer_is_reproducible(tmp_path, capsys):
     assert f"puppet: referee, best start {summary['best_start']}: open loop cost" in printed.out
     warnings = [line for line in printed.err.splitlines() if "not reproduced" in line]
     assert warnings == summary["referee_warnings"]  # one line, for the best start, if it misses a bar
-    # Same seed, same machine: the solver is deterministic, so the numbers agree exactly; --no-referee skips
-    # the re-simulations (and the figures show the optimiser's answer) but still writes the answers as data.
+    # Same seed, same machine: the same path, so the same numbers to roundoff; --no-referee skips the
+    # re-simulations (and the figures show the optimiser's answer) but still writes the answers as data.  Not
+    # exactly equal: when a KKT solve's refinement stalls, its fallback (GMRES or the LU) is the one measured
+    # cheaper in that solve, a clock reading, and the two runs of clean-clone CI differed at 1e-12 (2.2292185474050
+    # against 2.2292185474002, 2026-12-24).
     again_out, again = run_quick(tmp_path / "again", "--no-referee", "--no-refine")
-    assert [s["final_cost"] for s in again["starts"]] == [s["final_cost"] for s in summary["starts"]]
+    assert [s["final_cost"] for s in again["starts"]] == pytest.approx(
+        [s["final_cost"] for s in summary["starts"]], rel=1e-9
+    )
     for key in (*RESIMULATIONS, "growth_rate", "feedback_ratio", "referee_warnings", "referee_wall_seconds"):
         assert key not in again and all(key not in s for s in again["starts"]), key
     assert again["figures_puppet"] == "answer" and "referee_seconds" not in again["starts"][0]
