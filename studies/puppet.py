@@ -837,7 +837,9 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     record["num_points"] = setup.problem.num_points
     if adaptation is not None:
         record["mesh_adaptation"] = adaptation
-    record["fonc_residual"] = first_order_residual(transcription, final, original_guess, label)
+    record["fonc_residual"], record["fonc_residual_backward"] = first_order_residual(
+        transcription, final, original_guess, label
+    )
     record["kkt_residual"] = kkt_residual(transcription, final)
     return record
 
@@ -851,13 +853,19 @@ def kkt_residual(transcription, solution) -> dict:
     return transcription.gauss_newton().kkt_residual(z)
 
 
-def first_order_residual(transcription, solution, guess, label: str) -> float | None:
-    """The FONC residual of ``solution`` on its own scheme, relative to the start's guess (None if a rollout fails).
+def first_order_residual(transcription, solution, guess, label: str) -> tuple[float | None, float | None]:
+    """``(fitted, backward)``: the FONC residual of ``solution`` on its own scheme, relative to the start's guess,
+    with the costates fitted to every condition at once and with them integrated backward (None if a rollout fails).
 
-    By the discrete costates of the program's defects (:meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.
-    first_order_residual`; on the trapezoid equal to the paper's costate residual, tests/test_hermite_simpson.py).
-    Relative to the start's own guess: the identity guess (zero input, the puppet hanging still) has a near-zero
-    gradient, which made the ratio meaningless (9800 on the default run).
+    ``fitted`` (the summary's ``fonc_residual``) is :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.
+    fitted_first_order_residual`: the costates are the least-squares ones over the costate equation and the
+    gradient's conditions together, and the residual is all they leave.  ``backward`` (``fonc_residual_backward``)
+    is :meth:`~workbench.optim.gauss_newton.GaussNewtonSQP.first_order_residual` (on the trapezoid equal to the
+    paper's costate residual, tests/test_hermite_simpson.py), which solves the costate equation exactly, backward
+    from ``lambda(T) = 0``: along the puppet's answers, unstable open loop (growth e^(8 t)-e^(12 t)), that solve
+    multiplies what the answer misses by ~e^(12 * 6) and the ratio was 1e11-1e15 at every answer so far, converged
+    or not; it is kept for the record.  Relative to the start's own guess: the identity guess (zero input, the puppet
+    hanging still) has a near-zero gradient, which made the ratio meaningless (9800 on the default run).
     """
     from workbench.optim.solution import InitialGuess
 
@@ -869,8 +877,8 @@ def first_order_residual(transcription, solution, guess, label: str) -> float | 
     start = engine.rollout(transcription.initial_vector(guess))
     if not np.all(np.isfinite(answer)) or start is None:
         print(f"  {label}: fonc_residual not computed: the rollout of its inputs failed", flush=True)
-        return None
-    return float(engine.first_order_residual(answer, start))
+        return None, None
+    return float(engine.fitted_first_order_residual(answer, start)), float(engine.first_order_residual(answer, start))
 
 
 #: The re-simulations and rates of a start's referee entries (with ``cost_scale``, ``output_scale``,
@@ -1202,6 +1210,7 @@ def run(config: PuppetConfig, out) -> dict:
         "transcription_final_cost",
         "final_source",
         "fonc_residual",
+        "fonc_residual_backward",
         "kkt_residual",
         "stages",
         "num_points",
@@ -1222,6 +1231,7 @@ def run(config: PuppetConfig, out) -> dict:
         "time_warp_strictly_increasing": bool(np.all(np.diff(best["w"]) > 0)),
         "affine_map_nonsingular": bijective,
         "fonc_residual": fonc,
+        "fonc_residual_backward": best.get("fonc_residual_backward"),
         "kkt_residual": best.get("kkt_residual"),
         "tracking_error": error,
         **peak_speeds(best),

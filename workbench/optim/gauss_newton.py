@@ -963,6 +963,47 @@ class GaussNewtonSQP:
             raise InputError("first_order_residual: the gradient vanishes at the initial point; the ratio is undefined")
         return numerator / denominator
 
+    def fitted_first_order_residual(self, z: np.ndarray, z_initial: np.ndarray) -> float:
+        """``||r(z)|| / ||r(z_initial)||``: the residual of the paper's first-order conditions with fitted costates.
+
+        On the scheme the conditions are the Lagrangian's stationarity, one row per variable: the rows of the
+        states ``x_k`` are the discrete costate equation (16)-(17) (the defects' multipliers ``lambda`` are the
+        costates ``p_k``), those of ``u``, ``theta`` and ``c`` the gradient (18), (13)/(28), (35).
+        :meth:`first_order_residual` solves the state rows exactly, backward, and reports the rest; along a
+        motion that is unstable open loop that solve multiplies whatever the state rows miss by the adjoint's
+        growth (e^(12 t) over 6 s on the puppet's answers, ~1e31: 1e11-1e15 there whatever the solver reached).
+        Here the costates (and the active linear rows' multipliers) are the least-squares ones over every row at
+        once (as :meth:`kkt_residual`'s, in this norm), and ``r`` is all that is left, the costate equation's
+        residual included: 0 exactly where the backward residual is 0 too (a first-order point of the discretised
+        problem), and never above it where no bound is held (the backward costates are one candidate of the fit).
+        The norm is the continuous problem's L2 one, ``sum_k r_k^2 / w_k`` over every per-point variable
+        (``x``, ``u``, ``F``, ``t``, and a nonparametric warp's rates), 1 for a parametric warp's ``theta`` and
+        for ``c``; components held at a bound the gradient pushes against are left out, as in
+        :meth:`first_order_residual`.  1 means no nearer the conditions than ``z_initial``.
+        """
+        numerator, denominator = self._fitted_norm(z), self._fitted_norm(z_initial)
+        if not denominator > 0:
+            raise InputError(
+                "fitted_first_order_residual: the conditions hold at the initial point; the ratio is undefined"
+            )
+        return numerator / denominator
+
+    def _fitted_norm(self, z):
+        w = np.asarray(self.view.weights, float)
+        if not np.all(w > 0):
+            raise SolverError("fitted_first_order_residual: the quadrature weights must be positive")
+        L = self.layout
+        metric = np.ones(self.num_vars)
+        for block in (L.x, L.u, L.F):
+            if block.size:
+                metric[block] = 1.0 / w[:, None]
+        metric[L.t] = 1.0 / w
+        if self.B.shape[0] == self.B.shape[1] and np.array_equal(self.B, np.eye(self.N)):
+            metric[L.theta] = 1.0 / w
+        fit = self._fitted_stationarity(z, metric=metric)
+        free = fit["free"]
+        return float(np.sqrt(np.sum(metric[free] * fit["residual"][free] ** 2)))
+
     def _objective_gradient(self, z: np.ndarray, barrier_mu: float | None) -> np.ndarray:
         """The cost's gradient plus ``barrier_mu`` (default ``barrier_final``) times the linear rows' barrier's."""
         _, g, _ = self._cost_derivatives(z)
@@ -970,6 +1011,39 @@ class GaussNewtonSQP:
             mu = GaussNewtonOptions.barrier_final if barrier_mu is None else float(barrier_mu)
             g = g + self._barrier_derivatives(z, mu)[1]
         return g
+
+    def _fitted_stationarity(self, z: np.ndarray, active_tolerance: float = 1e-4, metric=None) -> dict:
+        """The least-squares multipliers of :meth:`kkt_residual` at ``z`` (in the norm of the diagonal ``metric``
+        (num_vars,), default the Euclidean one) and the stationarity residual they leave:
+        ``c``, ``s`` (the linear rows' slacks), ``residual`` ``g + J^T lambda - G_A^T nu`` (num_vars,),
+        ``free`` (indices of the variables not held at a bound the gradient pushes against), ``outward`` (mask of
+        those held), ``lam``, ``nu`` and ``sides`` (the active row sides counted)."""
+        _, g, _ = self._cost_derivatives(z)
+        c, J = self.constraints_jacobian(z)
+        with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
+            outward = (
+                (self.equal)
+                | ((z <= self.lb + 1e-9 * (1 + np.abs(self.lb))) & (g > 0))
+                | ((z >= self.ub - 1e-9 * (1 + np.abs(self.ub))) & (g < 0))
+            )
+        free = np.flatnonzero(~outward)
+        m = J.shape[0]
+        s = self.slacks(z)
+        sides = np.flatnonzero(s <= active_tolerance) if self.num_slacks else np.zeros(0, int)
+        J = J.tocsc()
+        for attempt in range(5):
+            G_active = self._slack_G[sides].tocsc() if sides.size else sp.csc_matrix((0, self.num_vars))
+            C = sp.vstack([J, -G_active]).tocsc()[:, free]
+            k = C.shape[0]
+            solution = _least_norm_solve(
+                C, np.concatenate([-g[free], np.zeros(k)]), None if metric is None else metric[free]
+            )
+            lam, nu = solution[free.size : free.size + m], solution[free.size + m :]
+            if not np.any(nu < 0) or attempt == 4:
+                break
+            sides = sides[nu >= 0]
+        residual = g + J.T @ lam - (G_active.T @ nu if sides.size else 0.0)
+        return dict(c=c, s=s, residual=residual, free=free, outward=outward, lam=lam, nu=nu, sides=sides)
 
     def kkt_residual(self, z: np.ndarray, active_tolerance: float = 1e-4) -> dict:
         """The first-order (KKT) residual of the program (the NLP, not a barrier problem) at ``z``, as IPOPT scales it.
@@ -999,29 +1073,10 @@ class GaussNewtonSQP:
         The same measure for every solver's answer (IPOPT's own ``inf_du`` uses its own multipliers and
         barrier, so it can be lower).
         """
-        _, g, _ = self._cost_derivatives(z)
-        c, J = self.constraints_jacobian(z)
-        with np.errstate(invalid="ignore"):  # infinite bounds: inf - inf compares False, as it should
-            outward = (
-                (self.equal)
-                | ((z <= self.lb + 1e-9 * (1 + np.abs(self.lb))) & (g > 0))
-                | ((z >= self.ub - 1e-9 * (1 + np.abs(self.ub))) & (g < 0))
-            )
-        free = np.flatnonzero(~outward)
-        m = J.shape[0]
-        s = self.slacks(z)
-        sides = np.flatnonzero(s <= active_tolerance) if self.num_slacks else np.zeros(0, int)
-        J = J.tocsc()
-        for attempt in range(5):
-            G_active = self._slack_G[sides].tocsc() if sides.size else sp.csc_matrix((0, self.num_vars))
-            C = sp.vstack([J, -G_active]).tocsc()[:, free]
-            k = C.shape[0]
-            solution = _least_norm_solve(C, np.concatenate([-g[free], np.zeros(k)]))
-            lam, nu = solution[free.size : free.size + m], solution[free.size + m :]
-            if not np.any(nu < 0) or attempt == 4:
-                break
-            sides = sides[nu >= 0]
-        residual = g + J.T @ lam - (G_active.T @ nu if sides.size else 0.0)
+        fit = self._fitted_stationarity(z, active_tolerance)
+        c, s, residual, free, outward = fit["c"], fit["s"], fit["residual"], fit["free"], fit["outward"]
+        lam, nu, sides = fit["lam"], fit["nu"], fit["sides"]
+        m = lam.size
         stationarity = float(np.max(np.abs(residual[free]), initial=0.0))
         zeta = residual[outward & ~self.equal]  # the held bounds' multipliers
         count = m + nu.size + zeta.size
@@ -1281,14 +1336,14 @@ class GaussNewtonSQP:
             ok = ok and bool(np.all(self.row_upper[finite] - Av[finite] >= high_floor))
         return bool(ok)
 
-    def _restore(self, z, kkt, active, row_side, tolerance, max_steps: int = 10):
+    def _restore(self, z, kkt, active, row_side, tolerance, max_steps: int | None = None):
         """Chord steps back onto the constraints from a trial point (second-order corrections).
 
         Used when :meth:`rollout` fails.  Each chord step is the least-``H``-norm move onto the
         constraints linearised at the iterate, ``[H J^T; J 0] [s; .] = [0; -c(z)]``, with the
         iteration's factorisation (a few milliseconds each; held warp rows kept on their bounds).
         Stops at ``tolerance``, when a step no longer halves the violation or would push ``theta``
-        across a warp row, or after ``max_steps``; returns ``(z, c(z))``, ``c`` None when the
+        across a warp row, or after ``max_steps`` (default :data:`CHORD_MAX_STEPS`); returns ``(z, c(z))``, ``c`` None when the
         constraints are not finite.  A chord step whose refinement stalls is taken as refined, without the
         KKT solve's GMRES and LU fallbacks: the violation it leaves judges it, as any chord step's does.
         Measured on the puppet's default program, five starts of 112 s two at a time, the same run
@@ -1301,7 +1356,7 @@ class GaussNewtonSQP:
             return z, None
         nz = self.num_vars
         violation = float(np.max(np.abs(c), initial=0.0))
-        for _ in range(max_steps):
+        for _ in range(CHORD_MAX_STEPS if max_steps is None else max_steps):
             if violation <= tolerance:
                 break
             kkt.check_deadline()
@@ -1829,19 +1884,31 @@ class GaussNewtonSQP:
         return tuple(np.concatenate([a, b]) for a, b in zip(J_entries, self._row_entries))
 
 
-def _least_norm_solve(C, rhs: np.ndarray) -> np.ndarray:
-    """``[[I, C^T], [C, -eps I]] [r; y] = rhs`` (quasi-definite, one QDLDL factorisation): with ``rhs = [-g; 0]``
-    the least-squares multipliers ``y`` of ``min ||g + C^T y||`` and the residual ``r``; with ``rhs = [0; -c]``
-    the least-norm step ``r`` with ``C r = -c``.  ``C`` (k, n) sparse."""
+def _least_norm_solve(C, rhs: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
+    """``[[M^-1, C^T], [C, -eps I]] [r; y] = rhs`` (quasi-definite, one QDLDL factorisation; ``M`` the diagonal
+    ``metric`` (n,), default ``I``): with ``rhs = [-g; 0]`` the least-squares multipliers ``y`` of
+    ``min ||g + C^T y||_M`` (``C M (g + C^T y) = 0``) and ``r = -M (g + C^T y)``; with ``rhs = [0; -c]`` the
+    least-norm step ``r`` with ``C r = -c``.  ``C`` (k, n) sparse."""
     import qdldl
 
     n, k = C.shape[1], C.shape[0]
-    K = sp.bmat([[sp.identity(n), C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
+    top = sp.identity(n) if metric is None else sp.diags(1.0 / np.asarray(metric, float))
+    K = sp.bmat([[top, C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
     return qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(rhs)
 
 
 #: How closely each chord step solves its linear system, relative to the violation it corrects.
 CHORD_RTOL = 1e-3
+#: Chord steps at most per trial point (each one solve with the iteration's factors and one evaluation of the
+#: constraints, ~5 ms on the puppet's coarse mesh).  The chords contract linearly, by 0.3-0.4 a step far from the
+#: iterate, so ten left many trials at 1e-6-1e-8 still converging (puppet coarse mesh, start 0, 40 s: 113 of 169
+#: trials rejected, all of them by the violation the corrections left).  25, measured on the same mesh against 10,
+#: one process beside another: starts 0-4 at 40 / 60 / 60 / 60 / 60 s ended 1.741 / 1.372 / 1.398 / 1.351 / 1.521
+#: against 1.828 / 1.412 / 1.379 / 1.401 / 1.620; 50 steps (start 0: 1.916) and a looser contraction test (0.8
+#: instead of 0.5, 40 steps: 2.068) were worse, and so were a refactorisation at the trial when the chords stall
+#: (1.895, fewer iterations but 0.1 s each) and the curvature computed every other iteration (starts 1, 3: 1.422,
+#: 1.542).
+CHORD_MAX_STEPS = 25
 #: The pivoted LU's expected time as a multiple of the QDLDL factorisation's, when no LU has been measured yet
 #: (measured ratios 4-160, see ``_KKT._check_lu_ends_in_time``).
 LU_COST_FACTOR = 200.0
