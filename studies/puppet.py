@@ -904,10 +904,12 @@ REFEREE_EXTRAS = (
 
 
 #: The refinement's re-solve starts from the interpolated states (the infeasible path) when their defects on the
-#: finer mesh are at most this, else from the inputs' rollout (the feasible path).  Between the two measured
-#: cases: the default mesh's answer is 0.0057 off there and the chord corrections close it in 26 iterations;
-#: the quick 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.
-REFINE_CHORD_REACH = 0.1
+#: finer mesh are at most this, else from the inputs' rollout (the feasible path).  Between the measured cases:
+#: the default mesh's answer is 0.0057 off there and the chord corrections close it in 26 iterations; the quick
+#: 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.  2.0 (COARSE_CHORD_REACH's, 0.1 before) since a
+#: converged answer (R_u 0.1, 813 points, 360 s a start) read on the 1,625 points was 0.12 off: from its rollout
+#: (11.87) the feasible path ended at 4.51 in 370 s, against the answer's 1.4232 (measured, 2026-12-24).
+REFINE_CHORD_REACH = COARSE_CHORD_REACH
 #: the re-solve's answer is a result (its cost comparable with the coarse one's) only this near the finer dynamics
 REFINE_FEASIBLE = 1e-6
 

@@ -337,3 +337,30 @@ def test_a_pivoted_lu_that_would_end_past_the_time_limit_is_not_started(monkeypa
     with pytest.raises(ValueError, match="would end past the time limit"):
         kkt.solve(rhs)
     assert calls == ["gmres"]
+
+
+def test_a_pivoted_lu_is_not_built_on_a_kkt_matrix_above_the_row_cap(monkeypatch):
+    # SuperLU on the puppet's KKT matrices took 9.6 s (27,410 rows) and 96 s (66,284) against QDLDL's 61 and 216 ms,
+    # and with 360 s a start one such LU took 128 s of a solve near convergence: above LU_MAX_ROWS the solve raises
+    # ValueError after GMRES instead, deadline or not, and the SQP damps the step more (one factorisation).
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or x)
+    lu = module._KKT._pivoted_solve
+    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
+
+    kkt, K, rhs = stalled_kkt(3)
+    assert kkt.deadline is None and kkt.size == 8
+    monkeypatch.setattr(module, "LU_MAX_ROWS", 7)
+    with pytest.raises(ValueError, match="not built on 8 rows"):
+        kkt.solve(rhs)
+    assert calls == ["gmres"]
+
+    monkeypatch.setattr(module, "LU_MAX_ROWS", 8)  # at the cap: built, and exact
+    calls.clear()
+    x = kkt.solve(rhs)
+    assert calls == ["gmres", "lu"] and np.max(np.abs(K @ x - rhs)) < 1e-9
+    monkeypatch.undo()
+    # The cap sits between the quick Hermite-Simpson program (3,416 rows, its LU 0.07-0.10 s) and the coarse mesh's.
+    assert 3_416 < module.LU_MAX_ROWS < 27_410

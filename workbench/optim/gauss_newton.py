@@ -1916,6 +1916,13 @@ LU_COST_FACTOR = 200.0
 #: the size (on the refinement's 1,485-point puppet program one took 115 s where 55.7 s was expected, 200 x QDLDL's
 #: 0.28 s, and ended its 106 s solve at 152 s, measured).
 LU_TIME_MARGIN = 3.0
+#: Nor on a KKT matrix of more rows than this, whatever the time left: SuperLU's fill grows much faster than
+#: QDLDL's (on the puppet's coarse mesh, 27,410 rows, 9.6 s against QDLDL's 61 ms; on the default mesh, 66,284
+#: rows, 96 s against 216 ms; on the quick Hermite-Simpson program, 3,416 rows, 0.07-0.10 s), and the SQP's answer
+#: to a failed solve, more damping, costs one factorisation.  Measured before the cap: with 360 s a start (R_u 0.1,
+#: 813 points) start 1's last two iterations took 128 s, near convergence (damping at its 1e-10 floor, its
+#: refinement stalled, GMRES failed), in one such LU, and its solve ended at the time limit.
+LU_MAX_ROWS = 10_000
 
 
 class _KKT:
@@ -2114,15 +2121,22 @@ class _KKT:
         expected time is the last LU's in this solve if one was measured, else ``LU_COST_FACTOR`` times this
         matrix's QDLDL factorisation.  The ratio grows with the size, measured: 4 on the quick Hermite-Simpson
         program (3,416 rows, 0.10 s against 0.025 s), about 160 on the default program (66,470 rows, 27 s
-        against QDLDL's 0.17 s updates), and it must fit ``LU_TIME_MARGIN`` times in the time left."""
-        if self.deadline is None or self._lu is not None:
+        against QDLDL's 0.17 s updates), and it must fit ``LU_TIME_MARGIN`` times in the time left.  Nor is it
+        built, deadline or not, for a matrix of more than ``LU_MAX_ROWS`` rows."""
+        if self._lu is not None:
             return
-        expected = self._lu_seconds if self._lu_seconds is not None else LU_COST_FACTOR * self._factor_seconds
-        left = self.deadline - time.perf_counter()
-        if LU_TIME_MARGIN * expected > left:
+        if self.deadline is not None:
+            expected = self._lu_seconds if self._lu_seconds is not None else LU_COST_FACTOR * self._factor_seconds
+            left = self.deadline - time.perf_counter()
+            if LU_TIME_MARGIN * expected > left:
+                raise ValueError(
+                    f"KKT solve not accurate and the pivoted LU (expected {expected:.1f} s) would end past the time "
+                    f"limit ({left:.1f} s left)"
+                )
+        if self.size > LU_MAX_ROWS:
             raise ValueError(
-                f"KKT solve not accurate and the pivoted LU (expected {expected:.1f} s) would end past the time "
-                f"limit ({left:.1f} s left)"
+                f"KKT solve not accurate, and the pivoted LU is not built on {self.size} rows (more than "
+                f"LU_MAX_ROWS = {LU_MAX_ROWS})"
             )
 
     @staticmethod
