@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from workbench.errors import InputError, WorkbenchError
+from workbench.errors import InputError, SolverError, WorkbenchError
 from workbench.marionette.system import NUM_P, NUM_Q
 from workbench.puppet.problem import PuppetWeights
 from workbench.study.cli import option, study_main, validate_config
@@ -735,7 +735,6 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     descent_history, descent_times = [], []
     warm = None
     if config.descent_steps > 0:
-        from workbench.errors import SolverError
         from workbench.optim.descent import descend
 
         last = [0.0]
@@ -878,7 +877,19 @@ def first_order_residual(transcription, solution, guess, label: str) -> tuple[fl
     if not np.all(np.isfinite(answer)) or start is None:
         print(f"  {label}: fonc_residual not computed: the rollout of its inputs failed", flush=True)
         return None, None
-    return float(engine.fitted_first_order_residual(answer, start)), float(engine.first_order_residual(answer, start))
+    values = []
+    for name, measure in (
+        ("fonc_residual", engine.fitted_first_order_residual),
+        ("fonc_residual_backward", engine.first_order_residual),
+    ):
+        try:
+            values.append(float(measure(answer, start)))
+        except (RuntimeError, ValueError, ArithmeticError, SolverError) as error:
+            # A diagnostic's own failure (a factorisation that broke down, measured once on a bench answer) is
+            # reported and recorded as None; it does not turn the start's answer into a failure.
+            print(f"  {label}: {name} not computed: {type(error).__name__}: {error}", flush=True)
+            values.append(None)
+    return values[0], values[1]
 
 
 #: The re-simulations and rates of a start's referee entries (with ``cost_scale``, ``output_scale``,

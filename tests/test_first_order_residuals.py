@@ -55,11 +55,13 @@ def solved(problem, max_iterations=100):
 )
 def test_the_fitted_costates_leave_no_more_than_the_backward_ones(problem):
     engine, answer, start, midway, _ = solved(problem)
-    # The backward costates are one candidate of the fit (they zero the state rows and leave the gradient in the
-    # control rows, in the same metric), and no bound is held at these points: the fit's minimum is at most theirs,
-    # up to the solves' roundoff.
+    # The backward costates are one candidate of the least-squares fit (they zero the state rows and leave the
+    # reduced gradient in the control rows), and no bound is held at these points: in the fit's Euclidean norm its
+    # minimum is at most theirs, up to the solves' roundoff.
     for z in (answer, start, midway):
-        assert engine._fitted_norm(z) <= engine._projected_norm(z) * (1 + 1e-9)
+        fit = engine._fitted_stationarity(z)
+        fitted = np.linalg.norm(fit["residual"][fit["free"]])
+        assert fitted <= np.linalg.norm(engine.reduced_gradient(z)) * (1 + 1e-9) + 1e-14
 
 
 def test_at_a_first_order_point_both_vanish_on_a_stable_system():

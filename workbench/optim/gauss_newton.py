@@ -973,9 +973,10 @@ class GaussNewtonSQP:
         motion that is unstable open loop that solve multiplies whatever the state rows miss by the adjoint's
         growth (e^(12 t) over 6 s on the puppet's answers, ~1e31: 1e11-1e15 there whatever the solver reached).
         Here the costates (and the active linear rows' multipliers) are the least-squares ones over every row at
-        once (as :meth:`kkt_residual`'s, in this norm), and ``r`` is all that is left, the costate equation's
+        once (:meth:`kkt_residual`'s, in the Euclidean norm), and ``r`` is all that is left, the costate equation's
         residual included: 0 exactly where the backward residual is 0 too (a first-order point of the discretised
-        problem), and never above it where no bound is held (the backward costates are one candidate of the fit).
+        problem), and in the Euclidean norm never above it where no bound is held (the backward costates are one
+        candidate of the fit).
         The norm is the continuous problem's L2 one, ``sum_k r_k^2 / w_k`` over every per-point variable
         (``x``, ``u``, ``F``, ``t``, and a nonparametric warp's rates), 1 for a parametric warp's ``theta`` and
         for ``c``; components held at a bound the gradient pushes against are left out, as in
@@ -1000,7 +1001,11 @@ class GaussNewtonSQP:
         metric[L.t] = 1.0 / w
         if self.B.shape[0] == self.B.shape[1] and np.array_equal(self.B, np.eye(self.N)):
             metric[L.theta] = 1.0 / w
-        fit = self._fitted_stationarity(z, metric=metric)
+        # The costates fitted in the Euclidean norm (kkt_residual's), measured in the L2 one: fitted in the L2 norm
+        # itself (the columns scaled by 1 / sqrt(w), up to 100 on the 1.25 ms steps) the quasi-definite system broke
+        # down on bench answers (QDLDL: not quasi-definite; with w as its first block, no error but normal equations
+        # off by 9.6 relative, measured), where this one is the KKT residual's, solved at every answer.
+        fit = self._fitted_stationarity(z)
         free = fit["free"]
         return float(np.sqrt(np.sum(metric[free] * fit["residual"][free] ** 2)))
 
@@ -1012,9 +1017,8 @@ class GaussNewtonSQP:
             g = g + self._barrier_derivatives(z, mu)[1]
         return g
 
-    def _fitted_stationarity(self, z: np.ndarray, active_tolerance: float = 1e-4, metric=None) -> dict:
-        """The least-squares multipliers of :meth:`kkt_residual` at ``z`` (in the norm of the diagonal ``metric``
-        (num_vars,), default the Euclidean one) and the stationarity residual they leave:
+    def _fitted_stationarity(self, z: np.ndarray, active_tolerance: float = 1e-4) -> dict:
+        """The least-squares multipliers of :meth:`kkt_residual` at ``z`` and the stationarity residual they leave:
         ``c``, ``s`` (the linear rows' slacks), ``residual`` ``g + J^T lambda - G_A^T nu`` (num_vars,),
         ``free`` (indices of the variables not held at a bound the gradient pushes against), ``outward`` (mask of
         those held), ``lam``, ``nu`` and ``sides`` (the active row sides counted)."""
@@ -1035,9 +1039,7 @@ class GaussNewtonSQP:
             G_active = self._slack_G[sides].tocsc() if sides.size else sp.csc_matrix((0, self.num_vars))
             C = sp.vstack([J, -G_active]).tocsc()[:, free]
             k = C.shape[0]
-            solution = _least_norm_solve(
-                C, np.concatenate([-g[free], np.zeros(k)]), None if metric is None else metric[free]
-            )
+            solution = _least_norm_solve(C, np.concatenate([-g[free], np.zeros(k)]))
             lam, nu = solution[free.size : free.size + m], solution[free.size + m :]
             if not np.any(nu < 0) or attempt == 4:
                 break
@@ -1884,16 +1886,14 @@ class GaussNewtonSQP:
         return tuple(np.concatenate([a, b]) for a, b in zip(J_entries, self._row_entries))
 
 
-def _least_norm_solve(C, rhs: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
-    """``[[M^-1, C^T], [C, -eps I]] [r; y] = rhs`` (quasi-definite, one QDLDL factorisation; ``M`` the diagonal
-    ``metric`` (n,), default ``I``): with ``rhs = [-g; 0]`` the least-squares multipliers ``y`` of
-    ``min ||g + C^T y||_M`` (``C M (g + C^T y) = 0``) and ``r = -M (g + C^T y)``; with ``rhs = [0; -c]`` the
-    least-norm step ``r`` with ``C r = -c``.  ``C`` (k, n) sparse."""
+def _least_norm_solve(C, rhs: np.ndarray) -> np.ndarray:
+    """``[[I, C^T], [C, -eps I]] [r; y] = rhs`` (quasi-definite, one QDLDL factorisation): with ``rhs = [-g; 0]``
+    the least-squares multipliers ``y`` of ``min ||g + C^T y||`` and the residual ``r``; with ``rhs = [0; -c]``
+    the least-norm step ``r`` with ``C r = -c``.  ``C`` (k, n) sparse."""
     import qdldl
 
     n, k = C.shape[1], C.shape[0]
-    top = sp.identity(n) if metric is None else sp.diags(1.0 / np.asarray(metric, float))
-    K = sp.bmat([[top, C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
+    K = sp.bmat([[sp.identity(n), C.T], [C, -1e-12 * sp.identity(k)]], format="csc")
     return qdldl.Solver(sp.triu(K, format="csc"), upper=True).solve(rhs)
 
 
