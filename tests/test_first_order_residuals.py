@@ -2,7 +2,8 @@
 
 ``GaussNewtonSQP.first_order_residual`` solves the discrete costate equation exactly (backward from
 ``lambda(T) = 0``) and measures the gradient left; ``fitted_first_order_residual`` fits the costates to every
-condition at once (least squares in the L2 metric) and measures all that is left.  Along a motion that is unstable
+condition at once (least squares, the KKT residual's multipliers) and measures all that is left, both in the L2
+metric.  Along a motion that is unstable
 open loop the backward solve multiplies the costate rows' residual by the adjoint's growth; the fit does not.
 """
 

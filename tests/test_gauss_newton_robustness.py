@@ -183,6 +183,17 @@ def stalled_kkt(seed=0):
     return kkt, K, rng.standard_normal(8)
 
 
+def failing_gmres_exact_lu(monkeypatch) -> list:
+    """The fallbacks' calls, in order: GMRES made to fail (its start returned), the pivoted LU left exact."""
+    from workbench.optim import gauss_newton as module
+
+    calls = []
+    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or x)
+    lu = module._KKT._pivoted_solve
+    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
+    return calls
+
+
 def test_the_kkt_fallback_measured_cheaper_goes_first_and_a_built_lu_answers_its_matrix(monkeypatch):
     # When refinement stalls the solve falls back to GMRES or to a pivoted LU.  The LU goes first only once it
     # has been measured cheaper than GMRES (the quick Hermite-Simpson program: 0.07 s against 0.14 s; the
@@ -304,10 +315,7 @@ def test_a_pivoted_lu_that_would_end_past_the_time_limit_is_not_started(monkeypa
 
     from workbench.optim import gauss_newton as module
 
-    calls = []
-    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or x)
-    lu = module._KKT._pivoted_solve
-    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
+    calls = failing_gmres_exact_lu(monkeypatch)
 
     kkt, K, rhs = stalled_kkt(2)
     kkt._factor_seconds = 0.1  # expected LU: 100 x 0.1 s or more, against 1 s left
@@ -345,10 +353,7 @@ def test_a_pivoted_lu_is_not_built_on_a_kkt_matrix_above_the_row_cap(monkeypatch
     # ValueError after GMRES instead, deadline or not, and the SQP damps the step more (one factorisation).
     from workbench.optim import gauss_newton as module
 
-    calls = []
-    monkeypatch.setattr(module._KKT, "_preconditioned_solve", lambda s, r, x, tol=0.0: calls.append("gmres") or x)
-    lu = module._KKT._pivoted_solve
-    monkeypatch.setattr(module._KKT, "_pivoted_solve", lambda s, r: calls.append("lu") or lu(s, r))
+    calls = failing_gmres_exact_lu(monkeypatch)
 
     kkt, K, rhs = stalled_kkt(3)
     assert kkt.deadline is None and kkt.size == 8

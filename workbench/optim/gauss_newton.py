@@ -994,13 +994,7 @@ class GaussNewtonSQP:
         if not np.all(w > 0):
             raise SolverError("fitted_first_order_residual: the quadrature weights must be positive")
         L = self.layout
-        metric = np.ones(self.num_vars)
-        for block in (L.x, L.u, L.F):
-            if block.size:
-                metric[block] = 1.0 / w[:, None]
-        metric[L.t] = 1.0 / w
-        if self.B.shape[0] == self.B.shape[1] and np.array_equal(self.B, np.eye(self.N)):
-            metric[L.theta] = 1.0 / w
+        metric = self._l2_metric((L.x, L.u, L.F, L.t))
         # The costates fitted in the Euclidean norm (kkt_residual's), measured in the L2 one: fitted in the L2 norm
         # itself (the columns scaled by 1 / sqrt(w), up to 100 on the 1.25 ms steps) the quasi-definite system broke
         # down on bench answers (QDLDL: not quasi-definite; with w as its first block, no error but normal equations
@@ -1145,13 +1139,19 @@ class GaussNewtonSQP:
         at_lower = finite_lower & (z <= lower + 1e-9 * (1 + np.abs(lower))) & (gradient > 0)
         at_upper = finite_upper & (z >= upper - 1e-9 * (1 + np.abs(upper))) & (gradient < 0)
         gradient[at_lower | at_upper] = 0.0
-        metric = np.ones(self.num_vars)
-        w = np.asarray(self.view.weights, float)
-        L = self.layout
-        metric[L.u] = 1.0 / w[:, None]
-        if self.B.shape[0] == self.B.shape[1] and np.array_equal(self.B, np.eye(self.N)):
-            metric[L.theta] = 1.0 / w
+        metric = self._l2_metric((self.layout.u,))
         return float(np.sqrt(np.sum(metric * gradient**2)))
+
+    def _l2_metric(self, per_point) -> np.ndarray:
+        """(num_vars,): the diagonal of the continuous problem's L2 norm on ``z``, ``1 / w_k`` on the per-point
+        index blocks ``per_point`` (each (N,) or (N, k)) and on a nonparametric warp's rates, 1 elsewhere."""
+        w = np.asarray(self.view.weights, float)
+        metric = np.ones(self.num_vars)
+        for block in per_point:
+            metric[block] = (1.0 / w).reshape((-1,) + (1,) * (np.ndim(block) - 1))
+        if self.B.shape[0] == self.B.shape[1] and np.array_equal(self.B, np.eye(self.N)):
+            metric[self.layout.theta] = 1.0 / w
+        return metric
 
     # --------------------------------------------------------------- solve
     def rollout(self, z: np.ndarray) -> np.ndarray | None:
@@ -1338,14 +1338,14 @@ class GaussNewtonSQP:
             ok = ok and bool(np.all(self.row_upper[finite] - Av[finite] >= high_floor))
         return bool(ok)
 
-    def _restore(self, z, kkt, active, row_side, tolerance, max_steps: int | None = None):
+    def _restore(self, z, kkt, active, row_side, tolerance):
         """Chord steps back onto the constraints from a trial point (second-order corrections).
 
         Used when :meth:`rollout` fails.  Each chord step is the least-``H``-norm move onto the
         constraints linearised at the iterate, ``[H J^T; J 0] [s; .] = [0; -c(z)]``, with the
         iteration's factorisation (a few milliseconds each; held warp rows kept on their bounds).
         Stops at ``tolerance``, when a step no longer halves the violation or would push ``theta``
-        across a warp row, or after ``max_steps`` (default :data:`CHORD_MAX_STEPS`); returns ``(z, c(z))``, ``c`` None when the
+        across a warp row, or after :data:`CHORD_MAX_STEPS`; returns ``(z, c(z))``, ``c`` None when the
         constraints are not finite.  A chord step whose refinement stalls is taken as refined, without the
         KKT solve's GMRES and LU fallbacks: the violation it leaves judges it, as any chord step's does.
         Measured on the puppet's default program, five starts of 112 s two at a time, the same run
@@ -1358,7 +1358,7 @@ class GaussNewtonSQP:
             return z, None
         nz = self.num_vars
         violation = float(np.max(np.abs(c), initial=0.0))
-        for _ in range(CHORD_MAX_STEPS if max_steps is None else max_steps):
+        for _ in range(CHORD_MAX_STEPS):
             if violation <= tolerance:
                 break
             kkt.check_deadline()
