@@ -150,6 +150,28 @@ class PuppetConfig:
             minimum=0,
         ),
     )
+    # Which cut steps take them, on the default mesh (GaussNewtonOptions.barrier_model_cut): those the rows cut below
+    # 0.3 since 2026-12-24 (1 before: every cut step).  A cut step that still goes a third of the way is worth
+    # taking as it is; the model's four factorisations are for the steps cut to nothing.  Measured on the
+    # converging program (R_u 0.1, 813 points), each start's stage replayed from its converged coarse answer (a
+    # deterministic path; two replays side by side): 33 / 31 / 43 / 43 iterations with 16 / 15 / 24 / 25 uses of the
+    # model at every cut, 30 / 30 / 46 / 45 with 12 / 12 / 15 / 17 at 0.3, all converged (scaled KKT <= 7.9e-7):
+    # 80 -> 56 uses, 320 -> 224 factorisations, for one iteration more in 150; wall time 408 -> 351 s in all (paired
+    # runs, +-20 % noise).  On the coarse mesh every cut keeps them: at 0.3 / 0.1 start 2 was at 1.4280 / 1.4324
+    # after 141 s against 1.4240 at every cut (docs/gauss_newton.md).
+    barrier_model_cut: float = field(
+        default=0.3,
+        metadata=option(
+            "Gauss-Newton on the default mesh (and the refinement): the barrier model's Newton steps only for steps "
+            "the input-rate rows cut below this fraction (1: every cut step)",
+            above=0.0,
+            maximum=1.0,
+        ),
+    )
+    coarse_barrier_model_cut: float = field(
+        default=1.0,
+        metadata=option("the same on --coarse-mesh", above=0.0, maximum=1.0),
+    )
     # The second stage (workbench.optim.casadi_ipopt), off by default.  Gauss-Newton's feasible path falls fast at
     # first and then crawls, where IPOPT with the exact Hessian from its answer keeps going: on start 0, one
     # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 3.449.
@@ -475,14 +497,23 @@ def _resampled_guess(guess, tau_before: np.ndarray, tau_after: np.ndarray):
 
 
 def solver_options(
-    solver: str, curvature: str = "convexified", feasible_path: bool = True, barrier_model_steps: int = 0
+    solver: str,
+    curvature: str = "convexified",
+    feasible_path: bool = True,
+    barrier_model_steps: int = 0,
+    barrier_model_cut: float = 1.0,
 ) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
     infeasible points (the cost climbing to 1e6 before coming back).  0.01 keeps it near the dynamics:
     measured, a monotone descent 12.6 -> 6.3 in 55 s at 201 knots, where the default had not come back."""
     if solver == "gauss_newton":
-        return {"curvature": curvature, "rollout": feasible_path, "barrier_model_steps": int(barrier_model_steps)}
+        return {
+            "curvature": curvature,
+            "rollout": feasible_path,
+            "barrier_model_steps": int(barrier_model_steps),
+            "barrier_model_cut": float(barrier_model_cut),
+        }
     if solver != "ipopt":
         return {}
     # From a warm (descent) start, a small initial barrier parameter and bound push keep IPOPT where it
@@ -513,7 +544,15 @@ IPOPT_WARM_START = {
 }
 
 
-def solve_program(config: PuppetConfig, transcription, guess, time_limit: float, progress=None, feasible_path=None):
+def solve_program(
+    config: PuppetConfig,
+    transcription,
+    guess,
+    time_limit: float,
+    progress=None,
+    feasible_path=None,
+    barrier_model_cut: float | None = None,
+):
     """``(solution, stages)``: one program solved as the study solves it, in ``time_limit`` seconds.
 
     ``config.solver`` from ``guess``; with Gauss-Newton and ``config.ipopt_seconds > 0`` the last
@@ -523,7 +562,8 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
     ``solver`` names both.  ``stages``: per stage ``solver``, ``status``, ``cost``, ``iterations``,
     ``seconds``, ``max_constraint_violation``, ``message``.  ``feasible_path`` overrides the config's;
     ``progress(count, cost, elapsed)`` is called every 10 s, in the second stage with a fourth argument
-    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).
+    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).  ``barrier_model_cut`` overrides
+    ``config.barrier_model_cut`` (the coarse mesh's stage passes ``config.coarse_barrier_model_cut``).
     """
     import dataclasses
 
@@ -542,7 +582,13 @@ def solve_program(config: PuppetConfig, transcription, guess, time_limit: float,
         time_limit=max(1.0, time_limit - second_stage),
         progress=progress,
         progress_seconds=10.0,
-        solver_options=solver_options(config.solver, config.curvature, feasible, config.barrier_model_steps),
+        solver_options=solver_options(
+            config.solver,
+            config.curvature,
+            feasible,
+            config.barrier_model_steps,
+            config.barrier_model_cut if barrier_model_cut is None else barrier_model_cut,
+        ),
     )
 
     def stage(solution, seconds):
@@ -685,7 +731,12 @@ def solve_coarse(
 
     limit = config.coarse_share * max(1.0, config.time_limit - (time.perf_counter() - started))
     solution, stages = solve_program(
-        config, coarse_transcription, coarse_guess, limit, None if progress is None else coarse_progress
+        config,
+        coarse_transcription,
+        coarse_guess,
+        limit,
+        None if progress is None else coarse_progress,
+        barrier_model_cut=config.coarse_barrier_model_cut,
     )
     for entry in stages:
         entry["solver"] = f"{entry['solver']} (coarse mesh, {points} points)"

@@ -136,6 +136,28 @@ def test_barrier_model_steps_reach_the_same_optimum_in_fewer_iterations(scheme, 
     assert stepped.iterations < plain.iterations
 
 
+def test_the_barrier_model_acts_only_on_steps_cut_below_barrier_model_cut(capsys):
+    # The gate is the only difference: with a cut no step falls below, the solve is the plain one step for step
+    # (same iterations, the same cost to the last bit, the model never named in the log); with every cut
+    # (cut 1) the model's steps are taken, as in the test above.
+    transcription = Transcription(oscillator_problem(R_v=0.2, u_rate_max=1.0, scheme=HERMITE_SIMPSON, num_knots=21))
+    common = dict(solver="gauss_newton", tolerance=1e-10, max_iterations=500)
+    plain = transcription.solve(**common, solver_options=dict(curvature="exact"))
+    runs = {}
+    for cut in (1e-300, 1.0):
+        capsys.readouterr()
+        runs[cut] = transcription.solve(
+            **common,
+            solver_options=dict(
+                curvature="exact", barrier_model_steps=4, barrier_model_mu=1.0, barrier_model_cut=cut, verbose=True
+            ),
+        )
+        runs[cut, "log"] = capsys.readouterr().out
+    assert "barrier model, " not in runs[1e-300, "log"] and "barrier model, " in runs[1.0, "log"]
+    assert runs[1e-300].iterations == plain.iterations and runs[1e-300].cost == plain.cost
+    assert runs[1.0].iterations != plain.iterations
+
+
 def test_descent_keeps_the_rows_and_descends():
     problem = oscillator_problem(R_v=0.2, u_rate_max=1.0, u_initial=0.0)
     result = descend(problem, max_iterations=40)

@@ -352,6 +352,33 @@ def test_a_start_descends_on_the_coarse_mesh_first_and_finishes_on_its_own_mesh(
     assert "coarse mesh (21 points)" in capsys.readouterr().out
 
 
+def test_each_mesh_stage_solves_with_its_own_barrier_model_cut(monkeypatch):
+    # The coarse mesh keeps the barrier model at every cut step, the default mesh only below its own cut (the
+    # fields' comments: measured either way); what reaches the solver is what each field says.
+    from workbench.optim.transcription import Transcription
+
+    seen = []
+    solve = Transcription.solve
+
+    def recording(self, *args, **kwargs):
+        seen.append((self.problem.num_points, kwargs["solver_options"]["barrier_model_cut"]))
+        return solve(self, *args, **kwargs)
+
+    monkeypatch.setattr(Transcription, "solve", recording)
+    config = quick_hermite_simpson(
+        "0.3:0.05,1.5:0.1",
+        "1.5:0.15",
+        coarse_share=0.5,
+        max_iterations=2,
+        starts=1,
+        barrier_model_cut=0.2,
+        coarse_barrier_model_cut=0.7,
+    )
+    puppet.solve_start(config, 0, "random")
+    assert seen == [(21, 0.7), (37, 0.2)]
+    assert puppet.PuppetConfig().barrier_model_cut == 0.3 and puppet.PuppetConfig().coarse_barrier_model_cut == 1.0
+
+
 def test_a_coarse_mesh_no_coarser_than_the_program_is_skipped(capsys):
     config = quick_hermite_simpson("1.5:0.15", "0.3:0.05,1.5:0.1")
     from workbench.optim.transcription import Transcription
