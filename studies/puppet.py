@@ -150,6 +150,27 @@ class PuppetConfig:
             minimum=0,
         ),
     )
+    # When each barrier problem counts as solved (GaussNewtonOptions.barrier_solved_factor): on the coarse mesh its
+    # predicted decrease below 0.1 of the barrier's weight (times 1 + cost) since 2026-12-24 (1 before).  The
+    # barrier then stays large while the descent is global, where its rows are far and no step needs the barrier
+    # model; measured on the converging program's coarse mesh (R_u 0.1), side by side: start 2 converged in 223
+    # iterations, 90.4 s, start 3 in 227, 89.0 s, against 199 / 143.6 s and 235 / 181.7 s at 1 (the barrier at 1e-2
+    # for their first 94 / 112 iterations instead of 21, at 3.2e-5 for 26 / 21 instead of 106 / ~120).  Not on the
+    # default mesh, whose stage starts at the coarse answer: there each level solved so tightly crawled (start 1's
+    # stage 85 iterations, 133 s and going, against 30 and 52 s; docs/gauss_newton.md).
+    barrier_solved_factor: float = field(
+        default=1.0,
+        metadata=option(
+            "Gauss-Newton on the default mesh (and the refinement): a barrier problem on the input-rate rows is "
+            "solved, and its weight falls, once a step's predicted decrease is below this times the weight "
+            "(times 1 + cost)",
+            above=0.0,
+        ),
+    )
+    coarse_barrier_solved_factor: float = field(
+        default=0.1,
+        metadata=option("the same on --coarse-mesh", above=0.0),
+    )
     # Which cut steps take them, on the default mesh (GaussNewtonOptions.barrier_model_cut): those the rows cut below
     # 0.3 since 2026-12-24 (1 before: every cut step).  A cut step that still goes a third of the way is worth
     # taking as it is; the model's four factorisations are for the steps cut to nothing.  Measured on the
@@ -502,6 +523,7 @@ def solver_options(
     feasible_path: bool = True,
     barrier_model_steps: int = 0,
     barrier_model_cut: float = 1.0,
+    barrier_solved_factor: float = 1.0,
 ) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
@@ -513,6 +535,7 @@ def solver_options(
             "rollout": feasible_path,
             "barrier_model_steps": int(barrier_model_steps),
             "barrier_model_cut": float(barrier_model_cut),
+            "barrier_solved_factor": float(barrier_solved_factor),
         }
     if solver != "ipopt":
         return {}
@@ -552,6 +575,7 @@ def solve_program(
     progress=None,
     feasible_path=None,
     barrier_model_cut: float | None = None,
+    barrier_solved_factor: float | None = None,
 ):
     """``(solution, stages)``: one program solved as the study solves it, in ``time_limit`` seconds.
 
@@ -562,8 +586,8 @@ def solve_program(
     ``solver`` names both.  ``stages``: per stage ``solver``, ``status``, ``cost``, ``iterations``,
     ``seconds``, ``max_constraint_violation``, ``message``.  ``feasible_path`` overrides the config's;
     ``progress(count, cost, elapsed)`` is called every 10 s, in the second stage with a fourth argument
-    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).  ``barrier_model_cut`` overrides
-    ``config.barrier_model_cut`` (the coarse mesh's stage passes ``config.coarse_barrier_model_cut``).
+    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).  ``barrier_model_cut`` and
+    ``barrier_solved_factor`` override the config's (the coarse mesh's stage passes its ``coarse_`` fields).
     """
     import dataclasses
 
@@ -588,6 +612,7 @@ def solve_program(
             feasible,
             config.barrier_model_steps,
             config.barrier_model_cut if barrier_model_cut is None else barrier_model_cut,
+            config.barrier_solved_factor if barrier_solved_factor is None else barrier_solved_factor,
         ),
     )
 
@@ -737,6 +762,7 @@ def solve_coarse(
         limit,
         None if progress is None else coarse_progress,
         barrier_model_cut=config.coarse_barrier_model_cut,
+        barrier_solved_factor=config.coarse_barrier_solved_factor,
     )
     for entry in stages:
         entry["solver"] = f"{entry['solver']} (coarse mesh, {points} points)"

@@ -422,6 +422,9 @@ def test_bad_options_are_refused():
         GaussNewtonOptions(barrier_model_steps=-1).check()
     with pytest.raises(InputError, match="barrier_model_mu must be finite and > 0, got 0"):
         GaussNewtonOptions(barrier_model_mu=0.0).check()
+    for factor in (0.0, -1.0, np.inf, np.nan):
+        with pytest.raises(InputError, match="barrier_solved_factor must be finite and > 0"):
+            GaussNewtonOptions(barrier_solved_factor=factor).check()
     for cut in (0.0, 1.5, float("nan")):
         with pytest.raises(InputError, match="barrier_model_cut must lie in"):
             GaussNewtonOptions(barrier_model_cut=cut).check()

@@ -5,6 +5,8 @@ the rows as Drake linear constraints, Gauss-Newton holds them in its active set,
 trials outside them); the bound must bind where the unbounded optimum is faster, and hold.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -156,6 +158,28 @@ def test_the_barrier_model_acts_only_on_steps_cut_below_barrier_model_cut(capsys
     assert "barrier model, " not in runs[1e-300, "log"] and "barrier model, " in runs[1.0, "log"]
     assert runs[1e-300].iterations == plain.iterations and runs[1e-300].cost == plain.cost
     assert runs[1.0].iterations != plain.iterations
+
+
+def test_a_tighter_barrier_solve_lowers_the_barrier_later_and_reaches_the_same_optimum(capsys):
+    # barrier_solved_factor only moves the point at which each barrier problem counts as solved: below 1 the
+    # barrier's first fall comes later (the iterates descend further at its first weight), and the last barrier
+    # problem is the same, so both runs converge to the same optimum (1e-8 relative, as the solvers above).
+    transcription = Transcription(oscillator_problem(R_v=0.2, u_rate_max=1.0, scheme=HERMITE_SIMPSON, num_knots=21))
+    runs, first_fall = {}, {}
+    for factor in (1.0, 0.01):
+        capsys.readouterr()
+        runs[factor] = transcription.solve(
+            solver="gauss_newton",
+            tolerance=1e-10,
+            max_iterations=500,
+            solver_options=dict(curvature="exact", barrier_solved_factor=factor, verbose=True),
+        )
+        falls = re.findall(r"gauss-newton (\d+): barrier mu ->", capsys.readouterr().out)
+        assert falls, "the barrier never fell"
+        first_fall[factor] = int(falls[0])
+        assert runs[factor].status is SolveStatus.CONVERGED, runs[factor].message
+    assert first_fall[0.01] > first_fall[1.0]
+    assert runs[0.01].cost == pytest.approx(runs[1.0].cost, rel=1e-8)
 
 
 def test_descent_keeps_the_rows_and_descends():

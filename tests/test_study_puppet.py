@@ -352,7 +352,7 @@ def test_a_start_descends_on_the_coarse_mesh_first_and_finishes_on_its_own_mesh(
     assert "coarse mesh (21 points)" in capsys.readouterr().out
 
 
-def test_each_mesh_stage_solves_with_its_own_barrier_model_cut(monkeypatch):
+def test_each_mesh_stage_solves_with_its_own_barrier_settings(monkeypatch):
     # The coarse mesh keeps the barrier model at every cut step, the default mesh only below its own cut (the
     # fields' comments: measured either way); what reaches the solver is what each field says.
     from workbench.optim.transcription import Transcription
@@ -361,7 +361,8 @@ def test_each_mesh_stage_solves_with_its_own_barrier_model_cut(monkeypatch):
     solve = Transcription.solve
 
     def recording(self, *args, **kwargs):
-        seen.append((self.problem.num_points, kwargs["solver_options"]["barrier_model_cut"]))
+        options = kwargs["solver_options"]
+        seen.append((self.problem.num_points, options["barrier_model_cut"], options["barrier_solved_factor"]))
         return solve(self, *args, **kwargs)
 
     monkeypatch.setattr(Transcription, "solve", recording)
@@ -373,10 +374,14 @@ def test_each_mesh_stage_solves_with_its_own_barrier_model_cut(monkeypatch):
         starts=1,
         barrier_model_cut=0.2,
         coarse_barrier_model_cut=0.7,
+        barrier_solved_factor=0.25,
+        coarse_barrier_solved_factor=0.05,
     )
     puppet.solve_start(config, 0, "random")
-    assert seen == [(21, 0.7), (37, 0.2)]
-    assert puppet.PuppetConfig().barrier_model_cut == 0.3 and puppet.PuppetConfig().coarse_barrier_model_cut == 1.0
+    assert seen == [(21, 0.7, 0.05), (37, 0.2, 0.25)]
+    default = puppet.PuppetConfig()
+    assert (default.barrier_model_cut, default.coarse_barrier_model_cut) == (0.3, 1.0)
+    assert (default.barrier_solved_factor, default.coarse_barrier_solved_factor) == (1.0, 0.1)
 
 
 def test_a_coarse_mesh_no_coarser_than_the_program_is_skipped(capsys):

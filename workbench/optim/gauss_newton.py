@@ -115,8 +115,9 @@ class GaussNewtonOptions:
             steps from ``lambda s = mu omega`` and weight the barrier's curvature ``lambda / s``; measured on
             the puppet's start 0 at 115 s: 2.96 against the primal barrier's 3.68, whose curvature
             ``mu omega / s^2`` misjudged the steps near the rows): the iterates stay strictly inside the rows, and each time
-            the barrier problem is solved (predicted decrease below ``max(tolerance, mu) (1 + J)``) ``mu``
-            falls to ``max(barrier_final, min(mu / 5, mu^1.5))``; convergence is declared at ``barrier_final``
+            the barrier problem is solved (predicted decrease below
+            ``max(tolerance, barrier_solved_factor mu) (1 + J)``) ``mu`` falls to
+            ``max(barrier_final, min(mu / 5, mu^1.5))``; convergence is declared at ``barrier_final``
             only (the barrier then moves the cost by at most ``barrier_final`` times the dance's length
             per row side, ~1e-5 on the puppet).
         barrier_model_steps, barrier_model_mu, barrier_model_cut: when the linear rows' fraction to the boundary
@@ -124,6 +125,10 @@ class GaussNewtonOptions:
             up to ``barrier_model_steps`` Newton steps
             on the iteration's model with the rows' exact log barrier (:meth:`GaussNewtonSQP._barrier_model_step`,
             one factorisation each) take the step to that model's minimiser inside the rows instead; 0: never.
+        barrier_solved_factor: how tightly each barrier problem is solved before ``mu`` falls (above).  Below 1 the
+            iterates descend further while the barrier is large, its rows far, its steps cheap: on the puppet's
+            coarse mesh (``R_u`` 0.1) 0.1 converged starts 2 and 3 in 90.4 and 89.0 s against 143.6 and 181.7 s at 1
+            (docs/gauss_newton.md).
         tail_barrier: on the infeasible path (``rollout`` False, whose trials the chord corrections bring back),
             once the linear rows' barrier is at most this (on a program without them, throughout), a
             trial from an iterate on the constraints is corrected down to that iterate's violation (not below
@@ -150,6 +155,7 @@ class GaussNewtonOptions:
     barrier_model_mu: float = 1e-4
     barrier_model_cut: float = 1.0
     tail_barrier: float = 1e-6
+    barrier_solved_factor: float = 1.0
 
     def check(self) -> None:
         if int(self.max_iterations) < 0:
@@ -164,6 +170,8 @@ class GaussNewtonOptions:
             raise InputError(f"barrier_model_steps must be >= 0, got {self.barrier_model_steps}")
         if not (np.isfinite(self.barrier_model_mu) and self.barrier_model_mu > 0):
             raise InputError(f"barrier_model_mu must be finite and > 0, got {self.barrier_model_mu}")
+        if not (np.isfinite(self.barrier_solved_factor) and self.barrier_solved_factor > 0):
+            raise InputError(f"barrier_solved_factor must be finite and > 0, got {self.barrier_solved_factor}")
         if not (0 < self.barrier_model_cut <= 1):
             raise InputError(f"barrier_model_cut must lie in (0, 1], got {self.barrier_model_cut}")
         if int(self.max_backtracks) < 1:
@@ -1573,9 +1581,11 @@ class GaussNewtonSQP:
                 predicted = -float(grad @ d)  # first-order decrease of the cost along d
                 violation = float(np.max(np.abs(c), initial=0.0))
                 barrier_solved = self.num_slacks and barrier_mu > options.barrier_final
-                threshold_decrease = (max(options.tolerance, barrier_mu) if barrier_solved else options.tolerance) * (
-                    1 + abs(cost)
-                )
+                threshold_decrease = (
+                    max(options.tolerance, options.barrier_solved_factor * barrier_mu)
+                    if barrier_solved
+                    else options.tolerance
+                ) * (1 + abs(cost))
                 if violation <= options.feasibility_tolerance and abs(predicted) <= threshold_decrease:
                     if (np.any(pinned) or np.any(pinned_rows)) and unpinned_at != iteration:
                         # A pinned bound may be held against its multiplier's sign: before convergence is declared
