@@ -150,14 +150,16 @@ class PuppetConfig:
             minimum=0,
         ),
     )
-    # When each barrier problem counts as solved (GaussNewtonOptions.barrier_solved_factor): on the coarse mesh its
-    # predicted decrease below 0.1 of the barrier's weight (times 1 + cost) since 2026-12-24 (1 before).  The
-    # barrier then stays large while the descent is global, where its rows are far and no step needs the barrier
-    # model; measured on the converging program's coarse mesh (R_u 0.1), side by side: start 2 converged in 223
-    # iterations, 90.4 s, start 3 in 227, 89.0 s, against 199 / 143.6 s and 235 / 181.7 s at 1 (the barrier at 1e-2
-    # for their first 94 / 112 iterations instead of 21, at 3.2e-5 for 26 / 21 instead of 106 / ~120).  Not on the
-    # default mesh, whose stage starts at the coarse answer: there each level solved so tightly crawled (start 1's
-    # stage 85 iterations, 133 s and going, against 30 and 52 s; docs/gauss_newton.md).
+    # When each barrier problem counts as solved (GaussNewtonOptions.barrier_solved_factor): its predicted decrease
+    # below this times the barrier's weight (times 1 + cost).  Measured 2026-12-24 (tenth session,
+    # docs/gauss_newton.md).  On the well-posed program (R_u 0.1, 813 points) 0.1 on the coarse mesh lets its
+    # global descent run while the barrier is large, where no step needs the barrier model: coarse starts 2 and 3
+    # converged in 90.4 / 89.0 s against 143.6 / 181.7 s, and with --coarse-barrier-solved-factor 0.1 all five starts
+    # converged at 179-224 s (at 1: four, at 194-270 s, one stopped at 361 s).  On the default mesh 0.1 made each
+    # level crawl (start 1's stage 85 iterations, 133 s and going, against 30 and 52 s).  Not the default: on the
+    # default program (R_u 0.02, 106 s) 0.1 on the coarse mesh found livelier answers (1.131-1.347 against
+    # 1.232-1.416) that the 713 points do not carry: the best drifted 22.7 mm RMS / 231 mm in a 0.5 s window, another
+    # 6.17 mm (bars 1 and 5 mm), and the refinement's answer ended 1.5 off its dynamics (bench bp13).
     barrier_solved_factor: float = field(
         default=1.0,
         metadata=option(
@@ -168,7 +170,7 @@ class PuppetConfig:
         ),
     )
     coarse_barrier_solved_factor: float = field(
-        default=0.1,
+        default=1.0,
         metadata=option("the same on --coarse-mesh", above=0.0),
     )
     # Which cut steps take them, on the default mesh (GaussNewtonOptions.barrier_model_cut): those the rows cut below
