@@ -576,8 +576,6 @@ def solve_program(
     time_limit: float,
     progress=None,
     feasible_path=None,
-    barrier_model_cut: float | None = None,
-    barrier_solved_factor: float | None = None,
 ):
     """``(solution, stages)``: one program solved as the study solves it, in ``time_limit`` seconds.
 
@@ -588,8 +586,7 @@ def solve_program(
     ``solver`` names both.  ``stages``: per stage ``solver``, ``status``, ``cost``, ``iterations``,
     ``seconds``, ``max_constraint_violation``, ``message``.  ``feasible_path`` overrides the config's;
     ``progress(count, cost, elapsed)`` is called every 10 s, in the second stage with a fourth argument
-    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).  ``barrier_model_cut`` and
-    ``barrier_solved_factor`` override the config's (the coarse mesh's stage passes its ``coarse_`` fields).
+    ``"IPOPT"`` (its iterations, ``elapsed`` from the first stage's start).
     """
     import dataclasses
 
@@ -613,8 +610,8 @@ def solve_program(
             config.curvature,
             feasible,
             config.barrier_model_steps,
-            config.barrier_model_cut if barrier_model_cut is None else barrier_model_cut,
-            config.barrier_solved_factor if barrier_solved_factor is None else barrier_solved_factor,
+            config.barrier_model_cut,
+            config.barrier_solved_factor,
         ),
     )
 
@@ -757,14 +754,14 @@ def solve_coarse(
         progress(count, cost, elapsed, f"coarse mesh {stage}" if stage else "coarse mesh")
 
     limit = config.coarse_share * max(1.0, config.time_limit - (time.perf_counter() - started))
-    solution, stages = solve_program(
+    # The coarse mesh's own barrier settings (the fields' comments: measured per mesh).
+    coarse_config = dataclasses.replace(
         config,
-        coarse_transcription,
-        coarse_guess,
-        limit,
-        None if progress is None else coarse_progress,
         barrier_model_cut=config.coarse_barrier_model_cut,
         barrier_solved_factor=config.coarse_barrier_solved_factor,
+    )
+    solution, stages = solve_program(
+        coarse_config, coarse_transcription, coarse_guess, limit, None if progress is None else coarse_progress
     )
     for entry in stages:
         entry["solver"] = f"{entry['solver']} (coarse mesh, {points} points)"
