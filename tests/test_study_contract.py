@@ -15,7 +15,7 @@ from workbench.study.cli import _shown, config_options
 PROJECT = Path(__file__).resolve().parents[1]
 NOT_STUDIES = {"__init__", "registry"}
 # A module the puppet benchmark imports (CasADi + IPOPT on the puppet's program), not a benchmark of its own.
-NOT_BENCHMARKS = {"__init__", "casadi_program"}
+NOT_BENCHMARKS = {"__init__", "casadi_program", "puppet_stages"}
 MODULES = sorted(
     [f"studies.{p.stem}" for p in (PROJECT / "studies").glob("*.py") if p.stem not in NOT_STUDIES]
     + [f"benchmarks.{p.stem}" for p in (PROJECT / "benchmarks").glob("*.py") if p.stem not in NOT_BENCHMARKS]
