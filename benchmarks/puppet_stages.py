@@ -77,32 +77,41 @@ def solve_stage(
     """``(solution, report)``: the ``"coarse"`` stage of start ``start`` or the ``"fine"`` stage from ``answer`` (a
     coarse answer of the same config), ``time_limit`` seconds, the study's Gauss-Newton options with ``options``
     over them (``"tolerance"``: the solve's, else ``config.tolerance``).  ``report`` is the JSON line's dict."""
-    from studies.puppet import COARSE_CHORD_REACH, build_setup, kkt_residual, solver_options, start_guess
+    from studies.puppet import (
+        build_setup,
+        coarse_stage_config,
+        coarse_warm_start,
+        kkt_residual,
+        solver_options,
+        start_guess,
+    )
     from workbench.optim.transcription import Transcription
-    from workbench.referee.refinement import warm_start
 
     if stage not in ("coarse", "fine"):
         raise InputError(f"stage must be 'coarse' or 'fine', got {stage!r}")
     options = dict(options or {})
     tolerance = float(options.pop("tolerance", config.tolerance))
-    coarse_setup = build_setup(dataclasses.replace(config, mesh=config.coarse_mesh))
+    coarse_config = coarse_stage_config(config)
+    coarse_setup = build_setup(coarse_config)
     if stage == "coarse":
-        setup = coarse_setup
+        stage_config, setup = coarse_config, coarse_setup
+        transcription = Transcription(setup.problem, rollout="discrete")
         kind = "dtw" if start == config.starts else "random"  # the study's last start is the DTW one
-        guess = start_guess(config, setup, kind, start)
-        # The coarse mesh's own barrier settings, as studies.puppet.solve_coarse gives them.
-        cut, factor = config.coarse_barrier_model_cut, config.coarse_barrier_solved_factor
+        guess, feasible_path = start_guess(config, setup, kind, start), config.feasible_path
     else:
         if answer is None:
             raise InputError("the fine stage needs a coarse answer (--answer)")
-        setup = build_setup(config)
-        guess = warm_start(answer, coarse_setup.problem, setup.problem)
-        cut, factor = config.barrier_model_cut, config.barrier_solved_factor
-    transcription = Transcription(setup.problem, rollout="discrete")
-    feasible_path = config.feasible_path
-    if stage == "fine":  # the study's rule (studies.puppet.solve_coarse): the states' path unless past the reach
-        feasible_path = transcription.constraint_violation(transcription.initial_vector(guess)) > COARSE_CHORD_REACH
-    settings = solver_options("gauss_newton", config.curvature, feasible_path, config.barrier_model_steps, cut, factor)
+        stage_config, setup = config, build_setup(config)
+        transcription = Transcription(setup.problem, rollout="discrete")
+        guess, _, _, feasible_path = coarse_warm_start(answer, coarse_setup.problem, transcription)
+    settings = solver_options(
+        "gauss_newton",
+        stage_config.curvature,
+        feasible_path,
+        stage_config.barrier_model_steps,
+        stage_config.barrier_model_cut,
+        stage_config.barrier_solved_factor,
+    )
     settings.update(options)
     settings["verbose"] = bool(verbose)
     started = time.perf_counter()

@@ -719,6 +719,35 @@ def start_guess(config: PuppetConfig, setup, kind: str, index: int):
     return dtw_start(setup) if kind == "dtw" else random_start(setup, config.seed * 1000 + index)
 
 
+def coarse_stage_config(config: PuppetConfig) -> PuppetConfig:
+    """The config of ``config``'s coarse-mesh stage: its mesh (no knots, no adaptation) and the coarse mesh's own
+    barrier settings (the fields' comments: measured per mesh); the program on it is ``build_setup`` of this."""
+    import dataclasses
+
+    return dataclasses.replace(
+        config,
+        mesh=config.coarse_mesh,
+        knots=None,
+        adapt_tolerance=0.0,
+        barrier_model_cut=config.coarse_barrier_model_cut,
+        barrier_solved_factor=config.coarse_barrier_solved_factor,
+    )
+
+
+def coarse_warm_start(solution, coarse_problem, transcription) -> tuple:
+    """``(warm, cost, violation, feasible_path)``: the coarse answer ``solution`` (of ``coarse_problem``) read on
+    ``transcription``'s points (:func:`~workbench.referee.refinement.warm_start`, states included), its cost and
+    largest constraint violation there, and the path the solve takes from it: the infeasible one from the states (their
+    rollout would be another motion: unstable open loop) unless they are more than :data:`COARSE_CHORD_REACH` off this
+    mesh's dynamics, past the chord corrections' reach."""
+    from workbench.referee.refinement import warm_start
+
+    warm = warm_start(solution, coarse_problem, transcription.problem)
+    z_warm = transcription.initial_vector(warm)
+    violation = float(transcription.constraint_violation(z_warm))
+    return warm, float(transcription.cost(z_warm)), violation, violation > COARSE_CHORD_REACH
+
+
 def solve_coarse(
     config: PuppetConfig, transcription, guess, kind: str, index: int, started: float, progress, label: str
 ):
@@ -733,13 +762,11 @@ def solve_coarse(
     path its solve takes from there: the infeasible one (as the refinement's re-solve) when the warm start is within
     :data:`COARSE_CHORD_REACH` of its dynamics, else the inputs' rollout.  ``(None, guess)`` when the coarse mesh
     is not coarser than ``transcription``'s (then there is nothing to gain)."""
-    import dataclasses
-
     from workbench.optim.transcription import Transcription
-    from workbench.referee.refinement import warm_start
 
     problem = transcription.problem
-    coarse_setup = build_setup(dataclasses.replace(config, mesh=config.coarse_mesh, knots=None, adapt_tolerance=0.0))
+    coarse_config = coarse_stage_config(config)
+    coarse_setup = build_setup(coarse_config)
     points = coarse_setup.problem.num_points
     if points >= problem.num_points:
         print(f"  {label}: --coarse-mesh has {points} points, not fewer than {problem.num_points}: skipped")
@@ -754,12 +781,6 @@ def solve_coarse(
         progress(count, cost, elapsed, f"coarse mesh {stage}" if stage else "coarse mesh")
 
     limit = config.coarse_share * max(1.0, config.time_limit - (time.perf_counter() - started))
-    # The coarse mesh's own barrier settings (the fields' comments: measured per mesh).
-    coarse_config = dataclasses.replace(
-        config,
-        barrier_model_cut=config.coarse_barrier_model_cut,
-        barrier_solved_factor=config.coarse_barrier_solved_factor,
-    )
     solution, stages = solve_program(
         coarse_config, coarse_transcription, coarse_guess, limit, None if progress is None else coarse_progress
     )
@@ -770,18 +791,14 @@ def solve_coarse(
         f"{solution.cost:.4f} in {solution.iterations} iterations",
         flush=True,
     )
-    warm = warm_start(solution, coarse_setup.problem, problem)
-    # From the coarse answer's states the infeasible path (its rollout would be another motion: unstable open
-    # loop), unless they are too far off this mesh's dynamics for the chord corrections to pull in.
-    z_warm = transcription.initial_vector(warm)
-    violation = float(transcription.constraint_violation(z_warm))
+    warm, warm_cost, violation, feasible_path = coarse_warm_start(solution, coarse_setup.problem, transcription)
     coarse = {
         "solution": solution,
         "stages": stages,
         "points": points,
-        "warm_start_cost": float(transcription.cost(z_warm)),
+        "warm_start_cost": warm_cost,
         "warm_start_violation": violation,
-        "feasible_path": violation > COARSE_CHORD_REACH,
+        "feasible_path": feasible_path,
     }
     return coarse, warm
 
