@@ -111,6 +111,8 @@ def solve_stage(
         stage_config.barrier_model_steps,
         stage_config.barrier_model_cut,
         stage_config.barrier_solved_factor,
+        stage_config.watchdog_violation,
+        stage_config.exact_curvature_violation,
     )
     settings.update(options)
     settings["verbose"] = bool(verbose)

@@ -195,6 +195,28 @@ class PuppetConfig:
         default=1.0,
         metadata=option("the same on --coarse-mesh", above=0.0, maximum=1.0),
     )
+    # A trial that the chord corrections leave off the dynamics is taken on watch (GaussNewtonOptions.
+    # watchdog_violation) when the objective fell and it is at most this far off: the next iteration's Newton step,
+    # with its own Jacobian, corrects it, and the step is kept if the merit has fallen after that one.
+    watchdog_violation: float = field(
+        default=0.0,
+        metadata=option(
+            "Gauss-Newton: take a trial the chord corrections leave at most this far off the constraints on watch "
+            "(0: never)",
+            minimum=0.0,
+        ),
+    )
+    # With the exact curvature, the constraints' curvature is convexified while the iterate is further than this
+    # off the dynamics (GaussNewtonOptions.exact_curvature_violation): from a coarse answer 2.0 off the default
+    # mesh's dynamics the exact model needed inertia shifts growing to 51 and its steps were cut to a = 0.002.
+    exact_curvature_violation: float = field(
+        default=0.0,
+        metadata=option(
+            "Gauss-Newton with the exact curvature: convexify the constraints' curvature while the violation is "
+            "above this (0: never)",
+            minimum=0.0,
+        ),
+    )
     # The second stage (workbench.optim.casadi_ipopt), off by default.  Gauss-Newton's feasible path falls fast at
     # first and then crawls, where IPOPT with the exact Hessian from its answer keeps going: on start 0, one
     # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 3.449.
@@ -526,6 +548,8 @@ def solver_options(
     barrier_model_steps: int = 0,
     barrier_model_cut: float = 1.0,
     barrier_solved_factor: float = 1.0,
+    watchdog_violation: float = 0.0,
+    exact_curvature_violation: float = 0.0,
 ) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
@@ -538,6 +562,8 @@ def solver_options(
             "barrier_model_steps": int(barrier_model_steps),
             "barrier_model_cut": float(barrier_model_cut),
             "barrier_solved_factor": float(barrier_solved_factor),
+            "watchdog_violation": float(watchdog_violation),
+            "exact_curvature_violation": float(exact_curvature_violation) if exact_curvature_violation > 0 else np.inf,
         }
     if solver != "ipopt":
         return {}
@@ -612,6 +638,8 @@ def solve_program(
             config.barrier_model_steps,
             config.barrier_model_cut,
             config.barrier_solved_factor,
+            config.watchdog_violation,
+            config.exact_curvature_violation,
         ),
     )
 

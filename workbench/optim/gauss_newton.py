@@ -137,6 +137,21 @@ class GaussNewtonOptions:
             outweighs the last steps' decreases (measured on the puppet's coarse mesh, start 3 with ``R_u`` 0.1:
             from the barrier's last fall to convergence 99 iterations, 80 with a trial rejected so; with the rule
             10).  1e-6 takes the puppet's last two barrier levels (1.8e-7, 1e-9); negative: never.
+        damping_floor: the least damping ``delta`` (it falls by 3 after a good step).  Late in a puppet solve the
+            steps are longest in the accelerations ``F`` (``|d_F|^2`` 4.5 against ``|d_x|^2`` 1e-3), so the floor's
+            ``delta |d|^2`` was 4.5e-10 of a model curvature of 9.7e-10 along the step (the function's 5.2e-10):
+            every step went half way and the last barrier level took 6 iterations at ``rho`` 1.46 (1e-12: 2).
+        exact_curvature_violation: with ``curvature="exact"``, the constraints' curvature is convexified (as with
+            ``"convexified"``) while the iterate's largest violation is above this: from a coarse answer read on a
+            finer mesh (2.0 off its dynamics) the exact model's inertia shifts grew 1 -> 51 in five iterations, the
+            rows' fraction to the boundary cut every step to ``a`` = 0.002-0.006, and the solve failed (KKT matrix
+            singular at damping 7e8); convexified, the same start was on the dynamics in 9 iterations.
+        watchdog_violation: when the chord corrections leave a full-length trial at most this far off the
+            constraints (and the objective fell), the trial is taken on watch (Chamberlain, Powell, Lemarechal and
+            Pedersen 1982; Nocedal and Wright, section 15.6): the next iteration's QP, with its own Jacobian, corrects
+            it, and the step is kept if the merit (with the watched iterate's penalty) is then below the watched
+            iterate's by the Armijo test, else the solve goes back to the watched iterate and backtracks as usual.
+            The run counts both (``GaussNewtonRun.watched_steps``, ``watched_undone``).  0: never.
     """
 
     max_iterations: int = 200
@@ -144,6 +159,9 @@ class GaussNewtonOptions:
     feasibility_tolerance: float = 1e-8
     time_limit: float | None = None
     damping: float = 0.05
+    damping_floor: float = 1e-10
+    exact_curvature_violation: float = np.inf
+    watchdog_violation: float = 0.0
     armijo: float = 1e-4
     max_backtracks: int = 3
     rollout: bool = True
@@ -176,6 +194,12 @@ class GaussNewtonOptions:
             raise InputError(f"barrier_model_cut must lie in (0, 1], got {self.barrier_model_cut}")
         if int(self.max_backtracks) < 1:
             raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
+        if not (np.isfinite(self.watchdog_violation) and self.watchdog_violation >= 0):
+            raise InputError(f"watchdog_violation must be finite and >= 0, got {self.watchdog_violation}")
+        if not self.exact_curvature_violation > 0:
+            raise InputError(f"exact_curvature_violation must be > 0, got {self.exact_curvature_violation}")
+        if not (np.isfinite(self.damping_floor) and self.damping_floor > 0):
+            raise InputError(f"damping_floor must be finite and > 0, got {self.damping_floor}")
         if self.barrier_final > self.barrier:
             raise InputError(f"barrier_final = {self.barrier_final:g} must not exceed barrier = {self.barrier:g}")
         if self.curvature not in CURVATURES:
@@ -1442,11 +1466,17 @@ class GaussNewtonSQP:
         released_here, pinned = np.zeros(nz, bool), np.zeros(nz, bool)
         released_rows_here, pinned_rows = np.zeros(len(row_side), bool), np.zeros(len(row_side), bool)
         unpinned_at = -1
+        # The watchdog (Chamberlain, Powell, Lemarechal and Pedersen 1982): the iterate a trial was taken from
+        # although the merit rejected it, and what it takes to go back there.
+        watch: dict | None = None
+        watchdog_blocked_at = -1
+        watched_steps = watched_undone = 0
 
-        def hessian(z, H_entries, lam):  # the Gauss-Newton entries, and the curvature's (convexified or not)
+        def hessian(z, H_entries, lam, violation=0.0):  # the Gauss-Newton entries, and the curvature's
             if not curved:
                 return H_entries
-            extra = self._curvature_entries(z, lam, convexified=not exact)
+            convexified = not exact or violation > options.exact_curvature_violation
+            extra = self._curvature_entries(z, lam, convexified=convexified)
             return tuple(np.concatenate([a, b]) for a, b in zip(H_entries, extra))
 
         # The linear rows' log barrier (interior: the start must be strictly inside them).
@@ -1605,7 +1635,7 @@ class GaussNewtonSQP:
                         barrier_mu = max(float(options.barrier_final), min(barrier_mu / 5, barrier_mu**1.5))
                         say(f"barrier mu -> {barrier_mu:.3g}")
                         cost, grad, H_entries, true_cost = objective_derivatives(z)
-                        H_entries = hessian(z, H_entries, lam[:num_eq])
+                        H_entries = hessian(z, H_entries, lam[:num_eq], violation)
                         continue
                     status, message = (
                         SolveStatus.CONVERGED,
@@ -1735,6 +1765,48 @@ class GaussNewtonSQP:
                         # tolerance's band (allowed up to 1e-8, an oscillator cycled 500 iterations).
                         accepted = True
                         break
+                    if (
+                        options.watchdog_violation > 0
+                        and watch is None
+                        and watchdog_blocked_at != iteration
+                        and alpha == step_limit
+                        and trial_c is not None
+                        and np.isfinite(trial_cost)
+                        and trial_cost < cost
+                        and float(np.max(np.abs(trial_c), initial=0.0)) <= options.watchdog_violation
+                    ):
+                        # The chord corrections (the iteration's Jacobian) could not bring the trial back onto the
+                        # constraints, but the objective fell: take it, and let the next iteration's Newton step
+                        # (a fresh Jacobian) do the rest; kept only if the merit has fallen after that one.
+                        watch = {
+                            "z": z,
+                            "cost": cost,
+                            "grad": grad,
+                            "H_entries": H_entries,
+                            "true_cost": true_cost,
+                            "c": c,
+                            "J_entries": J_entries,
+                            "J_all": J_all,
+                            "duals": duals,
+                            "delta": delta,
+                            "mu": mu,
+                            "inertia_shift": inertia_shift,
+                            "active": active.copy(),
+                            "row_side": row_side.copy(),
+                            "history": len(history),
+                            "best_feasible": best_feasible,
+                            "recorded": recorded,
+                            "iteration": iteration,
+                            "phi0": phi0,
+                            "slope": slope,
+                            "alpha": alpha,
+                            "damping_reset_at": damping_reset_at,
+                            "unpinned_at": unpinned_at,
+                        }
+                        watched_steps += 1
+                        say(f"a = {alpha:.3g} taken on watch: violation left {float(np.max(np.abs(trial_c))):.1e}")
+                        accepted = True
+                        break
                     if options.verbose:  # the violation the corrections left: why most trials are rejected
                         left = float(np.max(np.abs(trial_c), initial=0.0)) if trial_c is not None else np.inf
                         say(
@@ -1742,6 +1814,35 @@ class GaussNewtonSQP:
                             f"{left:.1e}, delta {delta:.2g}"
                         )
                     alpha *= 0.5
+                watched_step = watch is not None and watch["iteration"] == iteration
+                if watch is not None and not watched_step:
+                    paid = accepted and trial_cost + watch["mu"] * float(np.sum(np.abs(trial_c))) <= watch[
+                        "phi0"
+                    ] + options.armijo * watch["alpha"] * min(watch["slope"], 0.0)
+                    if not paid:  # back to the watched iterate, whose line search then runs as usual
+                        z, cost, grad, H_entries, true_cost = (
+                            watch[k] for k in ("z", "cost", "grad", "H_entries", "true_cost")
+                        )
+                        c, J_entries, J_all, duals, delta, mu = (
+                            watch[k] for k in ("c", "J_entries", "J_all", "duals", "delta", "mu")
+                        )
+                        inertia_shift, best_feasible, recorded = (
+                            watch["inertia_shift"],
+                            watch["best_feasible"],
+                            watch["recorded"],
+                        )
+                        damping_reset_at, unpinned_at = watch["damping_reset_at"], watch["unpinned_at"]
+                        active, row_side = watch["active"].copy(), watch["row_side"].copy()
+                        del history[watch["history"] :]
+                        iteration = watchdog_blocked_at = watch["iteration"]
+                        shift_floor = 0.0
+                        for flags in (released_here, pinned, released_rows_here, pinned_rows):
+                            flags[:] = False
+                        watch = None
+                        watched_undone += 1
+                        say("watchdog: the merit did not fall, back to this iterate")
+                        continue
+                    watch = None
                 if not accepted:
                     delta *= 4
                     if delta > 1e8:
@@ -1771,10 +1872,12 @@ class GaussNewtonSQP:
                     rho = (phi0 - trial_merit) / model_merit if model_merit > 0 else float("nan")
                 else:
                     rho = (cost - trial_cost) / model_at_alpha if model_at_alpha > 0 else float("nan")
-                if alpha < step_limit or rho < 0.25:
+                if watched_step:
+                    pass  # the damping is judged on the step after it
+                elif alpha < step_limit or rho < 0.25:
                     delta = min(2 * delta, 1e8)
                 elif rho > 0.75:
-                    delta = max(delta / 3, 1e-10)
+                    delta = max(delta / 3, float(options.damping_floor))
                 if self.num_slacks:
                     # The duals' Newton step from the linearised lambda s = mu omega, by the fraction to the
                     # boundary (lambda > 0), then kept within [1/k, k] of mu omega / s (IPOPT's kappa_Sigma).
@@ -1792,7 +1895,7 @@ class GaussNewtonSQP:
                     centre = barrier_mu * self._slack_weights / self.slacks(trial)
                     duals = np.clip(duals, centre / 1e10, centre * 1e10)
                 z = trial
-                shift_floor = 0.0
+                step_shift, shift_floor = shift_floor, 0.0  # the step's delta_w, for the log
                 for flags in (released_here, pinned, released_rows_here, pinned_rows):
                     flags[:] = False
                 # 1: the rollout recomputes x, F and t, so a held state or F bound may have left its bound.
@@ -1812,7 +1915,9 @@ class GaussNewtonSQP:
                 say(
                     f"a = {alpha:.3g}"
                     + (f" (a_max {step_limit:.3g}: {limited_by})" if limited_by else "")
-                    + f", rho {rho:.2f}, delta {delta:.2g}, cost {true_cost:.6f}, "
+                    + f", rho {rho:.2f}, delta {delta:.2g}"
+                    + (f", delta_w {step_shift:.2g}" if exact else "")
+                    + f", cost {true_cost:.6f}, "
                     f"violation {history[-1][1]:.1e}, {seconds:.2f} s"
                     + (f", barrier mu {barrier_mu:.2g}" if self.num_slacks else "")
                 )
@@ -1820,7 +1925,7 @@ class GaussNewtonSQP:
                     last_report = seconds
                     progress(iteration, true_cost, seconds)
                 # Last, the next QP's curvature (the convexified eigendecompositions): the step is on record.
-                H_entries = hessian(z, H_entries, lam[:num_eq])
+                H_entries = hessian(z, H_entries, lam[:num_eq], history[-1][1])
         except _TimeUp:
             status, message = (
                 SolveStatus.TIME_LIMIT,
@@ -1853,6 +1958,8 @@ class GaussNewtonSQP:
             factorisations=factorisations,
             damping=delta,
             num_active_bounds=int(np.sum(active & ~self.equal)) + int(np.sum((row_side != 0) & ~self.row_equal)),
+            watched_steps=watched_steps,
+            watched_undone=watched_undone,
         )
 
     def _answer_on_constraints(self, z, last, best_feasible, tolerance):
@@ -2227,7 +2334,9 @@ class GaussNewtonRun:
     :meth:`Transcription.solve` caught an exception; a string is converted); ``iterations`` accepted
     steps; ``cost_history``/``violation_history``/``seconds_history`` at the start and after each step
     (cost, largest constraint violation, wall seconds); ``factorisations`` KKT factorisations;
-    ``damping`` the final ``delta``; ``num_active_bounds`` inequality bounds (and warp rows) held at the end.
+    ``damping`` the final ``delta``; ``num_active_bounds`` inequality bounds (and warp rows) held at the end;
+    ``watched_steps`` the trials taken on watch (``GaussNewtonOptions.watchdog_violation``) and ``watched_undone``
+    those that did not pay and were undone.
     """
 
     z: np.ndarray
@@ -2241,6 +2350,8 @@ class GaussNewtonRun:
     factorisations: int = 0
     damping: float = 0.0
     num_active_bounds: int = 0
+    watched_steps: int = 0
+    watched_undone: int = 0
 
     def __post_init__(self):
         self.status = SolveStatus(self.status)
