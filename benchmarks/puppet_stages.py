@@ -113,6 +113,7 @@ def solve_stage(
         stage_config.barrier_solved_factor,
         stage_config.watchdog_violation,
         stage_config.exact_curvature_violation,
+        stage_config.exact_curvature_shift,
     )
     settings.update(options)
     settings["verbose"] = bool(verbose)

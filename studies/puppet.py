@@ -217,6 +217,17 @@ class PuppetConfig:
             minimum=0.0,
         ),
     )
+    # ... and with this, only after the inertia correction needed a shift above it (GaussNewtonOptions.
+    # exact_curvature_shift): convexified from every coarse answer, a stage whose exact opening needed no shift
+    # crawled (start 2: 55 iterations in 100 s against 38 to convergence in 81 s).
+    exact_curvature_shift: float = field(
+        default=0.0,
+        metadata=option(
+            "Gauss-Newton with the exact curvature: convexify (as --exact-curvature-violation says) only once an "
+            "inertia shift above this was needed (0: from the start)",
+            minimum=0.0,
+        ),
+    )
     # The second stage (workbench.optim.casadi_ipopt), off by default.  Gauss-Newton's feasible path falls fast at
     # first and then crawls, where IPOPT with the exact Hessian from its answer keeps going: on start 0, one
     # process, Gauss-Newton 60 s -> 3.556 then IPOPT 60 s -> 2.299, against Gauss-Newton alone 120 s -> 3.449.
@@ -550,6 +561,7 @@ def solver_options(
     barrier_solved_factor: float = 1.0,
     watchdog_violation: float = 0.0,
     exact_curvature_violation: float = 0.0,
+    exact_curvature_shift: float = 0.0,
 ) -> dict:
     """IPOPT's filter accepts trial points up to ``theta_max_fact`` times the initial infeasibility (at
     least 1); the starts are exactly feasible, and with the default 1e4 IPOPT wanders through wildly
@@ -564,6 +576,7 @@ def solver_options(
             "barrier_solved_factor": float(barrier_solved_factor),
             "watchdog_violation": float(watchdog_violation),
             "exact_curvature_violation": float(exact_curvature_violation) if exact_curvature_violation > 0 else np.inf,
+            "exact_curvature_shift": float(exact_curvature_shift) if exact_curvature_shift > 0 else np.inf,
         }
     if solver != "ipopt":
         return {}
@@ -640,6 +653,7 @@ def solve_program(
             config.barrier_solved_factor,
             config.watchdog_violation,
             config.exact_curvature_violation,
+            config.exact_curvature_shift,
         ),
     )
 

@@ -13,7 +13,7 @@ import pytest
 from tests.test_transcription import oscillator_problem
 from workbench.errors import InputError
 from workbench.mocap.builtin import builtin_dancer
-from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP
+from workbench.optim.gauss_newton import _KKT, GaussNewtonOptions, GaussNewtonSQP
 from workbench.optim.schemes import HERMITE_SIMPSON
 from workbench.optim.status import SolveStatus
 from workbench.optim.transcription import Transcription
@@ -78,12 +78,55 @@ def test_the_constraints_curvature_is_convexified_exactly_while_the_iterate_is_o
     assert all(flag == (violation > threshold) for violation, flag in judged)
 
 
+def test_after_a_large_inertia_shift_the_curvature_is_convexified_until_the_iterate_is_back_on_the_constraints(
+    puppet, monkeypatch
+):
+    setup, transcription = puppet
+    engine = GaussNewtonSQP(transcription)
+    events = []
+    curvature, correct_inertia = GaussNewtonSQP._curvature_entries, _KKT.correct_inertia
+
+    def recording_curvature(self, z, lam, convexified):
+        events.append(("curvature", float(np.max(np.abs(self.constraints(z)))), convexified))
+        return curvature(self, z, lam, convexified=convexified)
+
+    def recording_inertia(self, *arguments):
+        shift, tries = correct_inertia(self, *arguments)
+        events.append(("shift", shift))
+        return shift, tries
+
+    monkeypatch.setattr(GaussNewtonSQP, "_curvature_entries", recording_curvature)
+    monkeypatch.setattr(_KKT, "correct_inertia", recording_inertia)
+    # This start's exact model needs an inertia shift of 1 at its second QP, then shifts a third as large.
+    z0 = transcription.initial_vector(random_start(setup, 1))
+    states = np.asarray(engine.layout.x).ravel()
+    z0[states] += 1e-3 * np.random.default_rng(1).standard_normal(states.size) * (1 + np.abs(z0[states]))
+    threshold, near = 0.5, 1e-3
+    options = GaussNewtonOptions(
+        rollout=False,
+        curvature="exact",
+        max_iterations=30,
+        exact_curvature_shift=threshold,
+        exact_curvature_violation=near,
+    )
+    engine.solve(z0, options)
+    switch = next(i for i, event in enumerate(events) if event[0] == "shift" and event[1] > threshold)
+    before = [event for event in events[1:switch] if event[0] == "curvature"]
+    after = [event for event in events[switch + 1 :] if event[0] == "curvature"]
+    assert before and not any(flag for _, _, flag in before)  # exact until the shift
+    assert after[0][2]  # the QP's curvature rebuilt, convexified
+    back = next(i for i, (_, violation, _) in enumerate(after[1:], 1) if violation <= near)
+    assert all(flag for _, _, flag in after[:back])  # convexified while off the constraints
+    assert not after[back][2]  # exact again once within exact_curvature_violation
+
+
 @pytest.mark.parametrize(
     "field, value",
     [
         ("watchdog_violation", -1.0),
         ("watchdog_violation", np.inf),
         ("exact_curvature_violation", 0.0),
+        ("exact_curvature_shift", 0.0),
         ("damping_floor", 0.0),
         ("damping_floor", np.inf),
     ],

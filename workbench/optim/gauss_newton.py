@@ -146,6 +146,11 @@ class GaussNewtonOptions:
             finer mesh (2.0 off its dynamics) the exact model's inertia shifts grew 1 -> 51 in five iterations, the
             rows' fraction to the boundary cut every step to ``a`` = 0.002-0.006, and the solve failed (KKT matrix
             singular at damping 7e8); convexified, the same start was on the dynamics in 9 iterations.
+        exact_curvature_shift: when finite, the switch above is made only where it is needed: once the inertia
+            correction needs ``delta_w`` above this, the curvature is convexified (the QP solved again) until the
+            iterate is within ``exact_curvature_violation`` of the constraints.  Convexified from every coarse answer
+            instead, one start's default-mesh stage (whose exact opening needed no shift) crawled at ``rho`` 1.96:
+            55 iterations in 100 s against 38 to convergence in 81 s.
         watchdog_violation: when the chord corrections leave a full-length trial at most this far off the
             constraints (and the objective fell), the trial is taken on watch (Chamberlain, Powell, Lemarechal and
             Pedersen 1982; Nocedal and Wright, section 15.6): the next iteration's QP, with its own Jacobian, corrects
@@ -161,6 +166,7 @@ class GaussNewtonOptions:
     damping: float = 0.05
     damping_floor: float = 1e-10
     exact_curvature_violation: float = np.inf
+    exact_curvature_shift: float = np.inf
     watchdog_violation: float = 0.0
     armijo: float = 1e-4
     max_backtracks: int = 3
@@ -198,6 +204,8 @@ class GaussNewtonOptions:
             raise InputError(f"watchdog_violation must be finite and >= 0, got {self.watchdog_violation}")
         if not self.exact_curvature_violation > 0:
             raise InputError(f"exact_curvature_violation must be > 0, got {self.exact_curvature_violation}")
+        if not self.exact_curvature_shift > 0:
+            raise InputError(f"exact_curvature_shift must be > 0, got {self.exact_curvature_shift}")
         if not (np.isfinite(self.damping_floor) and self.damping_floor > 0):
             raise InputError(f"damping_floor must be finite and > 0, got {self.damping_floor}")
         if self.barrier_final > self.barrier:
@@ -1472,10 +1480,23 @@ class GaussNewtonSQP:
         watchdog_blocked_at = -1
         watched_steps = watched_undone = 0
 
+        # Off the dynamics after an inertia shift above exact_curvature_shift: the curvature stays convexified
+        # until the iterate is within exact_curvature_violation of them.  The last call's (z, lam, base size)
+        # let the present QP's curvature be rebuilt when the switch is made.
+        off_dynamics = [False]
+        curvature_call: list = [None]
+
         def hessian(z, H_entries, lam, violation=0.0):  # the Gauss-Newton entries, and the curvature's
             if not curved:
                 return H_entries
-            convexified = not exact or violation > options.exact_curvature_violation
+            if off_dynamics[0] and violation <= options.exact_curvature_violation:
+                off_dynamics[0] = False
+            convexified = (
+                not exact
+                or off_dynamics[0]
+                or (options.exact_curvature_shift == np.inf and violation > options.exact_curvature_violation)
+            )
+            curvature_call[0] = (z, lam, H_entries[0].size)
             extra = self._curvature_entries(z, lam, convexified=convexified)
             return tuple(np.concatenate([a, b]) for a, b in zip(H_entries, extra))
 
@@ -1560,6 +1581,16 @@ class GaussNewtonSQP:
                         if extra > 0:  # IPOPT's delta_w^last: kept through QPs that need none
                             shift_floor += extra
                             inertia_shift = shift_floor
+                        if shift_floor > options.exact_curvature_shift and not off_dynamics[0]:
+                            off_dynamics[0] = True
+                            z_c, lam_c, base = curvature_call[0]
+                            H_entries = hessian(z_c, tuple(a[:base] for a in H_entries), lam_c, np.inf)
+                            shift_floor = inertia_shift = 0.0
+                            say(
+                                f"inertia shift {extra:.2g}: the constraints' curvature convexified until the "
+                                f"iterate is within {options.exact_curvature_violation:g} of them"
+                            )
+                            continue
                     solution = kkt.solve(np.concatenate([-grad * free, -c, self._row_rhs(theta, row_side)]))
                 except (ValueError, RuntimeError) as error:  # QDLDL: not quasi-definite, or a non-finite solve
                     if exact and isinstance(error, RuntimeError) and shift_floor < 1e10:
