@@ -1603,6 +1603,7 @@ class GaussNewtonSQP:
                         inertia_shift = shift_floor
                         continue
                     delta *= 10
+                    say(f"KKT solve failed ({error}): damping -> {delta:.2g}")
                     if delta > 1e8:
                         status, message = (
                             SolveStatus.LINE_SEARCH_FAILED,
