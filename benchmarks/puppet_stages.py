@@ -81,8 +81,8 @@ def solve_stage(
         build_setup,
         coarse_stage_config,
         coarse_warm_start,
+        config_solver_options,
         kkt_residual,
-        solver_options,
         start_guess,
     )
     from workbench.optim.transcription import Transcription
@@ -104,17 +104,7 @@ def solve_stage(
         stage_config, setup = config, build_setup(config)
         transcription = Transcription(setup.problem, rollout="discrete")
         guess, _, _, feasible_path = coarse_warm_start(answer, coarse_setup.problem, transcription)
-    settings = solver_options(
-        "gauss_newton",
-        stage_config.curvature,
-        feasible_path,
-        stage_config.barrier_model_steps,
-        stage_config.barrier_model_cut,
-        stage_config.barrier_solved_factor,
-        stage_config.watchdog_violation,
-        stage_config.exact_curvature_violation,
-        stage_config.exact_curvature_shift,
-    )
+    settings = config_solver_options(stage_config, feasible_path, "gauss_newton")
     settings.update(options)
     settings["verbose"] = bool(verbose)
     started = time.perf_counter()

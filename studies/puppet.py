@@ -592,6 +592,22 @@ def solver_options(
     }
 
 
+def config_solver_options(config: PuppetConfig, feasible_path: bool, solver: str | None = None) -> dict:
+    """:func:`solver_options` for ``solver`` (default ``config.solver``) with ``config``'s Gauss-Newton fields: the
+    one place that maps the study's settings onto the solver's."""
+    return solver_options(
+        config.solver if solver is None else solver,
+        config.curvature,
+        feasible_path,
+        config.barrier_model_steps,
+        config.barrier_model_cut,
+        config.barrier_solved_factor,
+        config.watchdog_violation,
+        config.exact_curvature_violation,
+        config.exact_curvature_shift,
+    )
+
+
 #: IPOPT from a Gauss-Newton answer (feasible, near a minimum): a small barrier and bound push keep it there
 #: instead of re-centring (with IPOPT's defaults, 3 iterations from a 60 s answer were 8.1 off the dynamics;
 #: with these, 60 s took it 3.556 -> 2.299, measured), and ``theta_max_fact`` keeps its filter from accepting
@@ -644,17 +660,7 @@ def solve_program(
         time_limit=max(1.0, time_limit - second_stage),
         progress=progress,
         progress_seconds=10.0,
-        solver_options=solver_options(
-            config.solver,
-            config.curvature,
-            feasible,
-            config.barrier_model_steps,
-            config.barrier_model_cut,
-            config.barrier_solved_factor,
-            config.watchdog_violation,
-            config.exact_curvature_violation,
-            config.exact_curvature_shift,
-        ),
+        solver_options=config_solver_options(config, feasible),
     )
 
     def stage(solution, seconds):
