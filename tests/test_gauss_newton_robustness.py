@@ -95,7 +95,9 @@ def test_restoring_the_dynamics_does_not_raise_the_damping():
     # whose steps then left the defects at 3e-6).  Judged by the l1 merit the step is as good as its model says.
     # The starts are the optimum (its binding rows 1.6e-10 inside) with the states pushed off the dynamics; the
     # restart's barrier curvature there is ~1e17, whose first QP had an exactly zero pivot on every seed (the
-    # inertia correction's shift handles it, measured: without it the damping went up tenfold at the first QP).
+    # inertia correction's shift handles it, measured: without it the damping went up tenfold at the first QP), and
+    # whose KKT solves end at the roundoff of rows summing ~1e17 (accepted there: ROUNDOFF_RESIDUAL; before, the
+    # pivoted LU's answer cost seed 9 a first step to 6.1e-2 off the dynamics, now 8.8e-11).
     problem = oscillator_problem(R_v=0.2, u_rate_max=1.0, u_initial=0.0)
     transcription = Transcription(problem)
     engine = GaussNewtonSQP.from_transcription(transcription)
@@ -107,7 +109,7 @@ def test_restoring_the_dynamics_does_not_raise_the_damping():
     for seed in range(10):
         z0 = z_star.copy()
         z0[rows] += 0.05 * np.random.default_rng(seed).normal(size=rows.shape)
-        if seed == 9:  # this start's first step raises the cost (1.666 -> 1.691) as it lowers the violation
+        if seed == 3:  # this start's first step raises the cost (1.592 -> 1.613) as it lowers the violation
             one = engine.solve(z0, dataclasses.replace(options, max_iterations=1))
             assert one.cost_history[-1] > engine.cost(z0)
             assert one.violation_history[-1] < transcription.constraint_violation(z0)
@@ -120,7 +122,7 @@ def test_restoring_the_dynamics_does_not_raise_the_damping():
                 restored += 1
                 assert run.damping <= damping, f"seed {seed}: damping {run.damping:g} after {steps} steps"
                 break
-    assert restored >= 8  # nine of the ten seeds reach the dynamics in two steps (measured)
+    assert restored >= 9  # all ten seeds reach the dynamics in one step (measured)
 
 
 def test_the_kkt_solves_slow_fallbacks_do_not_start_past_the_time_limit(monkeypatch):
@@ -369,3 +371,31 @@ def test_a_pivoted_lu_is_not_built_on_a_kkt_matrix_above_the_row_cap(monkeypatch
     monkeypatch.undo()
     # The cap sits between the quick Hermite-Simpson program (3,416 rows, its LU 0.07-0.10 s) and the coarse mesh's.
     assert 3_416 < module.LU_MAX_ROWS < 27_410
+
+
+def test_a_kkt_solve_at_its_rows_roundoff_is_accepted_without_the_fallbacks(monkeypatch):
+    # Two variables whose Hessian block [[1e13, 1e13 - 1], [1e13 - 1, 1e13]] (eigenvalues 1 and 2e13 - 1, the scale of
+    # the barrier's curvature late in a puppet solve) is solved along its soft direction: b = (0.1, -0.1) is
+    # the eigenvector of eigenvalue 1, so x = (0.1, -0.1) exactly, and each row sums terms of 1e12.  Their
+    # roundoff (~1e-4) is above the absolute tolerance 1e-9 (1 + |b|), so refinement cannot meet it; no solver
+    # in double precision could.  The solve must take the answer as it is (each row's residual within 1e-12 of
+    # the magnitudes it sums) instead of starting GMRES and the pivoted LU, or, on the puppet's 75,584 rows,
+    # failing (the solver then raised the damping tenfold).
+    from workbench.optim.gauss_newton import ROUNDOFF_RESIDUAL, _KKT
+
+    calls = failing_gmres_exact_lu(monkeypatch)
+    big = 1e13
+    H = np.array([[big, big - 1, 0], [big - 1, big, 0], [0, 0, 1.0]])
+    J = np.array([[0.0, 0.0, 1.0]])
+    hr, hc = np.nonzero(H)
+    kkt = _KKT(3, 1)
+    kkt.factor((hr, hc, H[hr, hc]), (np.array([0]), np.array([2]), np.array([1.0])), np.zeros(3, bool), 0.0)
+    rhs = np.array([0.1, -0.1, 0.0, 0.0])
+    x = kkt.solve(rhs)
+    assert calls == []
+    K = np.block([[H, J.T], [J, np.zeros((1, 1))]])
+    residual = np.abs(rhs - K @ x)
+    assert residual.max() > 1e-9 * (1 + np.abs(rhs).max())  # the absolute test fails: roundoff, as argued
+    assert np.all(residual <= ROUNDOFF_RESIDUAL * (np.abs(K) @ np.abs(x) + np.abs(rhs)))
+    # Forward error within the condition number times the precision (2e13 x 1.1e-16 = 2e-3 of |x|).
+    np.testing.assert_allclose(x[:2], [0.1, -0.1], rtol=1e-2)

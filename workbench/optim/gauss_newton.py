@@ -2074,6 +2074,15 @@ LU_TIME_MARGIN = 3.0
 LU_MAX_ROWS = 10_000
 
 
+#: A KKT solve is accepted when each row's residual is within this fraction of the magnitudes the row sums,
+#: ``(|K| |x| + |b|)_i``, where it fails the absolute test.  Late in a puppet solve the barrier's curvature puts
+#: entries up to 5.5e12 in ``K`` (slacks near 0): in the slow valley of start 2's default-mesh stage every "failed"
+#: solve had its largest residuals, 1.3e-9 to 4.7e-9 against the absolute 1.2e-9, in rows summing 1.4e7 to 6.7e7
+#: (1e-16 of them, roundoff); refinement and GMRES stalled there (0.3-0.5 s each), the solve raised the damping
+#: tenfold, 21 times in 77 iterations, and the stage crawled at ``rho`` ~2.  1e-12 is 4,500 machine epsilons.
+ROUNDOFF_RESIDUAL = 1e-12
+
+
 class _KKT:
     """The KKT matrix ``[[H + delta I, J^T], [J, 0]]`` on a fixed sparsity pattern, factorised by QDLDL.
 
@@ -2158,9 +2167,10 @@ class _KKT:
         data = np.concatenate([hd, jd, diagonal])[self._upper]
         K = self._K_csc
         regularised = sp.csc_matrix((K.summed(data), K.indices, K.indptr), shape=(self.size, self.size))
-        # H and J again, unregularised, for the refinement.
+        # H and J again, unregularised, for the refinement; and their magnitudes, for its roundoff floor.
         self.H = self._H_csr.matrix(np.concatenate([hd, np.where(active, 1.0, delta)]))
         self.J = self._J_csr.matrix(jd)
+        self._abs_H, self._abs_J = abs(self.H), abs(self.J)
         self._lu = None  # the pivoted fallback's factors belong to the previous matrix
         started = time.perf_counter()
         if self._factor is None:
@@ -2242,26 +2252,51 @@ class _KKT:
         solution = self._factor.solve(rhs)
         size = float(np.max(np.abs(rhs)))
         scale = max(1e-12 * (1 + size), rtol * size)
+        last = np.inf
         for _ in range(10):
             residual = rhs - self._times(solution)
-            if np.max(np.abs(residual)) <= scale:
+            largest = float(np.max(np.abs(residual)))
+            if largest <= scale:
                 break
+            # At a stall (a converging refinement gains 10-1000x a step), the residual may be the rows' roundoff.
+            if largest > 0.1 * last and self._at_roundoff(residual, solution, rhs, scale):
+                break
+            last = largest
             solution = solution + self._factor.solve(residual)
         else:
             if not fallbacks:
                 return self._finite(solution)
             tolerance = max(1e-9 * (1 + size), rtol * size)
-            if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
+            if not self._accurate(rhs, solution, tolerance):
                 self.check_deadline()
                 if self._lu_cheaper():
                     self._check_lu_ends_in_time()
                     return self._finite(self._pivoted_solve(rhs))
                 solution = self._preconditioned_solve(rhs, solution, tolerance)
-            if not np.max(np.abs(rhs - self._times(solution))) <= tolerance:
-                self.check_deadline()
-                self._check_lu_ends_in_time()
-                solution = self._pivoted_solve(rhs)
+                if not self._accurate(rhs, solution, tolerance):
+                    self.check_deadline()
+                    self._check_lu_ends_in_time()
+                    solution = self._pivoted_solve(rhs)
         return self._finite(solution)
+
+    def _accurate(self, rhs, solution, tolerance) -> bool:
+        """Whether ``solution``'s residual is within ``tolerance``, or at its rows' roundoff (:meth:`_at_roundoff`)."""
+        residual = rhs - self._times(solution)
+        return bool(np.max(np.abs(residual)) <= tolerance) or self._at_roundoff(residual, solution, rhs, tolerance)
+
+    def _at_roundoff(self, residual, solution, rhs, scale) -> bool:
+        """Whether every row of ``residual`` is within ``scale`` or within ``ROUNDOFF_RESIDUAL`` of the magnitudes
+        that row sums, ``(|K| |x| + |b|)_i``: there the residual is the roundoff of its own computation, and no
+        refinement or other solver in double precision does better (the componentwise backward error of Oettli and
+        Prager, 1964, taken row by row where the absolute test fails)."""
+        large = np.abs(residual) > scale
+        if not np.any(large):
+            return True
+        magnitude = np.abs(solution)
+        top, bottom = magnitude[: self.nz], magnitude[self.nz :]
+        lower = self._abs_J @ top if self.off is None else self._abs_J @ top + np.abs(self.off) * bottom
+        row_sums = np.concatenate([self._abs_H @ top + self._abs_J.T @ bottom, lower]) + np.abs(rhs)
+        return bool(np.all(np.abs(residual[large]) <= ROUNDOFF_RESIDUAL * row_sums[large]))
 
     def _check_lu_ends_in_time(self):
         """Raises ValueError (the caller then damps the step more, or ends its chord corrections) when the
