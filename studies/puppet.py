@@ -756,8 +756,11 @@ def compile_kernels() -> float:
 #: after 60 (REFINE_CHORD_REACH).  2.0 since a converged coarse answer (R_u = 0.1) read on the default mesh was 1.5
 #: off (its handles at their acceleration bound, the violent start on 5-10 ms steps): from its states the solve
 #: was on the dynamics in 9 iterations and converged in 30; from its rollout (the reach 1.0) it ended at 6.04
-#: against 1.42 (the rollout of a motion unstable open loop is another motion; measured, 2026-12-24).
-COARSE_CHORD_REACH = 2.0
+#: against 1.42 (the rollout of a motion unstable open loop is another motion; measured, 2026-12-24).  4.0 since
+#: start 3's answer on the 237-point coarse mesh (the thirteenth session's path) was 2.03 off: its rollout climbed
+#: to 9.7 and ended at 6.006 at the 360 s limit, and from its states the solve was on the dynamics in 9 iterations
+#: (the same session's replay); the same start's answers on other paths were 1.996 and 1.998 off.
+COARSE_CHORD_REACH = 4.0
 
 
 def start_guess(config: PuppetConfig, setup, kind: str, index: int):
@@ -1058,10 +1061,11 @@ REFEREE_EXTRAS = (
 #: The refinement's re-solve starts from the interpolated states (the infeasible path) when their defects on the
 #: finer mesh are at most this, else from the inputs' rollout (the feasible path).  Between the measured cases:
 #: the default mesh's answer is 0.0057 off there and the chord corrections close it in 26 iterations; the quick
-#: 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.  2.0 (COARSE_CHORD_REACH's, 0.1 before) since a
+#: 31-knot trapezoid's is 3.2 off and still 0.84 off after 60.  2.0 (0.1 before) since a
 #: converged answer (R_u 0.1, 813 points, 360 s a start) read on the 1,625 points was 0.12 off: from its rollout
-#: (11.87) the feasible path ended at 4.51 in 370 s, against the answer's 1.4232 (measured, 2026-12-24).
-REFINE_CHORD_REACH = COARSE_CHORD_REACH
+#: (11.87) the feasible path ended at 4.51 in 370 s, against the answer's 1.4232 (measured, 2026-12-24).  Not
+#: COARSE_CHORD_REACH's 4.0: the quick trapezoid's 3.2 must take the feasible path.
+REFINE_CHORD_REACH = 2.0
 #: the re-solve's answer is a result (its cost comparable with the coarse one's) only this near the finer dynamics
 REFINE_FEASIBLE = 1e-6
 

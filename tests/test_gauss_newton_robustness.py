@@ -381,7 +381,7 @@ def test_a_kkt_solve_at_its_rows_roundoff_is_accepted_without_the_fallbacks(monk
     # in double precision could.  The solve must take the answer as it is (each row's residual within 1e-12 of
     # the magnitudes it sums) instead of starting GMRES and the pivoted LU, or, on the puppet's 75,584 rows,
     # failing (the solver then raised the damping tenfold).
-    from workbench.optim.gauss_newton import ROUNDOFF_RESIDUAL, _KKT
+    from workbench.optim.gauss_newton import _KKT, ROUNDOFF_RESIDUAL
 
     calls = failing_gmres_exact_lu(monkeypatch)
     big = 1e13
