@@ -2234,8 +2234,9 @@ class _KKT:
         curvature and the barrier's curvature the first solve can be off by 1e-3 relative, and refinement
         takes 6-9 steps to 1e-13 (measured).  A residual at its rows' roundoff (:meth:`_at_roundoff`) is
         accepted as it is: no solver in double precision does better.  When refinement stalls above it (the
-        quasi-definite factorisation is inaccurate where ``H + delta I`` has pivots near ``delta``; measured: a 0.84 residual on a
-        Hermite-Simpson oscillator whose ``K`` has condition number 835), one of two fallbacks takes over:
+        quasi-definite factorisation is inaccurate where ``H + delta I`` has pivots near ``delta``; measured: a
+        0.84 residual on a Hermite-Simpson oscillator whose ``K`` has condition number 835), one of two fallbacks
+        takes over:
         GMRES preconditioned by the factors, or sparse LU with partial pivoting on the unregularised ``K``
         (SuperLU), factorised once per ``K`` and then answering every later solve with it directly.  Which
         goes first is measured, not guessed: GMRES, until an LU has been built and took less time than the
