@@ -2105,6 +2105,7 @@ class _KKT:
         self.nz, self.nc = num_vars, num_constraints
         self.size = num_vars + num_constraints
         self._factor: Any = None  # qdldl.Solver once factorised
+        self._magnitudes: tuple | None = None  # (|H|, |J|) of the present factorisation, once _at_roundoff asked
         self.deadline = deadline
         self._lu: Any = None  # SuperLU's factors of this K, once the pivoted fallback has built them
         # The fallbacks' last measured costs (wall seconds): a GMRES solve, and building the pivoted LU.
@@ -2167,10 +2168,10 @@ class _KKT:
         data = np.concatenate([hd, jd, diagonal])[self._upper]
         K = self._K_csc
         regularised = sp.csc_matrix((K.summed(data), K.indices, K.indptr), shape=(self.size, self.size))
-        # H and J again, unregularised, for the refinement; and their magnitudes, for its roundoff floor.
+        # H and J again, unregularised, for the refinement; their magnitudes only if a stall asks (_at_roundoff).
         self.H = self._H_csr.matrix(np.concatenate([hd, np.where(active, 1.0, delta)]))
         self.J = self._J_csr.matrix(jd)
-        self._abs_H, self._abs_J = abs(self.H), abs(self.J)
+        self._magnitudes = None
         self._lu = None  # the pivoted fallback's factors belong to the previous matrix
         started = time.perf_counter()
         if self._factor is None:
@@ -2236,8 +2237,7 @@ class _KKT:
         accepted as it is: no solver in double precision does better.  When refinement stalls above it (the
         quasi-definite factorisation is inaccurate where ``H + delta I`` has pivots near ``delta``; measured: a
         0.84 residual on a Hermite-Simpson oscillator whose ``K`` has condition number 835), one of two fallbacks
-        takes over:
-        GMRES preconditioned by the factors, or sparse LU with partial pivoting on the unregularised ``K``
+        takes over: GMRES preconditioned by the factors, or sparse LU with partial pivoting on the unregularised ``K``
         (SuperLU), factorised once per ``K`` and then answering every later solve with it directly.  Which
         goes first is measured, not guessed: GMRES, until an LU has been built and took less time than the
         last GMRES solve.  On the puppet's default program (66,470 rows) one LU took 27 s and GMRES takes
@@ -2294,10 +2294,13 @@ class _KKT:
         large = np.abs(residual) > scale
         if not np.any(large):
             return True
+        if self._magnitudes is None:  # |H|, |J| of this factorisation, built at its first stall
+            self._magnitudes = (abs(self.H), abs(self.J))
+        abs_H, abs_J = self._magnitudes
         magnitude = np.abs(solution)
         top, bottom = magnitude[: self.nz], magnitude[self.nz :]
-        lower = self._abs_J @ top if self.off is None else self._abs_J @ top + np.abs(self.off) * bottom
-        row_sums = np.concatenate([self._abs_H @ top + self._abs_J.T @ bottom, lower]) + np.abs(rhs)
+        lower = abs_J @ top if self.off is None else abs_J @ top + np.abs(self.off) * bottom
+        row_sums = np.concatenate([abs_H @ top + abs_J.T @ bottom, lower]) + np.abs(rhs)
         return bool(np.all(np.abs(residual[large]) <= ROUNDOFF_RESIDUAL * row_sums[large]))
 
     def _check_lu_ends_in_time(self):
