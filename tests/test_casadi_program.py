@@ -99,12 +99,11 @@ def test_symbolic_output_matches_point_positions(marionette):
 
 @pytest.mark.parametrize("strings", ["slack", "taut"])
 def test_residual_curvature_kernel_matches_the_exact_hessian_of_the_symbolic_residual(marionette, strings):
-    # The kernel differences the exact Jacobians forward (steps 1e-5 (1 + |x_j|) in nu, 3e-7 (1 + |x_j|) in q
-    # and the handles): its error is the truncation O(step) times the third derivatives plus the roundoff
-    # eps |R_x| / step, which is large where a row's Jacobian dwarfs its curvature (the strings' stiffness
-    # against the masses' terms): measured at most 7.2e-5 of a row's largest entry on these states, 4.8e-4 over
-    # eight seeds (central differences: 2.7e-6), so the bar is 1e-3; a wrong or missing term (the F columns'
-    # dM/dx, the nu-nu centripetal block) changes entries by O(1) of their size.
+    # The kernel is the closed form of the virtual work's second derivatives (its docstring derives each term), the
+    # same formulas CasADi differentiates symbolically here: they differ by the order of a few sums, measured within
+    # 1.8e-15 of each row's largest entry on these states, so the bar is the residual checks' 1e-12 (a wrong or
+    # missing term, the F columns' dM/dx or the nu-nu centripetal block, changes entries by O(1) of their size; the
+    # forward differences this kernel replaced were 7.2e-5 off).
     rng = np.random.default_rng({"slack": 11, "taut": 12}[strings])
     x, F, lam = ca.SX.sym("x", 30), ca.SX.sym("F", 11), ca.SX.sym("lam", 11)
     R = marionette_residual_symbolic(marionette)(x, ca.DM.zeros(8), 0.0, F)
@@ -119,7 +118,7 @@ def test_residual_curvature_kernel_matches_the_exact_hessian_of_the_symbolic_res
         exact = np.asarray(hessian(X[p], Fs[p], Lam[p]))
         assert np.max(np.abs(exact[30:, 30:])) == 0  # R is affine in F
         assert np.max(np.abs(exact[:30, 30:])) > 0 and np.max(np.abs(exact[11:22, 11:22])) > 0
-        assert _close(ours[p], exact, rtol=1e-3)
+        assert _close(ours[p], exact)
 
 
 def test_output_curvature_closed_form_matches_the_exact_hessian_and_the_default_differences(marionette):

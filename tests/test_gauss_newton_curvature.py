@@ -53,9 +53,11 @@ def _lagrangian_gradient(gn, z, lam):
 def test_lagrangian_hessian_matches_differences_of_the_lagrangian_gradient(puppet, seed):
     # With B = I, the effort paper5 and a residual that reads neither u nor t, the assembled Hessian is the
     # Lagrangian's exact Hessian except on the output warp's parameters c (the regulariser's Hessian is
-    # clipped there): directions with d_c = 0, compared on every row but c's.  The bar is the marionette
-    # kernel's forward differences' error: measured 1.4e-5-4.0e-5 of the largest entry on these six directions
-    # (2e-5 held for its central differences before).
+    # clipped there): directions with d_c = 0, compared on every row but c's.  Central differences of the gradient
+    # are off by O(eps^2) times its third derivatives: measured 4.2e-9 to 3.4e-8 of the largest entry at eps = 1e-6,
+    # 100 times that at 1e-5, so the bar is 1e-6.  That the error falls as eps^2 says the Hessian is exact (an
+    # error in it would stay as eps falls: the marionette kernel's forward differences, before its closed form,
+    # left 1.4e-5 to 4.0e-5 here).
     setup, transcription, gn = puppet
     assert gn.B.shape[0] == gn.B.shape[1] and np.array_equal(gn.B, np.eye(gn.N))
     assert gn._curvature_layout() is not None and gn._residual_affine_in_F  # the marionette: R affine in F
@@ -68,12 +70,15 @@ def test_lagrangian_hessian_matches_differences_of_the_lagrangian_gradient(puppe
     rng = np.random.default_rng(100 + seed)
     for _ in range(3):
         d = rng.standard_normal(z.size) * (1 + np.abs(z)) * keep
-        eps = 1e-5
-        fd = (_lagrangian_gradient(gn, z + eps * d, lam) - _lagrangian_gradient(gn, z - eps * d, lam)) / (2 * eps)
         ours = H @ d
-        scale = np.max(np.abs(fd[keep]))
-        assert scale > 0
-        np.testing.assert_allclose(ours[keep], fd[keep], rtol=0, atol=1e-4 * scale)
+        errors = []
+        for eps in (1e-5, 1e-6):
+            fd = (_lagrangian_gradient(gn, z + eps * d, lam) - _lagrangian_gradient(gn, z - eps * d, lam)) / (2 * eps)
+            scale = np.max(np.abs(fd[keep]))
+            assert scale > 0
+            errors.append(np.max(np.abs(ours - fd)[keep]) / scale)
+        assert errors[1] <= 1e-6
+        assert errors[0] > 30 * errors[1]  # the differences' truncation, not an error of H
         # Not vacuous: the Gauss-Newton Hessian alone misses the Lagrangian's curvature by far more.
         _, _, H_gn = gn.cost_derivatives(z)
         assert np.max(np.abs((H_gn @ d - fd)[keep])) > 1e-2 * scale
@@ -95,11 +100,10 @@ def test_each_curvature_term_is_present(puppet):
 
 
 def test_the_systems_batched_residual_curvature_equals_the_per_point_differences(puppet):
-    # The marionette's form gives residual_curvature (one compiled loop, forward differences); without it the
-    # SQP differences the residual's Jacobian itself, point by point, centrally.  They agree to the forward
-    # differences' error (measured 2.1e-5 of the largest entry here; against CasADi's exact Hessian the kernel
-    # is within 1e-3 of each row's largest entry, tests/test_casadi_program.py), and the answer must not depend on
-    # which beyond that.
+    # The marionette's form gives residual_curvature (one compiled loop of the closed form); without it the SQP
+    # differences the residual's Jacobian itself, point by point, centrally.  They agree to the central differences'
+    # error (measured 3.3e-7 of the largest entry here; against CasADi's exact Hessian the kernel is within 2e-15 of
+    # each row's largest entry, tests/test_casadi_program.py), so the bar is 1e-5.
     import dataclasses
 
     setup, transcription, gn = puppet
@@ -110,7 +114,7 @@ def test_the_systems_batched_residual_curvature_equals_the_per_point_differences
     fallback.form = dataclasses.replace(fallback.form, residual_curvature=None)
     _, looped, base_looped = fallback.curvature_blocks(z, lam)
     np.testing.assert_array_equal(base, base_looped)
-    np.testing.assert_allclose(batched, looped, rtol=0, atol=1e-4 * np.max(np.abs(looped)))
+    np.testing.assert_allclose(batched, looped, rtol=0, atol=1e-5 * np.max(np.abs(looped)))
 
 
 @pytest.mark.parametrize("jacobian", [False, True])

@@ -182,6 +182,7 @@ def stalled_kkt(seed=0):
     kkt.factor((hr, hc, H[hr, hc]), (jr, jc, J[jr, jc]), np.zeros(6, dtype=bool), 0.0)
     K = np.block([[H, J.T], [J, np.zeros((2, 2))]])
     kkt._factor = HalfSolver(K)
+    kkt._scale = np.ones(8)  # the stand-in solves K itself, not the equilibrated S K S
     return kkt, K, rng.standard_normal(8)
 
 

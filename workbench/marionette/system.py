@@ -312,8 +312,8 @@ class Marionette(ControlSystem):
 
     def residual_curvature(self, X, U, t, F, lam) -> np.ndarray:
         """``(N, 41, 41)``: per point the Hessian of ``lam[p]^T R`` over ``(x (30), F (11))``
-        (:func:`~workbench.marionette.kernel.residual_curvature_kernel`, forward differences of the exact
-        Jacobians inside one compiled loop); ``X`` (N, 30), ``F`` and ``lam`` (N, 11); ``U``, ``t`` unused
+        (:func:`~workbench.marionette.kernel.residual_curvature_kernel`: the closed form of the virtual work's second
+        derivatives, in one compiled loop); ``X`` (N, 30), ``F`` and ``lam`` (N, 11); ``U``, ``t`` unused
         (``R`` reads neither)."""
         X = np.ascontiguousarray(X, dtype=float)
         F = np.ascontiguousarray(F, dtype=float)

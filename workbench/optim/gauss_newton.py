@@ -785,8 +785,9 @@ class GaussNewtonSQP:
         Hessian drops:
 
         * the residuals' ``sum_i lam_res[p, i] nabla^2 R_i``: the form's batched ``residual_curvature`` when
-          it gives one (the marionette's: one compiled loop of forward differences, 0.19 s per 640 points of the puppet
-          where the loop below took 2.4 s, measured), else central differences of their Jacobian
+          it gives one (the marionette's: its closed form in one compiled loop, 0.03 s per 813 points of the puppet,
+          where its forward differences took 0.29 s and the loop below 2.4 s per 640, measured), else central
+          differences of their Jacobian
           over ``x[idx]`` (and ``u`` if the residual reads it; over ``F`` too if ``R`` is not affine in
           ``F``), one Python call per point and column; its curvature in ``t`` is not modelled (the
           marionette's residual does not read ``t``);
@@ -2093,10 +2094,11 @@ class _KKT:
     rows that are switched off (warp rows not held) get a zero row and a ``-1`` diagonal, so their
     multiplier is 0.
 
-    The factorised matrix carries ``-REGULARISATION`` on the constraint block: with ``H + delta I``
-    positive definite that makes it quasi-definite, so ``L D L^T`` exists in any symmetric order and
-    QDLDL may use its fill-reducing AMD order without pivoting; iterative refinement against the
-    unregularised matrix then removes the perturbation (to ~1e-12 here).
+    The factorised matrix is ``K`` equilibrated, ``S K S`` with every row's largest entry 1 (one pass of Ruiz's
+    scaling), carrying ``-REGULARISATION`` on the constraint block: with ``H + delta I`` positive definite that
+    makes it quasi-definite, so ``L D L^T`` exists in any symmetric order and QDLDL may use its fill-reducing AMD
+    order without pivoting; iterative refinement against the unregularised, unscaled matrix then removes the
+    perturbation (to ~1e-12 here).
     """
 
     REGULARISATION = 1e-8
@@ -2130,6 +2132,16 @@ class _KKT:
         # The upper triangle in CSC, i.e. its transpose's CSR: every place kept, zeros too (QDLDL's update needs
         # the pattern it analysed).
         self._K_csc = _CsrPattern(cols[upper], rows[upper], size, size)
+        # The same entries in row order (a row's maximum over the whole symmetric K is the larger of its upper row's and
+        # its upper column's), for the equilibration's row maxima by two reduceats instead of a ufunc.at.
+        K = self._K_csc
+        by_row = sp.csr_matrix(
+            (np.arange(K.indices.size, dtype=float), K.indices, K.indptr), shape=(size, size)
+        ).tocsc()
+        self._row_order = by_row.data.astype(np.int64)
+        self._row_starts = by_row.indptr[:-1]
+        self._columns = np.repeat(np.arange(size), np.diff(K.indptr))
+        self._diagonal_places = K.indptr[1:] - 1  # each column's last entry (the rows are sorted)
         # H (with its diagonal) and J in CSR on the same fixed pattern, for the refinement's products: summed by
         # bincount each factorisation, where building them from triplets sorted ~1M entries every time (1.7 s of a
         # 40 s puppet solve, measured).
@@ -2152,22 +2164,34 @@ class _KKT:
             self._pattern(H_entries, J_entries)
             self._hr, self._hc, self._jr, self._jc = hr.copy(), hc.copy(), jr.copy(), jc.copy()
             self._factor = None
-        nc = self.nc
         hd = np.where(active[hr] | active[hc], 0.0, hd)
         if rows_on is None or np.all(rows_on):
             jd = np.where(active[jc], 0.0, jd)
             self.off = None
-            constraint_diagonal = -self.REGULARISATION * np.ones(nc)
+            off_rows = np.zeros(self.nc, bool)
         else:
             jd = np.where(active[jc] | ~rows_on[jr], 0.0, jd)
             self.off = np.where(rows_on, 0.0, -1.0)
-            constraint_diagonal = np.where(rows_on, -self.REGULARISATION, -1.0)
-        # The constraint block's -REGULARISATION goes straight into the data: sparse arithmetic would
-        # drop entries that happen to be zero and change the pattern QDLDL's update relies on.
-        diagonal = np.concatenate([np.where(active, 1.0, delta), constraint_diagonal])
+            off_rows = ~rows_on
+        # The diagonals go straight into the data, the regularisation after the scaling below: sparse arithmetic
+        # would drop entries that happen to be zero and change the pattern QDLDL's update relies on.
+        diagonal = np.concatenate([np.where(active, 1.0, delta), np.where(off_rows, -1.0, 0.0)])
         data = np.concatenate([hd, jd, diagonal])[self._upper]
         K = self._K_csc
-        regularised = sp.csc_matrix((K.summed(data), K.indices, K.indptr), shape=(self.size, self.size))
+        values = K.summed(data)
+        # One pass of Ruiz's symmetric equilibration: K~ = S K S with s_i = 1 / sqrt(max_j |K_ij|), every row's
+        # largest entry then 1, and the regularisation added to K~.  Unscaled, the constraint block's -1e-8 is tiny
+        # against rows of 1e7 (the strings' stiffness) and large against rows that the barrier's 1e12 curvature
+        # starves; measured on a default-mesh KKT matrix of the puppet (75,584 rows), refinement needed 8 steps to
+        # 4e-12, scaled 2 (more passes: 2-3 steps).  S is positive, so the inertia is K's.
+        magnitude = np.abs(values)
+        column_max = np.maximum.reduceat(magnitude, K.indptr[:-1])
+        row_max = np.maximum.reduceat(magnitude[self._row_order], self._row_starts)
+        largest = np.maximum(column_max, row_max)
+        self._scale = 1.0 / np.sqrt(np.where(largest > 0, largest, 1.0))
+        values = values * self._scale[K.indices] * self._scale[self._columns]
+        values[self._diagonal_places[self.nz :]] -= np.where(off_rows, 0.0, self.REGULARISATION)
+        regularised = sp.csc_matrix((values, K.indices, K.indptr), shape=(self.size, self.size))
         # H and J again, unregularised, for the refinement; their magnitudes only if a stall asks (_at_roundoff).
         self.H = self._H_csr.matrix(np.concatenate([hd, np.where(active, 1.0, delta)]))
         self.J = self._J_csr.matrix(jd)
@@ -2251,7 +2275,7 @@ class _KKT:
         """
         if self._lu is not None:  # this K's refinement stalled before: its pivoted factors answer
             return self._finite(self._lu.solve(rhs))
-        solution = self._factor.solve(rhs)
+        solution = self._factor_solve(rhs)
         size = float(np.max(np.abs(rhs)))
         scale = max(1e-12 * (1 + size), rtol * size)
         last = np.inf
@@ -2264,7 +2288,7 @@ class _KKT:
             if largest > 0.1 * last and self._at_roundoff(residual, solution, rhs, scale):
                 break
             last = largest
-            solution = solution + self._factor.solve(residual)
+            solution = solution + self._factor_solve(residual)
         else:
             if not fallbacks:
                 return self._finite(solution)
@@ -2280,6 +2304,10 @@ class _KKT:
                     self._check_lu_ends_in_time()
                     solution = self._pivoted_solve(rhs)
         return self._finite(solution)
+
+    def _factor_solve(self, rhs):
+        """``(S K~ S)^-1 rhs`` by the factors of the equilibrated ``K~`` (:meth:`factor`): unrefined."""
+        return self._scale * self._factor.solve(self._scale * rhs)
 
     def _accurate(self, rhs, solution, tolerance) -> bool:
         """Whether ``solution``'s residual is within ``tolerance``, or at its rows' roundoff (:meth:`_at_roundoff`)."""
@@ -2351,7 +2379,7 @@ class _KKT:
         started = time.perf_counter()
         size = rhs.size
         operator = LinearOperator((size, size), matvec=self._times)
-        preconditioner = LinearOperator((size, size), matvec=self._factor.solve)
+        preconditioner = LinearOperator((size, size), matvec=self._factor_solve)
         accuracy = dict(rtol=0.0, atol=tolerance) if tolerance > 0 else dict(rtol=1e-12, atol=0.0)
         solution, _ = gmres(operator, rhs, x0=start, M=preconditioner, restart=50, maxiter=4, **accuracy)
         self._gmres_seconds = time.perf_counter() - started
