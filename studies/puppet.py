@@ -730,12 +730,14 @@ def _histories_end_to_end(first, second, offset: float, skip: int) -> dict:
 
 
 def compile_kernels() -> float:
-    """Compile (first run on a machine) or load from numba's on-disk cache the marionette kernels; seconds taken.
+    """Compile (first run on a machine) or load from numba's on-disk cache the marionette kernels and the SQP's KKT
+    assembly; seconds taken.
 
     Called once in the parent before the workers start, so that the workers load the cache instead of
     each compiling the same kernels, and once in each worker before its start's clock starts.
     """
     from workbench.marionette.system import Marionette
+    from workbench.optim.gauss_newton import compile_kkt_assembly
     from workbench.puppet.problem import DEFAULT_HANDLES
 
     started = time.perf_counter()
@@ -746,6 +748,7 @@ def compile_kernels() -> float:
     if system.compiled:  # the batched residual's and the convexified curvature's kernels
         system.residual_batch(rest[None], None, None, np.zeros((1, NUM_Q)), True)
         system.residual_curvature(rest[None], None, None, np.zeros((1, NUM_Q)), np.ones((1, NUM_Q)))
+    compile_kkt_assembly()
     return time.perf_counter() - started
 
 

@@ -18,9 +18,12 @@ import json
 from studies.puppet import compile_kernels
 compile_kernels()
 from workbench.marionette import kernel as k
-print(json.dumps({name: [sum(getattr(k, name).stats.cache_hits.values()),
-                         sum(getattr(k, name).stats.cache_misses.values())]
-                  for name in ("residual_kernel", "residual_batch_kernel", "explicit_kernel", "residual_curvature_kernel")}))
+from workbench.optim import kkt_assembly
+functions = {name: getattr(k, name)
+             for name in ("residual_kernel", "residual_batch_kernel", "explicit_kernel", "residual_curvature_kernel")}
+functions["assemble_kkt"] = kkt_assembly.assemble_kkt
+print(json.dumps({name: [sum(f.stats.cache_hits.values()), sum(f.stats.cache_misses.values())]
+                  for name, f in functions.items()}))
 """
 
 

@@ -73,7 +73,7 @@ from workbench.optim.status import SolveStatus
 if TYPE_CHECKING:  # the transcription imports this module (lazily): no runtime import back
     from workbench.optim.transcription import Transcription
 
-__all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun", "CURVATURES"]
+__all__ = ["GaussNewtonOptions", "GaussNewtonSQP", "GaussNewtonRun", "CURVATURES", "compile_kkt_assembly"]
 
 CURVATURES = ("gauss_newton", "convexified", "exact")
 
@@ -2036,6 +2036,17 @@ class GaussNewtonSQP:
         return tuple(np.concatenate([a, b]) for a, b in zip(J_entries, self._row_entries))
 
 
+def compile_kkt_assembly() -> None:
+    """Compile, or load from numba's on-disk cache, the KKT matrix's assembly (:mod:`workbench.optim.kkt_assembly`)
+    for the argument types :class:`_KKT` passes, by factorising a 2-variable, 1-row matrix: a study calls it before
+    its starts' clocks run (the first compile takes ~1 s)."""
+    indices = np.arange(2)
+    kkt = _KKT(2, 1)
+    kkt.factor(
+        (indices, indices, np.ones(2)), (np.zeros(2, indices.dtype), indices, np.ones(2)), np.zeros(2, bool), 0.0
+    )
+
+
 def _least_norm_solve(C, rhs: np.ndarray) -> np.ndarray:
     """``[[I, C^T], [C, -eps I]] [r; y] = rhs`` (quasi-definite, one QDLDL factorisation): with ``rhs = [-g; 0]``
     the least-squares multipliers ``y`` of ``min ||g + C^T y||`` and the residual ``r``; with ``rhs = [0; -c]``
@@ -2121,6 +2132,8 @@ class _KKT:
             raise _TimeUp
 
     def _pattern(self, H_entries, J_entries):
+        """The fixed patterns of ``K``'s upper triangle (CSC), ``H`` and ``J`` (CSR), and each triplet's place in
+        them (:mod:`workbench.optim.kkt_assembly`)."""
         nz, size = self.nz, self.size
         hr, hc, _ = H_entries
         jr, jc, _ = J_entries
@@ -2128,29 +2141,36 @@ class _KKT:
         rows = np.concatenate([hr, jc, diagonal])  # J enters above the diagonal as J^T: (var, nz + row)
         cols = np.concatenate([hc, nz + jr, diagonal])
         upper = rows <= cols
-        self._upper = upper
         # The upper triangle in CSC, i.e. its transpose's CSR: every place kept, zeros too (QDLDL's update needs
         # the pattern it analysed).
         self._K_csc = _CsrPattern(cols[upper], rows[upper], size, size)
-        # The same entries in row order (a row's maximum over the whole symmetric K is the larger of its upper row's and
-        # its upper column's), for the equilibration's row maxima by two reduceats instead of a ufunc.at.
-        K = self._K_csc
-        by_row = sp.csr_matrix(
-            (np.arange(K.indices.size, dtype=float), K.indices, K.indptr), shape=(size, size)
-        ).tocsc()
-        self._row_order = by_row.data.astype(np.int64)
-        self._row_starts = by_row.indptr[:-1]
-        self._columns = np.repeat(np.arange(size), np.diff(K.indptr))
-        self._diagonal_places = K.indptr[1:] - 1  # each column's last entry (the rows are sorted)
-        # H (with its diagonal) and J in CSR on the same fixed pattern, for the refinement's products: summed by
-        # bincount each factorisation, where building them from triplets sorted ~1M entries every time (1.7 s of a
-        # 40 s puppet solve, measured).
+        places = np.full(rows.size, -1, np.int32)
+        places[upper] = self._K_csc.places
+        nh, nj = hr.size, jr.size
+        self._k_h, self._k_j, self._k_diagonal = places[:nh], places[nh : nh + nj], places[nh + nj :]
+        # H (with its diagonal) and J in CSR on the same fixed pattern, for the refinement's products (building them
+        # from triplets sorted ~1M entries every time: 1.7 s of a 40 s puppet solve, measured).
         self._H_csr = _CsrPattern(np.concatenate([hr, diagonal[:nz]]), np.concatenate([hc, diagonal[:nz]]), nz, nz)
+        self._h_h, self._h_diagonal = self._H_csr.places[:nh], self._H_csr.places[nh:]
         self._J_csr = _CsrPattern(jr, jc, self.nc, nz)
+        self._k_values = np.empty(self._K_csc.indices.size)
+        self._scale = np.ones(size)
 
     def factor(self, H_entries, J_entries, active, delta, rows_on=None):
-        """Factorise with the variables ``active`` held and only the constraint rows ``rows_on`` (default all)."""
+        """Factorise with the variables ``active`` held and only the constraint rows ``rows_on`` (default all).
+
+        The matrix factorised is ``K`` equilibrated and regularised (:func:`~workbench.optim.kkt_assembly.
+        assemble_kkt`): one pass of Ruiz's symmetric scaling, ``K~ = S K S`` with ``s_i = 1 / sqrt(max_j |K_ij|)``,
+        every row's largest entry then 1, and ``-REGULARISATION`` on ``K~``'s constraint diagonal.  Unscaled, the
+        constraint block's -1e-8 is tiny against rows of 1e7 (the strings' stiffness) and large against rows that
+        the barrier's 1e12 curvature starves: measured on a default-mesh KKT matrix of the puppet (75,584 rows),
+        refinement needed 8 steps to 4e-12, scaled 2 (more passes: 2-3 steps); in the default-mesh stage of start
+        0 a KKT solve took 10.3 factor solves on average and 3.8 scaled, the barrier model's 8.9 and 2.6, and none
+        fell back to GMRES (5 before).  ``S`` is positive, so the inertia is ``K``'s.
+        """
         import qdldl
+
+        from workbench.optim.kkt_assembly import assemble_kkt
 
         hr, hc, hd = H_entries
         jr, jc, jd = J_entries
@@ -2164,37 +2184,42 @@ class _KKT:
             self._pattern(H_entries, J_entries)
             self._hr, self._hc, self._jr, self._jc = hr.copy(), hc.copy(), jr.copy(), jc.copy()
             self._factor = None
-        hd = np.where(active[hr] | active[hc], 0.0, hd)
         if rows_on is None or np.all(rows_on):
-            jd = np.where(active[jc], 0.0, jd)
             self.off = None
             off_rows = np.zeros(self.nc, bool)
         else:
-            jd = np.where(active[jc] | ~rows_on[jr], 0.0, jd)
             self.off = np.where(rows_on, 0.0, -1.0)
             off_rows = ~rows_on
-        # The diagonals go straight into the data, the regularisation after the scaling below: sparse arithmetic
-        # would drop entries that happen to be zero and change the pattern QDLDL's update relies on.
-        diagonal = np.concatenate([np.where(active, 1.0, delta), np.where(off_rows, -1.0, 0.0)])
-        data = np.concatenate([hd, jd, diagonal])[self._upper]
-        K = self._K_csc
-        values = K.summed(data)
-        # One pass of Ruiz's symmetric equilibration: K~ = S K S with s_i = 1 / sqrt(max_j |K_ij|), every row's
-        # largest entry then 1, and the regularisation added to K~.  Unscaled, the constraint block's -1e-8 is tiny
-        # against rows of 1e7 (the strings' stiffness) and large against rows that the barrier's 1e12 curvature
-        # starves; measured on a default-mesh KKT matrix of the puppet (75,584 rows), refinement needed 8 steps to
-        # 4e-12, scaled 2 (more passes: 2-3 steps).  S is positive, so the inertia is K's.
-        magnitude = np.abs(values)
-        column_max = np.maximum.reduceat(magnitude, K.indptr[:-1])
-        row_max = np.maximum.reduceat(magnitude[self._row_order], self._row_starts)
-        largest = np.maximum(column_max, row_max)
-        self._scale = 1.0 / np.sqrt(np.where(largest > 0, largest, 1.0))
-        values = values * self._scale[K.indices] * self._scale[self._columns]
-        values[self._diagonal_places[self.nz :]] -= np.where(off_rows, 0.0, self.REGULARISATION)
-        regularised = sp.csc_matrix((values, K.indices, K.indptr), shape=(self.size, self.size))
-        # H and J again, unregularised, for the refinement; their magnitudes only if a stall asks (_at_roundoff).
-        self.H = self._H_csr.matrix(np.concatenate([hd, np.where(active, 1.0, delta)]))
-        self.J = self._J_csr.matrix(jd)
+        K, H, J = self._K_csc, self._H_csr, self._J_csr
+        h_values, j_values = np.empty(H.indices.size), np.empty(J.indices.size)
+        assemble_kkt(
+            hr,
+            hc,
+            np.asarray(hd, float),
+            jr,
+            jc,
+            np.asarray(jd, float),
+            np.asarray(active, bool),
+            off_rows,
+            float(delta),
+            self.REGULARISATION,
+            self._k_h,
+            self._k_j,
+            self._k_diagonal,
+            K.indices,
+            K.indptr,
+            self._h_h,
+            self._h_diagonal,
+            J.places,
+            self._k_values,
+            h_values,
+            j_values,
+            self._scale,
+        )
+        regularised = sp.csc_matrix((self._k_values, K.indices, K.indptr), shape=(self.size, self.size))
+        # H and J again, unregularised and unscaled, for the refinement; their magnitudes only if a stall asks.
+        self.H = H.matrix_of(h_values)
+        self.J = J.matrix_of(j_values)
         self._magnitudes = None
         self._lu = None  # the pivoted fallback's factors belong to the previous matrix
         started = time.perf_counter()
@@ -2400,26 +2425,24 @@ class _KKT:
 
 
 class _CsrPattern:
-    """A CSR sparsity pattern fixed by triplet indices ``(rows, cols)`` (duplicates summed): :meth:`matrix` turns
-    the triplets' values, in the same order, into the matrix without sorting them again, its zeros dropped (the
-    curvature's pattern reserves dense blocks per point: on the puppet 1.75 M places of which 0.36 M are nonzero,
-    measured, and the refinement's products would run over all of them)."""
+    """A CSR sparsity pattern fixed by triplet indices ``(rows, cols)`` (duplicates summed): ``places[e]`` is triplet
+    ``e``'s place in ``indices``; :meth:`matrix_of` turns values on the places into the matrix without sorting them
+    again, its zeros dropped (the curvature's pattern reserves dense blocks per point: on the puppet 1.75 M places
+    of which 0.36 M are nonzero, measured, and the refinement's products would run over all of them)."""
 
     def __init__(self, rows: np.ndarray, cols: np.ndarray, num_rows: int, num_cols: int):
         keys = rows.astype(np.int64) * num_cols + cols
-        unique, self._inverse = np.unique(keys, return_inverse=True)
+        unique, places = np.unique(keys, return_inverse=True)
+        self.places = places.astype(np.int32)
         self.indices = (unique % num_cols).astype(np.int32)
         self.indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // num_cols, minlength=num_rows))]).astype(
             np.int32
         )
         self.shape = (num_rows, num_cols)
 
-    def summed(self, values: np.ndarray) -> np.ndarray:
-        """The values on the pattern's places (``indices``, ``indptr``), every place kept, zeros too."""
-        return np.bincount(self._inverse, weights=values, minlength=self.indices.size)
-
-    def matrix(self, values: np.ndarray) -> sp.csr_matrix:
-        matrix = sp.csr_matrix((self.summed(values), self.indices.copy(), self.indptr.copy()), shape=self.shape)
+    def matrix_of(self, place_values: np.ndarray) -> sp.csr_matrix:
+        """The matrix with ``place_values`` on the places, its zeros dropped."""
+        matrix = sp.csr_matrix((place_values, self.indices.copy(), self.indptr.copy()), shape=self.shape)
         matrix.eliminate_zeros()  # in place, in the index arrays too: hence the copies
         return matrix
 
