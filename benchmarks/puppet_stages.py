@@ -12,11 +12,11 @@ The solver is deterministic (one thread, QDLDL's fixed order), so a stage run ag
 the same iterates: a change to the solver is judged iteration by iteration (the counts are the firm figures), and
 its wall time only against a baseline run beside it (paired runs on this 2-core machine vary by +-20 % and more
 over a day).  ``--options`` sets fields of :class:`workbench.optim.gauss_newton.GaussNewtonOptions` over the
-study's (a JSON object; ``"tolerance"`` is the solve's).  The program defaults to the converging one of issue 16
-(``R_u`` 0.1, the 813-point mesh)::
+study's (a JSON object; ``"tolerance"`` is the solve's).  The program defaults to the study's (since 2026-12-24
+the converging one of issue 16: ``R_u`` 0.1, the 813-point mesh)::
 
-    python -m benchmarks.puppet_stages coarse --start 2 --answer /tmp/c2.pkl --options '{"barrier_solved_factor": 0.1}'
-    python -m benchmarks.puppet_stages fine --answer /tmp/c2.pkl --options '{"barrier_model_cut": 0.3}'
+    python -m benchmarks.puppet_stages coarse --start 2 --answer /tmp/c2.pkl
+    python -m benchmarks.puppet_stages fine --answer /tmp/c2.pkl --options '{"barrier_model_cut": 1.0}'
 
 Each prints the solver's log (``--quiet``: not) and, last, one JSON line: ``stage``, ``status``, ``cost``,
 ``iterations``, ``seconds``, ``kkt_scaled`` (:func:`studies.puppet.kkt_residual`), ``message``.
@@ -32,18 +32,17 @@ from pathlib import Path
 
 from workbench.errors import InputError
 
-__all__ = ["CONVERGING_MESH", "load_answer", "solve_stage", "stage_config"]
-
-#: The mesh of issue 16's converging program (1.25 / 2.5 / 10 / 25 / 10 ms steps, 813 points).
-CONVERGING_MESH = "0.01:0.00125,0.3:0.0025,0.7:0.01,5.5:0.025,6:0.01"
+__all__ = ["load_answer", "solve_stage", "stage_config"]
 
 
-def stage_config(R_u: float = 0.1, mesh: str = CONVERGING_MESH, coarse_mesh: str | None = None, **changes):
-    """The study's :class:`~studies.puppet.PuppetConfig` with the handles' weight ``R_u``, ``mesh`` and (default: the
-    study's) ``coarse_mesh``, and any other field in ``changes``."""
-    from studies.puppet import DEFAULT_COARSE_MESH, PuppetConfig
+def stage_config(R_u: float | None = None, mesh: str | None = None, coarse_mesh: str | None = None, **changes):
+    """The study's :class:`~studies.puppet.PuppetConfig` with the handles' weight ``R_u``, ``mesh`` and ``coarse_mesh``
+    (each None: the study's), and any other field in ``changes``."""
+    from studies.puppet import DEFAULT_COARSE_MESH, DEFAULT_MESH, PuppetConfig
 
-    config = PuppetConfig(mesh=mesh, coarse_mesh=coarse_mesh or DEFAULT_COARSE_MESH, **changes)
+    config = PuppetConfig(mesh=mesh or DEFAULT_MESH, coarse_mesh=coarse_mesh or DEFAULT_COARSE_MESH, **changes)
+    if R_u is None:
+        return config
     return dataclasses.replace(config, weights=dataclasses.replace(config.weights, R_u=float(R_u)))
 
 
@@ -140,8 +139,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--answer", required=True, help="the coarse answer: written by coarse, read by fine")
     parser.add_argument("--start", type=int, default=0, help="the start (coarse; the last one is the DTW start)")
     parser.add_argument("--time-limit", type=float, default=200.0, help="seconds")
-    parser.add_argument("--R-u", type=float, default=0.1, help="the handles' weight")
-    parser.add_argument("--mesh", default=CONVERGING_MESH)
+    parser.add_argument("--R-u", type=float, default=None, help="the handles' weight (default: the study's)")
+    parser.add_argument("--mesh", default=None, help="default: the study's")
     parser.add_argument("--coarse-mesh", default=None, help="default: the study's")
     parser.add_argument("--options", default="{}", help="GaussNewtonOptions fields over the study's, a JSON object")
     parser.add_argument("--quiet", action="store_true", help="no per-iteration log")

@@ -45,10 +45,13 @@ from workbench.study.workers import process_pool
 #: (With the handles' weight R_u = 0.1, whose answers converge given time, a converged answer drifted 6.97 mm in the
 #: first window on these 5 ms steps over [0.05, 0.3] s and 2.96 mm on 2.5 ms: such answers want
 #: 0.01:0.00125,0.3:0.0025,0.7:0.01,5.5:0.025,6:0.01, 813 points; docs/schemes.md, 2026-12-24, eighth session.)
-DEFAULT_MESH = "0.01:0.00125,0.05:0.0025,0.3:0.005,0.7:0.01,5.5:0.025,6:0.01"
-#: The coarser mesh each start first descends on (mesh continuation): 295 points against the default's 713, an
-#: iteration ~0.5 s against ~1 s.  Not faithful itself; its answer, read on the default mesh, starts the solve there.
-DEFAULT_COARSE_MESH = "0.05:0.005,0.3:0.01,5.5:0.06,6:0.02"
+#: That is the default since the fourteenth session, with R_u 0.1: 2.5 ms steps over [0.01, 0.3] s, 813 points.
+DEFAULT_MESH = "0.01:0.00125,0.3:0.0025,0.7:0.01,5.5:0.025,6:0.01"
+#: The coarser mesh each start first descends on (mesh continuation): 237 points against the default's 813, an
+#: iteration ~0.24 s against ~1.2 s.  Not faithful itself; its answer, read on the default mesh, starts the solve
+#: there.  90 ms steps over [0.3, 5.5] s since 2026-12-24 (twelfth session; 60 ms and 295 points before): the
+#: coarse stage of the converging program is most of a start's iterations, and on 90 ms steps they cost two thirds.
+DEFAULT_COARSE_MESH = "0.05:0.005,0.3:0.01,5.5:0.09,6:0.02"
 
 
 @dataclass
@@ -156,10 +159,11 @@ class PuppetConfig:
     # global descent run while the barrier is large, where no step needs the barrier model: coarse starts 2 and 3
     # converged in 90.4 / 89.0 s against 143.6 / 181.7 s, and with --coarse-barrier-solved-factor 0.1 all five starts
     # converged at 179-224 s (at 1: four, at 194-270 s, one stopped at 361 s).  On the default mesh 0.1 made each
-    # level crawl (start 1's stage 85 iterations, 133 s and going, against 30 and 52 s).  Not the default: on the
-    # default program (R_u 0.02, 106 s) 0.1 on the coarse mesh found livelier answers (1.131-1.347 against
-    # 1.232-1.416) that the 713 points do not carry: the best drifted 22.7 mm RMS / 231 mm in a 0.5 s window, another
-    # 6.17 mm (bars 1 and 5 mm), and the refinement's answer ended 1.5 off its dynamics (bench bp13).
+    # level crawl (start 1's stage 85 iterations, 133 s and going, against 30 and 52 s).  So 0.1 on the coarse mesh
+    # only, the default since the converging program became the default (2026-12-24, fourteenth session).  (On the
+    # earlier default program, R_u 0.02 and 106 s, 0.1 on the coarse mesh had found livelier answers, 1.131-1.347
+    # against 1.232-1.416, that its 713 points did not carry: the best drifted 22.7 mm RMS / 231 mm in a 0.5 s
+    # window, another 6.17 mm; bench bp13.)
     barrier_solved_factor: float = field(
         default=1.0,
         metadata=option(
@@ -170,7 +174,7 @@ class PuppetConfig:
         ),
     )
     coarse_barrier_solved_factor: float = field(
-        default=1.0,
+        default=0.1,
         metadata=option("the same on --coarse-mesh", above=0.0),
     )
     # Which cut steps take them, on the default mesh (GaussNewtonOptions.barrier_model_cut): those the rows cut below
@@ -199,7 +203,7 @@ class PuppetConfig:
     # watchdog_violation) when the objective fell and it is at most this far off: the next iteration's Newton step,
     # with its own Jacobian, corrects it, and the step is kept if the merit has fallen after that one.
     watchdog_violation: float = field(
-        default=0.0,
+        default=0.01,
         metadata=option(
             "Gauss-Newton: take a trial the chord corrections leave at most this far off the constraints on watch "
             "(0: never)",
@@ -210,7 +214,7 @@ class PuppetConfig:
     # off the dynamics (GaussNewtonOptions.exact_curvature_violation): from a coarse answer 2.0 off the default
     # mesh's dynamics the exact model needed inertia shifts growing to 51 and its steps were cut to a = 0.002.
     exact_curvature_violation: float = field(
-        default=0.0,
+        default=1e-4,
         metadata=option(
             "Gauss-Newton with the exact curvature: convexify the constraints' curvature while the violation is "
             "above this (0: never)",
@@ -282,8 +286,12 @@ class PuppetConfig:
     # study took 583 s and then 607 s of its 10 minutes (the same work), its slowest start 119.2 s of the 120.
     # At 110 s (the bench of 2026-12-21, 507 s, slowest start 112.2 s) the starts went further, 1.916-2.413, and
     # start 1's answer, in another valley, drifted 5.09 mm in a 0.5 s window (bar 5 mm): kept at 106.
+    #
+    # Since 2026-12-24 (fourteenth session) the default program converges (R_u 0.1, the 813-point mesh): its five
+    # starts took 91-111 s on two processes, so the limit is a cap, not the budget: a start that has not converged
+    # by then ends labelled time_limit.
     time_limit: float = field(
-        default=106.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
+        default=300.0, metadata=option("wall time per start, warm-up included", unit="s", above=0.0)
     )
     # Mesh continuation (the mesh-independence principle of discretised optimal control: Newton-type iterations
     # follow nearly the same path on a coarse mesh and a fine one): each start descends first on a coarser mesh,
@@ -304,8 +312,10 @@ class PuppetConfig:
     # iterations left for the default mesh, every answer within 1.02 mm in every window; 0.9: starts 0 and 2 had 5
     # and 9 iterations there, KKT 0.085 and 0.069, and drifted 128 and 5.1 mm.  0.75 keeps a quarter more time than
     # 0.8 for the default mesh, short of that cliff.
+    # With the converging program the coarse stage ends at its own convergence (37-55 s of a start), long before
+    # its share of the cap; 0.7 is the share of the runs that measured it (2026-12-24, twelfth session).
     coarse_share: float = field(
-        default=0.75,
+        default=0.7,
         metadata=option("the fraction of each start's time spent on --coarse-mesh", above=0.0, below=1.0),
     )
     # A step count, not a time, so that a seed gives the same numbers on every run.  Useful in front
@@ -344,7 +354,9 @@ class PuppetConfig:
         default=True,
         metadata=option("re-solve the best answer on a mesh twice as fine, warm-started from it (refinement table)"),
     )
-    weights: PuppetWeights = field(default_factory=PuppetWeights)
+    # The handles' weight R_u 0.1 (the library's default is 0.02): the program then has a strict minimum that
+    # the solver reaches (docs/gauss_newton.md, "A strict minimum"); the study's default since 2026-12-24.
+    weights: PuppetWeights = field(default_factory=lambda: PuppetWeights(R_u=0.1))
 
     @classmethod
     def quick(cls) -> PuppetConfig:
@@ -366,6 +378,9 @@ class PuppetConfig:
             barrier_model_steps=0,  # the same
             coarse_mesh="none",  # the same
             tolerance=1e-6,  # the same
+            weights=PuppetWeights(),  # the same: R_u 0.02
+            watchdog_violation=0.0,  # the same
+            exact_curvature_violation=0.0,  # the same (its curvature is Gauss-Newton's anyway)
         )
 
     def check(self) -> None:

@@ -381,7 +381,7 @@ def test_each_mesh_stage_solves_with_its_own_barrier_settings(monkeypatch):
     assert seen == [(21, 0.7, 0.05), (37, 0.2, 0.25)]
     default = puppet.PuppetConfig()
     assert (default.barrier_model_cut, default.coarse_barrier_model_cut) == (0.3, 1.0)
-    assert (default.barrier_solved_factor, default.coarse_barrier_solved_factor) == (1.0, 1.0)
+    assert (default.barrier_solved_factor, default.coarse_barrier_solved_factor) == (1.0, 0.1)
 
 
 def test_a_coarse_mesh_no_coarser_than_the_program_is_skipped(capsys):
