@@ -81,8 +81,9 @@ class PuppetWeights:
     # 1.4e-4 and, solved further, kept descending 1e-4 an iteration, every full step realising twice its model's
     # decrease (the valley flat: many handle motions dance alike); with 0.1 it reached 2.3e-7, and 4.8e-7 on the
     # default mesh from there, the imitation barely moved (0.0383 m RMS against 0.0367) and the handles were calmer
-    # (peak 1.93 m/s against 2.73).  Not the default yet: converging takes ~290 s a start where the study has 106,
-    # and at 106 s its answers were no nearer a first-order point (scaled KKT 1.6e-4-2.0e-3 against 1.2e-4-3.3e-4).
+    # (peak 1.93 m/s against 2.73).  The puppet study's default since 2026-12-24 (fourteenth session:
+    # studies.puppet.PuppetConfig.weights), when its starts converged in 91-111 s; the library's stays 0.02, on
+    # which the small programs of the tests were measured.
     R_u: float = field(default=0.02, metadata=option("handle-velocity weight", unit="s/m^2 per s", minimum=0.0))
     R_v: float = field(default=0.5, metadata=option("time-warp regularisation weight", unit="1/s", minimum=0.0))
     alpha: float = field(default=1e-3, metadata=option("affine warp (37): conditioning weight", minimum=0.0))
