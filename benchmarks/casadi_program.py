@@ -2,7 +2,9 @@
 
 The program and the solve are the library's (:mod:`workbench.optim.casadi_ipopt`, the marionette's
 symbolic residual :mod:`workbench.marionette.symbolic`); this is the one-off measurement of a scheme and
-mesh: ``python -m benchmarks.casadi_program --scheme hermite_simpson --graded --time-limit 600``.
+mesh: ``python -m benchmarks.casadi_program --scheme hermite_simpson --graded --time-limit 600``; and
+``python -m benchmarks.casadi_program --study-program --time-limit 600 --level 1.4375`` the study's own program
+from start 0's guess, the bench's head to head given IPOPT more time.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 from workbench.optim.casadi_ipopt import solve_casadi_ipopt
 from workbench.optim.transcription import Transcription
 
-__all__ = ["measure_puppet"]
+__all__ = ["measure_puppet", "measure_study_program"]
 
 
 def measure_puppet(
@@ -58,6 +60,46 @@ def measure_puppet(
     }
 
 
+def measure_study_program(time_limit: float = 600.0, level: float | None = None) -> dict:
+    """CasADi + IPOPT on the puppet study's default program from start 0's guess, as ``make bench-puppet``'s head
+    to head solves it (:func:`benchmarks.puppet._casadi_ipopt`), but with its own ``time_limit``: the bench gives
+    every solver the same budget, and in its 120 s IPOPT had no iterate on the dynamics below its start's cost.
+
+    Reports the final and the lowest feasible cost (violation <= :data:`benchmarks.puppet.FEASIBLE`), with its
+    time, and, for a ``level`` (e.g. the study's optimum times 1.01), the first time a feasible iterate reaches it
+    (None if never): the numerator of a speedup whose denominator is another run's time to the same level.
+    """
+    from benchmarks import puppet as bench
+    from studies import puppet as study
+
+    config = study.PuppetConfig()
+    setup = study.build_setup(config)
+    guess = study.start_guess(config, setup, "random", 0)
+    transcription = Transcription(setup.problem, rollout="discrete")
+    run = bench._casadi_ipopt(transcription, guess, time_limit)
+    costs, seconds, violations = list(run.cost_history), list(run.seconds_history), list(run.violation_history)
+    lowest = bench.lowest_feasible(costs, violations)
+    return {
+        "points": int(setup.problem.num_points),
+        "variables": run.z.size,
+        "time_limit": time_limit,
+        "cost": run.cost,
+        "status": str(run.status),
+        "ipopt_status": run.ipopt_status,
+        "iterations": run.iterations,
+        "seconds": run.seconds,
+        "violation": run.violation,
+        "lowest_feasible_cost": lowest,
+        "seconds_to_lowest_feasible_cost": (
+            None if lowest is None else bench.first_time_at_or_below(costs, seconds, lowest, violations)
+        ),
+        "level": level,
+        "seconds_to_level": (
+            None if level is None else bench.first_time_at_or_below(costs, seconds, level, violations)
+        ),
+    }
+
+
 if __name__ == "__main__":
     import argparse
     import json
@@ -70,7 +112,16 @@ if __name__ == "__main__":
     parser.add_argument("--start", type=int, default=0)
     parser.add_argument("--time-limit", type=float, default=300.0)
     parser.add_argument("--max-iterations", type=int, default=3000)
+    parser.add_argument(
+        "--study-program",
+        action="store_true",
+        help="the study's default program from start 0's guess instead (the bench's head to head; --time-limit only)",
+    )
+    parser.add_argument("--level", type=float, default=None, help="with --study-program: report the time to this cost")
     arguments = parser.parse_args()
+    if arguments.study_program:
+        print(json.dumps(measure_study_program(arguments.time_limit, arguments.level), indent=2))
+        raise SystemExit(0)
     result = measure_puppet(
         arguments.scheme,
         arguments.seconds,

@@ -80,8 +80,8 @@ class PuppetConfig:
     mesh: str | None = field(
         default=None,
         metadata=option(
-            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 1.25 ms steps to 0.01 s, 2.5 ms to 0.05 s, "
-            "5 ms to 0.3 s, 10 ms to 0.7 s, 25 ms to 5.5 s, then 10 ms), steps cut to fit; segments past --seconds "
+            f"a graded mesh UNTIL:STEP,... in seconds (default {DEFAULT_MESH}: 1.25 ms steps to 0.01 s, 2.5 ms to 0.3 s, "
+            "10 ms to 0.7 s, 25 ms to 5.5 s, then 10 ms), steps cut to fit; segments past --seconds "
             "are dropped"
         ),
     )
