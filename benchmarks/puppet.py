@@ -10,7 +10,7 @@
    open loop, windowed, closed loop, ...);
 2. the head to head (``head_to_head``): from start 0's initial guess (``random_start(setup, seed * 1000)``)
    the same program (the study's, on its scheme) solved, one after the other (each alone on the machine),
-   each with the same wall-time budget (``--budget``, default 120 s; ``--quick`` 5 s), by
+   each with the same wall-time budget (``--budget``, default 600 s; ``--quick`` 5 s), by
 
    * ``transcription``: the study's default solve (:func:`studies.puppet.solve_program`: the Gauss-Newton
      SQP, then IPOPT with exact Hessians from its answer for the last ``ipopt_seconds``);
@@ -79,8 +79,12 @@ def first_time_at_or_below(costs, seconds, level, violations=None):
 class PuppetBenchConfig:
     """Settings of the benchmark: the study's default run (``--quick``: its quick run), then the head to head."""
 
+    # 600 s, not the study's 120 s a start (until 2026-12-24): in 120 s CasADi + IPOPT had no iterate on the
+    # dynamics below its start's cost (its iterates are feasible only in the limit), so the speedup over it was
+    # undefined; given 600 s alone it reached 2.5605 on them, and a speedup needs the other's own lowest level.
+    # The default's converged solves stop at their convergence, the descent at its failed line search (~64 s).
     budget: float = field(
-        default=120.0, metadata=option("wall time of each of the three head-to-head solves", unit="s", above=0.0)
+        default=600.0, metadata=option("wall time of each of the three head-to-head solves", unit="s", above=0.0)
     )
     quick_study: bool = field(default=False, metadata=option("run the study's quick settings", command_line=False))
 

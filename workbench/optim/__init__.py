@@ -30,6 +30,8 @@ _LOCATION = {
     "GaussNewtonSQP": "workbench.optim.gauss_newton",
     "GaussNewtonRun": "workbench.optim.gauss_newton",
     "CURVATURES": "workbench.optim.gauss_newton",
+    "compile_kkt_assembly": "workbench.optim.gauss_newton",
+    "assemble_kkt": "workbench.optim.kkt_assembly",
     "LinearRows": "workbench.optim.linear_rows",
     "input_rate_rows": "workbench.optim.linear_rows",
     "clip_to_rate": "workbench.optim.linear_rows",
