@@ -827,7 +827,8 @@ def solve_coarse(
     ``--ipopt-seconds`` its IPOPT stage too), from the start's own guess on the coarse points (the descent
     warm-up's answer ``guess``, if any, resampled onto them).
     ``coarse``: ``solution``, ``stages`` (each solver named with the mesh), ``points``, the warm start's
-    ``warm_start_cost`` and ``warm_start_violation`` on ``transcription``'s program, and ``feasible_path``, the
+    ``warm_start_cost`` and ``warm_start_violation`` on ``transcription``'s program, ``offset_seconds`` (when its
+    solve began, in seconds after ``started``), and ``feasible_path``, the
     path its solve takes from there: the infeasible one (as the refinement's re-solve) when the warm start is within
     :data:`COARSE_CHORD_REACH` of its dynamics, else the inputs' rollout.  ``(None, guess)`` when the coarse mesh
     is not coarser than ``transcription``'s (then there is nothing to gain)."""
@@ -849,7 +850,8 @@ def solve_coarse(
     def coarse_progress(count, cost, elapsed, stage=None):
         progress(count, cost, elapsed, f"coarse mesh {stage}" if stage else "coarse mesh")
 
-    limit = config.coarse_share * max(1.0, config.time_limit - (time.perf_counter() - started))
+    offset = time.perf_counter() - started
+    limit = config.coarse_share * max(1.0, config.time_limit - offset)
     solution, stages = solve_program(
         coarse_config, coarse_transcription, coarse_guess, limit, None if progress is None else coarse_progress
     )
@@ -868,6 +870,7 @@ def solve_coarse(
         "warm_start_cost": warm_cost,
         "warm_start_violation": violation,
         "feasible_path": feasible_path,
+        "offset_seconds": offset,
     }
     return coarse, warm
 
@@ -895,6 +898,7 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     started = time.perf_counter()
     initial_cost = transcription.cost(transcription.initial_vector(guess))
     descent_history, descent_times = [], []
+    descent_offset = time.perf_counter() - started
     warm = None
     if config.descent_steps > 0:
         from workbench.optim.descent import descend
@@ -923,7 +927,8 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
     coarse, original_guess = None, guess
     if config.coarse_mesh != "none":
         coarse, guess = solve_coarse(config, transcription, guess, kind, index, started, progress, label)
-    remaining = max(1.0, config.time_limit - (time.perf_counter() - started))
+    fine_offset = time.perf_counter() - started
+    remaining = max(1.0, config.time_limit - fine_offset)
     adapt = config.adapt_tolerance > 0
     first_limit = config.adapt_after * remaining if adapt else remaining
     # The first mesh's share of the iterations too: an iteration cap ends the quick runs, not the time.
@@ -958,6 +963,8 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "kind": kind,
         "initial_cost": initial_cost,
         "descent_cost_history": descent_history,
+        # Fig. 6's seconds: each stage's own stamps moved to the start's clock (its build and guess excluded).
+        "descent_cost_history_seconds": [descent_offset + stamp for stamp in descent_times],
         "descent_seconds": descent_times[-1] if descent_times else 0.0,
         "transcription_initial_cost": solution.initial_cost,
         "transcription_final_cost": solution.cost,
@@ -969,8 +976,14 @@ def solve_start(config: PuppetConfig, index: int, kind: str) -> dict:
         "message": solution.message,
         "max_constraint_violation": solution.max_constraint_violation,
         "cost_history": solution.cost_history,
+        "cost_history_seconds": [fine_offset + stamp for stamp in solution.cost_history_seconds],
         "stages": stages,
         "coarse_cost_history": [] if coarse is None else list(coarse["solution"].cost_history),
+        "coarse_cost_history_seconds": (
+            []
+            if coarse is None
+            else [coarse["offset_seconds"] + stamp for stamp in coarse["solution"].cost_history_seconds]
+        ),
         "coarse_points": None if coarse is None else coarse["points"],
         "coarse_warm_start_cost": None if coarse is None else coarse["warm_start_cost"],
         "coarse_warm_start_violation": None if coarse is None else coarse["warm_start_violation"],

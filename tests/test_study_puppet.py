@@ -350,6 +350,12 @@ def test_a_start_descends_on_the_coarse_mesh_first_and_finishes_on_its_own_mesh(
     assert record["tau"].shape == (37,) and record["x"].shape[0] == 37
     assert record["iterations"] == coarse_stage["iterations"] + fine_stage["iterations"]
     assert "coarse mesh (21 points)" in capsys.readouterr().out
+    # Fig. 6's right panel: every entry has its time on the start's clock, the coarse stage's all before the
+    # finer stage's, and none after the start ended.
+    coarse_seconds, fine_seconds = record["coarse_cost_history_seconds"], record["cost_history_seconds"]
+    assert len(coarse_seconds) == len(history) and len(fine_seconds) == len(record["cost_history"])
+    assert np.all(np.diff(coarse_seconds) >= 0) and np.all(np.diff(fine_seconds) >= 0)
+    assert 0 <= coarse_seconds[0] and coarse_seconds[-1] <= fine_seconds[0] <= fine_seconds[-1] <= record["seconds"]
 
 
 def test_each_mesh_stage_solves_with_its_own_barrier_settings(monkeypatch):

@@ -1,4 +1,4 @@
-"""Figures of the puppet study: Fig. 6 (cost per iteration per start), Fig. 7 (frames), Fig. 8 (affine frames)."""
+"""Figures of the puppet study: Fig. 6 (cost per iteration and per second, per start), Fig. 7 (frames), Fig. 8 (affine frames)."""
 
 from __future__ import annotations
 
@@ -19,42 +19,46 @@ def _pyplot():
 
 
 def plot_cost_histories(path, results):
-    """Fig. 6: the cost per iteration, one curve per start, log scale: the descent warm-up steps (dashed,
-    when the study ran any), the iterations on the coarse mesh (dotted, when the study ran that stage) and then the
-    transcription's major iterations on its own mesh (solid)."""
+    """Fig. 6: the cost per iteration (left) and against the start's wall seconds (right), one curve per start, log
+    scale: the descent warm-up steps (dashed, when the study ran any), the iterations on the coarse mesh (dotted,
+    when the study ran that stage) and then the transcription's major iterations on its own mesh (solid).  The
+    seconds are each stage's ``*_cost_history_seconds`` on the start's clock; a stage without them (or with a
+    count that does not match its costs) is left out of the right panel only."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig, (ax, ax_time) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for i, r in enumerate(results):
-        warm = list(r.get("descent_cost_history") or [])
-        coarse = list(r.get("coarse_cost_history") or [])
-        history = list(r.get("cost_history") or [])
-        if len(warm) + len(coarse) + len(history) < 2:
+        stages = [
+            (list(r.get("descent_cost_history") or []), list(r.get("descent_cost_history_seconds") or []), "--", 1.0),
+            (list(r.get("coarse_cost_history") or []), list(r.get("coarse_cost_history_seconds") or []), ":", 1.4),
+            (list(r.get("cost_history") or []), list(r.get("cost_history_seconds") or []), "-", 1.4),
+        ]
+        if sum(len(costs) for costs, *_ in stages) < 2:
             continue
         colour = f"C{i % 10}"
-        if warm:
-            ax.semilogy(np.arange(len(warm)), np.maximum(warm, 1e-12), "--", color=colour, lw=1.0)
-        offset = max(len(warm) - 1, 0)
-        if coarse:
-            ax.semilogy(offset + np.arange(len(coarse)), np.maximum(coarse, 1e-12), ":", color=colour, lw=1.4)
-            offset += len(coarse) - 1
-        ax.semilogy(
-            offset + np.arange(len(history)),
-            np.maximum(history, 1e-12),
-            color=colour,
-            lw=1.4,
-            label=f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}",
-        )
+        offset = 0
+        for number, (costs, seconds, style, width) in enumerate(stages):
+            if not costs:
+                continue
+            last = number == 2
+            label = f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}" if last else None
+            values = np.maximum(costs, 1e-12)
+            ax.semilogy(offset + np.arange(len(costs)), values, style, color=colour, lw=width, label=label)
+            offset += len(costs) - 1
+            if len(seconds) == len(costs):
+                ax_time.semilogy(seconds, values, style, color=colour, lw=width)
     parts = []
     if any(r.get("descent_cost_history") for r in results):
         parts.append("dashed: descent warm-up steps")
     if any(r.get("coarse_cost_history") for r in results):
         parts.append("dotted: on the coarse mesh")
     if parts:
-        ax.set_xlabel(f"iteration ({'; '.join(parts)}; solid: transcription major iterations)")
+        ax.set_xlabel(f"iteration ({'; '.join(parts)};\nsolid: transcription major iterations)")
     else:
         ax.set_xlabel("transcription iteration")
+    ax_time.set_xlabel("seconds since the start's solve began (wall time, its worker)")
     ax.set_ylabel("cost J (eq. 34)")
     ax.set_title("Fig. 6: cost per iteration, every start")
+    ax_time.set_title("cost against wall time")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
