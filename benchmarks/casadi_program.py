@@ -72,10 +72,7 @@ def measure_study_program(time_limit: float = 600.0, level: float | None = None)
     from benchmarks import puppet as bench
     from studies import puppet as study
 
-    config = study.PuppetConfig()
-    setup = study.build_setup(config)
-    guess = study.start_guess(config, setup, "random", 0)
-    transcription = Transcription(setup.problem, rollout="discrete")
+    setup, guess, transcription = bench.start_zero_program(study.PuppetConfig())
     run = bench._casadi_ipopt(transcription, guess, time_limit)
     costs, seconds, violations = list(run.cost_history), list(run.seconds_history), list(run.violation_history)
     lowest = bench.lowest_feasible(costs, violations)

@@ -203,14 +203,21 @@ def _pipeline(config, transcription, guess, budget: float) -> dict | None:
     return {"run": run, "row": row}
 
 
-def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> dict:
-    """From start 0's guess: the study's solver, CasADi + IPOPT and the paper's descent, ``budget`` seconds each."""
-    from workbench.optim.descent import descend
+def start_zero_program(config):
+    """``(setup, guess, transcription)``: the study's program under ``config`` and start 0's guess, the head to
+    head's common ground (also :func:`benchmarks.casadi_program.measure_study_program`'s)."""
     from workbench.optim.transcription import Transcription
 
     setup = study.build_setup(config)
     guess = study.start_guess(config, setup, "random", 0)
-    transcription = Transcription(setup.problem, rollout="discrete")
+    return setup, guess, Transcription(setup.problem, rollout="discrete")
+
+
+def head_to_head(config, budget: float, summary: dict, study_seconds: float) -> dict:
+    """From start 0's guess: the study's solver, CasADi + IPOPT and the paper's descent, ``budget`` seconds each."""
+    from workbench.optim.descent import descend
+
+    setup, guess, transcription = start_zero_program(config)
     # Every solver gets the same budget, not the study's iteration count; the default is the study's own solve
     # (Gauss-Newton, then IPOPT from its answer: studies.puppet.solve_program).
     solution, _ = study.solve_program(dataclasses.replace(config, max_iterations=100000), transcription, guess, budget)

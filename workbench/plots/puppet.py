@@ -36,10 +36,9 @@ def plot_cost_histories(path, results):
             continue
         colour = f"C{i % 10}"
         offset = 0
-        for number, (costs, seconds, style, width) in enumerate(stages):
-            if not costs:
-                continue
-            last = number == 2
+        drawn = [stage for stage in stages if stage[0]]
+        for number, (costs, seconds, style, width) in enumerate(drawn):
+            last = number == len(drawn) - 1  # the start's legend entry, on its last stage drawn
             label = f"start {r['index']} ({r['kind']}): {r['final_cost']:.3f}" if last else None
             values = np.maximum(costs, 1e-12)
             ax.semilogy(offset + np.arange(len(costs)), values, style, color=colour, lw=width, label=label)
