@@ -260,8 +260,17 @@ def test_projection_moves_a_perturbed_point_back_onto_the_constraints_by_about_t
 
 def test_the_time_limit_covers_the_set_up_and_ends_the_solve_as_a_time_limit(small_puppet):
     # The small program's set-up takes ~0.3 s and an iteration ~10 ms: a 1.5 s limit ends the solve mid-way,
-    # by the iteration callback, within an iteration or two of it.
+    # by the iteration callback, within an iteration or two of it.  IPOPT's "acceptable" exit is switched off: on a
+    # fast machine (2026-12-24) the trapezoid's solve met it within the 1.5 s and ended stalled, not at the limit.
     transcription, z0, program = small_puppet
-    run = solve_casadi_ipopt(transcription, z0, time_limit=1.5, max_iterations=100000, tolerance=1e-14, program=program)
+    run = solve_casadi_ipopt(
+        transcription,
+        z0,
+        time_limit=1.5,
+        max_iterations=100000,
+        tolerance=1e-14,
+        program=program,
+        options={"ipopt.acceptable_iter": 0},
+    )
     assert run.status is SolveStatus.TIME_LIMIT and run.ipopt_status == "Maximum_WallTime_Exceeded"
     assert 1.5 <= run.seconds <= 2.5 and run.iterations >= 1
