@@ -51,7 +51,9 @@ def test_the_watchdog_reaches_the_same_optimum_and_undoes_the_steps_that_did_not
     assert len(watched.cost_history) == watched.iterations + 1
 
 
-@pytest.mark.parametrize("threshold", [1e-5, 1e-3, 1e-2])
+# Thresholds between the iterates' violations on and off the constraints: from this start the second iterate is
+# 2.5e-3 off (4.9e-2 with plain chord corrections, before their Anderson mixing), the later ones 1e-6-1e-10.
+@pytest.mark.parametrize("threshold", [1e-5, 1e-4, 1e-3])
 def test_the_constraints_curvature_is_convexified_exactly_while_the_iterate_is_off_them(puppet, threshold, monkeypatch):
     setup, transcription = puppet
     engine = GaussNewtonSQP(transcription)

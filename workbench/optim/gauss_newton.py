@@ -1393,12 +1393,20 @@ class GaussNewtonSQP:
         conditions: 1.962 / 2.473 / 2.371 / 2.532 / 2.647 without them against 2.460 / 2.533 / 2.640 / 2.674 /
         2.736 with them (GMRES had taken up to 2 s per chord step); a second run of the same chord steps ended
         starts 0-3 at 2.499 / 2.778 / 2.640 / 2.250: the runs' spread is as large as the difference.
+
+        The chord steps are a fixed-point iteration ``z <- G(z) = z + s(z)``, which contracts only linearly (by
+        0.3-0.4 a step on the puppet); from the second step on, Anderson mixing (Anderson 1965; Walker and Ni
+        2011, type II) of the last :data:`CHORD_ANDERSON_DEPTH` corrections takes ``z <- G(z_k) - dG gamma``,
+        ``gamma`` the least-squares fit ``dF gamma ~ s(z_k)`` of the corrections' differences ``dF`` (``dG`` the
+        same of ``G``): the secant step on the chords' own history, no more solves.  A mixed point is kept only if
+        it halves the violation as a chord step must; otherwise the plain chord step is tried, as before.
         """
         c = self.constraints(z)
         if not np.all(np.isfinite(c)):
             return z, None
         nz = self.num_vars
         violation = float(np.max(np.abs(c), initial=0.0))
+        points, corrections = [], []  # the chord steps' iterates z_k and their corrections s(z_k), for the mixing
         for _ in range(CHORD_MAX_STEPS):
             if violation <= tolerance:
                 break
@@ -1410,21 +1418,32 @@ class GaussNewtonSQP:
             except ValueError:  # a non-finite or singular solve: no correction; the line search judges the point
                 break
             correction[active] = 0.0
-            # Inside the linear rows too (the barrier's slacks stay positive): the correction by the fraction
-            # to their boundary, else every corrected trial of an infeasible-path solve may land outside them.
-            correction *= self._barrier_step_limit(z, correction)
-            candidate = np.clip(z + correction, self.lb, self.ub)
-            if not self._rows_hold(candidate[self.layout.theta], theta):
-                break
-            candidate_c = self.constraints(candidate)
-            if not np.all(np.isfinite(candidate_c)):
-                break
-            candidate_violation = float(np.max(np.abs(candidate_c), initial=0.0))
-            if candidate_violation > 0.5 * violation:
-                if candidate_violation < violation:
+            points.append(z)
+            corrections.append(correction)
+            steps = [correction]
+            mixed = _anderson_step(points, corrections, CHORD_ANDERSON_DEPTH)
+            if mixed is not None:
+                mixed[active] = 0.0
+                steps.insert(0, mixed)
+            moved = False
+            for number, step in enumerate(steps):
+                # Inside the linear rows too (the barrier's slacks stay positive): the correction by the fraction
+                # to their boundary, else every corrected trial of an infeasible-path solve may land outside them.
+                step = step * self._barrier_step_limit(z, step)
+                candidate = np.clip(z + step, self.lb, self.ub)
+                if not self._rows_hold(candidate[self.layout.theta], theta):
+                    continue
+                candidate_c = self.constraints(candidate)
+                if not np.all(np.isfinite(candidate_c)):
+                    continue
+                candidate_violation = float(np.max(np.abs(candidate_c), initial=0.0))
+                if candidate_violation <= 0.5 * violation:
+                    z, c, violation, moved = candidate, candidate_c, candidate_violation, True
+                    break
+                if number == len(steps) - 1 and candidate_violation < violation:  # the plain chord step: end there
                     z, c = candidate, candidate_c
+            if not moved:
                 break
-            z, c, violation = candidate, candidate_c, candidate_violation
         return z, c
 
     def solve(
@@ -2070,6 +2089,13 @@ CHORD_RTOL = 1e-3
 #: (1.895, fewer iterations but 0.1 s each) and the curvature computed every other iteration (starts 1, 3: 1.422,
 #: 1.542).
 CHORD_MAX_STEPS = 25
+#: Anderson mixing's depth in the chord corrections (:meth:`GaussNewtonSQP._restore`): how many earlier corrections
+#: the secant step fits; 0: plain chord steps.  Measured on the puppet's default program (2026-12-24, one process
+#: beside another, each pair under the same conditions): start 0's coarse stage converged in 217 iterations and
+#: 40.7 s with depth 3 against 239 and 45.8 s plain (2,027 constraint evaluations in its chord corrections against
+#: 2,484); start 2's in 193 iterations either way, 37.2 s; the default-mesh stage of start 0 in 42 iterations either
+#: way, 36.9 s against 43.4 s alone.
+CHORD_ANDERSON_DEPTH = 3
 #: The pivoted LU's expected time as a multiple of the QDLDL factorisation's, when no LU has been measured yet
 #: (measured ratios 4-160, see ``_KKT._check_lu_ends_in_time``).
 LU_COST_FACTOR = 200.0
@@ -2093,6 +2119,30 @@ LU_MAX_ROWS = 10_000
 #: (1e-16 of them, roundoff); refinement and GMRES stalled there (0.3-0.5 s each), the solve raised the damping
 #: tenfold, 21 times in 77 iterations, and the stage crawled at ``rho`` ~2.  1e-12 is 4,500 machine epsilons.
 ROUNDOFF_RESIDUAL = 1e-12
+
+
+def _anderson_step(points, corrections, depth: int):
+    """The step from ``points[-1]`` that Anderson mixing (type II) of the fixed-point map ``G(z) = z + s(z)`` takes,
+    from the last ``depth + 1`` iterates ``points`` and their corrections ``corrections`` (``s``); None with fewer
+    than two, with ``depth`` 0, or when the fit is not finite.
+
+    With ``f_k = s(z_k)``, ``g_k = z_k + f_k`` and the differences ``dF = [f_{i+1} - f_i]``, ``dG = [g_{i+1} - g_i]``
+    over the window, ``gamma = argmin |f_k - dF gamma|_2`` and the mixed point is ``g_k - dG gamma``: the step is
+    ``f_k - dG gamma``.  For an affine map ``G`` with contraction ``A`` the mixed points are those of GMRES on
+    ``(I - A) z = b`` (Walker and Ni 2011), so on a linear problem with ``depth`` at least its dimension the mixing
+    lands on the fixed point."""
+    if depth <= 0 or len(points) < 2:
+        return None
+    first = max(0, len(points) - 1 - depth)
+    f = corrections[-1]
+    dF = np.stack([corrections[i + 1] - corrections[i] for i in range(first, len(points) - 1)], axis=1)
+    dG = np.stack(
+        [points[i + 1] + corrections[i + 1] - points[i] - corrections[i] for i in range(first, len(points) - 1)],
+        axis=1,
+    )
+    gamma = np.linalg.lstsq(dF, f, rcond=None)[0]
+    step = f - dG @ gamma
+    return step if np.all(np.isfinite(step)) else None
 
 
 class _KKT:
