@@ -1,12 +1,13 @@
 """Anderson mixing of the Gauss-Newton SQP's chord corrections (``workbench.optim.gauss_newton._anderson_step``,
-``CHORD_ANDERSON_DEPTH``): the secant step on the chords' own history lands on an affine map's fixed point, and on a
-stiff puppet program it brings the trials back onto the constraints in fewer evaluations, to the same optimum."""
+``GaussNewtonOptions.chord_mixing_depth``): the secant step on the chords' own history lands on an affine map's
+fixed point, and on a stiff puppet program it brings the trials back onto the constraints in fewer evaluations, to
+the same optimum."""
 
 import numpy as np
 import pytest
 
+from workbench.errors import InputError
 from workbench.mocap.builtin import builtin_dancer
-from workbench.optim import gauss_newton as module
 from workbench.optim.gauss_newton import GaussNewtonOptions, GaussNewtonSQP, _anderson_step
 from workbench.optim.schemes import HERMITE_SIMPSON
 from workbench.optim.status import SolveStatus
@@ -58,10 +59,9 @@ def puppet():
     return setup, Transcription(setup.problem, rollout="discrete")
 
 
-def _solve_counting(transcription, z0, depth, monkeypatch):
+def _solve_counting(transcription, z0, depth):
     """The infeasible-path solve with mixing depth ``depth``: the run and its chord corrections' constraint
     evaluations."""
-    monkeypatch.setattr(module, "CHORD_ANDERSON_DEPTH", depth)
     engine = GaussNewtonSQP(transcription)
     counted = {"inside": False, "evaluations": 0}
     constraints, restore = engine.constraints, engine._restore
@@ -78,18 +78,27 @@ def _solve_counting(transcription, z0, depth, monkeypatch):
             counted["inside"] = False
 
     engine.constraints, engine._restore = counting_constraints, counting_restore
-    options = GaussNewtonOptions(rollout=False, curvature="exact", max_iterations=400, tolerance=1e-10)
+    options = GaussNewtonOptions(
+        rollout=False, curvature="exact", max_iterations=400, tolerance=1e-10, chord_mixing_depth=depth
+    )
     return engine.solve(z0, options), counted["evaluations"]
 
 
-def test_mixing_reaches_the_same_optimum_with_fewer_chord_evaluations_an_iteration(puppet, monkeypatch):
+def test_mixing_reaches_the_same_optimum_with_fewer_chord_evaluations_an_iteration(puppet):
     setup, transcription = puppet
     z0 = transcription.initial_vector(random_start(setup, 0))
-    plain, plain_evaluations = _solve_counting(transcription, z0, 0, monkeypatch)
-    mixed, mixed_evaluations = _solve_counting(transcription, z0, 3, monkeypatch)
+    plain, plain_evaluations = _solve_counting(transcription, z0, 0)
+    mixed, mixed_evaluations = _solve_counting(transcription, z0, GaussNewtonOptions().chord_mixing_depth)
+    assert GaussNewtonOptions().chord_mixing_depth == 3  # the default the measurements above are of
     for run in (plain, mixed):
         assert run.status is SolveStatus.CONVERGED, run.message
         assert float(np.max(np.abs(transcription.gauss_newton().constraints(run.z)))) <= 1e-8
     # Both solved to a predicted decrease of 1e-10 (1 + J): one optimum, to 1e-6 of its cost.
     assert transcription.cost(mixed.z) == pytest.approx(transcription.cost(plain.z), rel=1e-6)
     assert mixed_evaluations / mixed.iterations < plain_evaluations / plain.iterations
+
+
+@pytest.mark.parametrize("depth", [-1, 1.5])
+def test_a_bad_mixing_depth_is_refused_by_name(depth):
+    with pytest.raises(InputError, match="chord_mixing_depth"):
+        GaussNewtonOptions(chord_mixing_depth=depth).check()

@@ -157,6 +157,13 @@ class GaussNewtonOptions:
             it, and the step is kept if the merit (with the watched iterate's penalty) is then below the watched
             iterate's by the Armijo test, else the solve goes back to the watched iterate and backtracks as usual.
             The run counts both (``GaussNewtonRun.watched_steps``, ``watched_undone``).  0: never.
+        chord_mixing_depth: how many earlier chord corrections Anderson mixing fits in each trial's chord
+            corrections (:meth:`GaussNewtonSQP._restore`, :func:`_anderson_step`); 0: plain chord steps.  Measured on
+            the puppet's default program (2026-12-24, one process beside another, each pair under the same
+            conditions): start 0's coarse stage converged in 217 iterations and 40.7 s with 3 against 239 and 45.8 s
+            plain (2,027 constraint evaluations in its chord corrections against 2,484); start 2's in 193 iterations
+            either way, 37.2 s; the default-mesh stage of start 0 in 42 iterations either way, 36.9 s against 43.4 s
+            alone; the study's five starts 10.5 % faster (docs/gauss_newton.md).
     """
 
     max_iterations: int = 200
@@ -180,6 +187,7 @@ class GaussNewtonOptions:
     barrier_model_cut: float = 1.0
     tail_barrier: float = 1e-6
     barrier_solved_factor: float = 1.0
+    chord_mixing_depth: int = 3
 
     def check(self) -> None:
         if int(self.max_iterations) < 0:
@@ -198,6 +206,8 @@ class GaussNewtonOptions:
             raise InputError(f"barrier_solved_factor must be finite and > 0, got {self.barrier_solved_factor}")
         if not (0 < self.barrier_model_cut <= 1):
             raise InputError(f"barrier_model_cut must lie in (0, 1], got {self.barrier_model_cut}")
+        if int(self.chord_mixing_depth) != self.chord_mixing_depth or self.chord_mixing_depth < 0:
+            raise InputError(f"chord_mixing_depth must be an integer >= 0, got {self.chord_mixing_depth}")
         if int(self.max_backtracks) < 1:
             raise InputError(f"max_backtracks must be >= 1, got {self.max_backtracks}")
         if not (np.isfinite(self.watchdog_violation) and self.watchdog_violation >= 0):
@@ -1379,7 +1389,7 @@ class GaussNewtonSQP:
             ok = ok and bool(np.all(self.row_upper[finite] - Av[finite] >= high_floor))
         return bool(ok)
 
-    def _restore(self, z, kkt, active, row_side, tolerance):
+    def _restore(self, z, kkt, active, row_side, tolerance, mixing_depth: int):
         """Chord steps back onto the constraints from a trial point (second-order corrections).
 
         Used when :meth:`rollout` fails.  Each chord step is the least-``H``-norm move onto the
@@ -1396,10 +1406,11 @@ class GaussNewtonSQP:
 
         The chord steps are a fixed-point iteration ``z <- G(z) = z + s(z)``, which contracts only linearly (by
         0.3-0.4 a step on the puppet); from the second step on, Anderson mixing (Anderson 1965; Walker and Ni
-        2011, type II) of the last :data:`CHORD_ANDERSON_DEPTH` corrections takes ``z <- G(z_k) - dG gamma``,
-        ``gamma`` the least-squares fit ``dF gamma ~ s(z_k)`` of the corrections' differences ``dF`` (``dG`` the
-        same of ``G``): the secant step on the chords' own history, no more solves.  A mixed point is kept only if
-        it halves the violation as a chord step must; otherwise the plain chord step is tried, as before.
+        2011, type II) of the last ``mixing_depth`` corrections (``GaussNewtonOptions.chord_mixing_depth``) takes
+        ``z <- G(z_k) - dG gamma``, ``gamma`` the least-squares fit ``dF gamma ~ s(z_k)`` of the corrections'
+        differences ``dF`` (``dG`` the same of ``G``): the secant step on the chords' own history, no more solves.
+        A mixed point is kept only if it halves the violation as a chord step must; otherwise the plain chord step
+        is tried, as before.
         """
         c = self.constraints(z)
         if not np.all(np.isfinite(c)):
@@ -1421,7 +1432,7 @@ class GaussNewtonSQP:
             points.append(z)
             corrections.append(correction)
             steps = [correction]
-            mixed = _anderson_step(points, corrections, CHORD_ANDERSON_DEPTH)
+            mixed = _anderson_step(points, corrections, mixing_depth)
             if mixed is not None:
                 mixed[active] = 0.0
                 steps.insert(0, mixed)
@@ -1796,7 +1807,9 @@ class GaussNewtonSQP:
                         trial, trial_c = rolled, self.constraints(rolled)
                     else:
                         target = options.feasibility_tolerance if tail_floor is None else tail_floor
-                        trial, trial_c = self._restore(trial, kkt, held, row_side, target)
+                        trial, trial_c = self._restore(
+                            trial, kkt, held, row_side, target, int(options.chord_mixing_depth)
+                        )
                     trial_cost = objective(trial) if trial_c is not None else np.inf
                     trial_merit = merit(trial_cost, trial_c) if np.isfinite(trial_cost) else np.inf
                     if trial_merit <= phi0 + options.armijo * alpha * min(slope, 0.0):
@@ -2089,13 +2102,6 @@ CHORD_RTOL = 1e-3
 #: (1.895, fewer iterations but 0.1 s each) and the curvature computed every other iteration (starts 1, 3: 1.422,
 #: 1.542).
 CHORD_MAX_STEPS = 25
-#: Anderson mixing's depth in the chord corrections (:meth:`GaussNewtonSQP._restore`): how many earlier corrections
-#: the secant step fits; 0: plain chord steps.  Measured on the puppet's default program (2026-12-24, one process
-#: beside another, each pair under the same conditions): start 0's coarse stage converged in 217 iterations and
-#: 40.7 s with depth 3 against 239 and 45.8 s plain (2,027 constraint evaluations in its chord corrections against
-#: 2,484); start 2's in 193 iterations either way, 37.2 s; the default-mesh stage of start 0 in 42 iterations either
-#: way, 36.9 s against 43.4 s alone.
-CHORD_ANDERSON_DEPTH = 3
 #: The pivoted LU's expected time as a multiple of the QDLDL factorisation's, when no LU has been measured yet
 #: (measured ratios 4-160, see ``_KKT._check_lu_ends_in_time``).
 LU_COST_FACTOR = 200.0
