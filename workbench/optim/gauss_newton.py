@@ -57,6 +57,7 @@ and the rollout's per-knot Newton are the scheme's (:mod:`workbench.optim.scheme
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -1417,7 +1418,9 @@ class GaussNewtonSQP:
             return z, None
         nz = self.num_vars
         violation = float(np.max(np.abs(c), initial=0.0))
-        points, corrections = [], []  # the chord steps' iterates z_k and their corrections s(z_k), for the mixing
+        # The last chord iterates z_k and their corrections s(z_k): the mixing's window, no more kept.
+        points: deque[np.ndarray] = deque(maxlen=mixing_depth + 1)
+        corrections: deque[np.ndarray] = deque(maxlen=mixing_depth + 1)
         for _ in range(CHORD_MAX_STEPS):
             if violation <= tolerance:
                 break
@@ -2129,7 +2132,8 @@ ROUNDOFF_RESIDUAL = 1e-12
 
 def _anderson_step(points, corrections, depth: int):
     """The step from ``points[-1]`` that Anderson mixing (type II) of the fixed-point map ``G(z) = z + s(z)`` takes,
-    from the last ``depth + 1`` iterates ``points`` and their corrections ``corrections`` (``s``); None with fewer
+    from the last ``depth + 1`` iterates ``points`` and their corrections ``corrections`` (``s``; sequences, the
+    earlier entries ignored); None with fewer
     than two, with ``depth`` 0, or when the fit is not finite.
 
     With ``f_k = s(z_k)``, ``g_k = z_k + f_k`` and the differences ``dF = [f_{i+1} - f_i]``, ``dG = [g_{i+1} - g_i]``
